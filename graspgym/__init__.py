@@ -1,0 +1,24 @@
+"""graspgym: grasp-quality measures of the paper *Graphical Representation of
+Robot Grasping Quality Measures*, and a Gymnasium environment built on them."""
+
+from . import presets
+from .grasp import Contact, Grasp, grasp_matrix
+from .objectives import OBJECTIVES, criterion_value
+from .solver import BatchSolution, ForceSolution, ForceSolver, solve_forces, solve_forces_batch, solver_for
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Contact",
+    "Grasp",
+    "grasp_matrix",
+    "OBJECTIVES",
+    "criterion_value",
+    "BatchSolution",
+    "ForceSolution",
+    "ForceSolver",
+    "solve_forces",
+    "solve_forces_batch",
+    "solver_for",
+    "presets",
+]

@@ -1,0 +1,127 @@
+"""Accurate interior-point solutions of the force programs with Clarabel.
+
+This is the general path: any grasp, exact second-order cones in space, and
+the exponential cone for entropy (``u log u <= tau  <=>  (-tau, u, 1) in K_exp``).
+The fast paths in :mod:`graspgym.solver` learn from it and then certify their
+own answers, so Clarabel runs only on the first visit to a region.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .program import ForceProgram
+
+__all__ = ["ConicResult", "solve_conic"]
+
+
+@dataclass(frozen=True)
+class ConicResult:
+    ok: bool
+    infeasible: bool
+    x: np.ndarray  # (nx,)
+    eq_dual: np.ndarray  # multipliers l of E x = b with grad = E' l + ...
+    lin_dual: np.ndarray  # multipliers v >= 0 of C x >= 0
+    t: float = float("nan")  # minimax level
+    level_dual: np.ndarray | None = None  # multipliers of level - f_n >= 0
+
+
+def _settings():
+    import clarabel
+
+    s = clarabel.DefaultSettings()
+    s.verbose = False
+    s.tol_gap_abs = s.tol_gap_rel = 1e-11
+    s.tol_feas = 1e-11
+    s.tol_ktratio = 1e-9
+    s.max_iter = 200
+    s.presolve_enable = False
+    return s
+
+
+def solve_conic(
+    program: ForceProgram,
+    b: np.ndarray,
+    objective: str,
+    *,
+    f_ref: float = 1.0,
+    level: float | None = None,
+    fixed_normal: np.ndarray | None = None,
+) -> ConicResult:
+    """Solve one criterion at right-hand side ``b``.
+
+    ``objective`` is ``norm`` (min 1/2 ||f_n||^2), ``minimax`` (min t with
+    ``f_n <= t``), ``entropy``, or ``norm`` with ``level`` set: the minimax
+    tie-break, min 1/2 ||f_n||^2 subject to ``f_n <= level``; or ``tangent``
+    with ``fixed_normal``: min 1/2 ||f_t||^2 with ``f_n`` fixed.
+    """
+    import clarabel
+    from scipy import sparse
+
+    n, k, nx = program.n, program.k, program.nx
+    extra = {"minimax": 1, "entropy": n}.get(objective, 0)
+    nv = nx + extra
+    blocks, rhs, cones = [], [], []
+
+    def add(A, bb, cone):
+        blocks.append(np.hstack([A, np.zeros((A.shape[0], nv - A.shape[1]))]) if A.shape[1] < nv else A)
+        rhs.append(bb)
+        cones.append(cone)
+
+    me, mc = program.E.shape[0], program.C.shape[0]
+    add(program.E, b, clarabel.ZeroConeT(me))
+    if mc:
+        add(-program.C, np.zeros(mc), clarabel.NonnegativeConeT(mc))
+    for i in program.soc:
+        A = np.zeros((1 + k, nx))
+        A[0, i] = -program.grasp.contacts[i].mu
+        A[1 + np.arange(k), n + i * k + np.arange(k)] = -1.0
+        add(A, np.zeros(1 + k), clarabel.SecondOrderConeT(1 + k))
+    P = np.zeros((nv, nv))
+    q = np.zeros(nv)
+    if objective == "minimax":
+        A = np.zeros((n, nv))
+        A[:, :n] = np.eye(n)
+        A[:, nx] = -1.0
+        add(A, np.zeros(n), clarabel.NonnegativeConeT(n))  # t - f_n,i >= 0
+        q[nx] = 1.0
+    elif objective == "entropy":
+        for i in range(n):
+            A = np.zeros((3, nv))
+            A[0, nx + i] = 1.0  # s0 = -tau_i
+            A[1, i] = -1.0 / f_ref  # s1 = u_i
+            add(A, np.array([0.0, 0.0, 1.0]), clarabel.ExponentialConeT())
+        q[nx:] = 1.0
+        q[:n] = -1.0 / f_ref
+    elif objective == "tangent":
+        A = np.zeros((n, nv))
+        A[:, :n] = np.eye(n)
+        add(A, np.asarray(fixed_normal, float), clarabel.ZeroConeT(n))
+        P[np.arange(n, nx), np.arange(n, nx)] = 1.0
+    else:
+        P[np.arange(n), np.arange(n)] = 1.0
+        if level is not None:
+            A = np.zeros((n, nv))
+            A[:, :n] = np.eye(n)
+            add(A, np.full(n, level), clarabel.NonnegativeConeT(n))  # level - f_n,i >= 0
+    A = sparse.csc_matrix(np.vstack(blocks))
+    solver = clarabel.DefaultSolver(
+        sparse.csc_matrix(np.triu(P)), q, A, np.concatenate(rhs), cones, _settings()
+    )
+    sol = solver.solve()
+    status = str(sol.status)
+    x = np.asarray(sol.x, float)
+    z = np.asarray(sol.z, float)
+    ok = status in ("Solved", "AlmostSolved")
+    infeasible = "PrimalInfeasible" in status
+    return ConicResult(
+        ok=ok,
+        infeasible=infeasible,
+        x=x[:nx],
+        eq_dual=-z[:me],
+        lin_dual=z[me : me + mc],
+        t=float(x[nx]) if objective == "minimax" else float("nan"),
+        level_dual=z[-n:] if level is not None else None,
+    )

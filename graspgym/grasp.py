@@ -1,0 +1,187 @@
+"""Point contacts and the grasp matrix.
+
+A contact force is written in its contact frame: a normal component ``f_n``
+along the inward normal ``n`` and tangential components ``f_t`` along the
+tangent basis ``T`` (one vector in the plane, two in space). The grasp matrix
+maps the stacked local forces to the wrench they exert about the centre::
+
+    G = [G_1 ... G_n],   G_i = [ R_i ; [p_i - c]_x R_i ],   R_i = [n_i  T_i]
+
+so that ``G f`` is ``(Fx, Fy, Mz)`` in the plane (3 x 2n) or ``(F, M)`` in space
+(6 x 3n). Equilibrium under an external wrench ``w`` is ``G f = -w``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Contact", "Grasp", "grasp_matrix", "tangent_basis", "wrench_dim"]
+
+
+def _vector(name: str, value, dims: tuple[int, ...] = (2, 3)) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 1 or arr.shape[0] not in dims:
+        raise ValueError(
+            f"{name} must be a vector with {' or '.join(map(str, dims))} components, got {value!r}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return arr
+
+
+def tangent_basis(normal: np.ndarray) -> np.ndarray:
+    """Tangent vectors as columns: the normal rotated +90 deg in the plane; in
+    space an orthonormal pair ``(t1, t2)`` with ``t1 x t2 = n``."""
+    if normal.shape[0] == 2:
+        return np.array([[-normal[1]], [normal[0]]])
+    helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
+    t1 = np.cross(normal, helper)
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    return np.column_stack([t1, t2])
+
+
+@dataclass(frozen=True, eq=False)
+class Contact:
+    """A point contact with Coulomb friction.
+
+    ``position`` and ``normal`` have 2 components (planar) or 3 (spatial); the
+    normal points into the object and is normalized; ``mu`` is the static
+    friction coefficient (``mu = 0`` is a frictionless point contact).
+    """
+
+    position: np.ndarray
+    normal: np.ndarray
+    mu: float = 0.5
+    tangents: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        position = _vector("position", self.position)
+        normal = _vector("normal", self.normal)
+        if position.shape != normal.shape:
+            raise ValueError(
+                f"position and normal must have the same dimension, got "
+                f"{position.shape[0]} and {normal.shape[0]}"
+            )
+        length = float(np.linalg.norm(normal))
+        if length < 1e-12:
+            raise ValueError(f"normal must be non-zero, got {self.normal!r}")
+        mu = float(self.mu)
+        if not np.isfinite(mu) or mu < 0:
+            raise ValueError(f"mu must be a finite number >= 0, got {self.mu!r}")
+        normal = normal / length
+        position.setflags(write=False)
+        normal.setflags(write=False)
+        tangents = tangent_basis(normal)
+        tangents.setflags(write=False)
+        object.__setattr__(self, "position", position)
+        object.__setattr__(self, "normal", normal)
+        object.__setattr__(self, "mu", mu)
+        object.__setattr__(self, "tangents", tangents)
+
+    @property
+    def dim(self) -> int:
+        """2 for a planar contact, 3 for a spatial one."""
+        return int(self.position.shape[0])
+
+    def key(self) -> tuple:
+        return (*self.position.tolist(), *self.normal.tolist(), self.mu)
+
+
+def wrench_dim(dim: int) -> int:
+    """Wrench size for a space of ``dim`` dimensions: 3 in the plane, 6 in space."""
+    return 3 if dim == 2 else 6
+
+
+def _moment_rows(r: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Moment ``r x v`` of each column ``v`` of ``vectors`` (1 row planar, 3 spatial)."""
+    if r.shape[0] == 2:
+        return (r[0] * vectors[1] - r[1] * vectors[0])[None, :]
+    return np.cross(r, vectors.T).T
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """Contacts on one rigid object; wrenches are taken about ``center``."""
+
+    contacts: tuple[Contact, ...]
+    center: np.ndarray | None = None
+    name: str = "grasp"
+
+    def __post_init__(self) -> None:
+        contacts = tuple(self.contacts)
+        if not contacts:
+            raise ValueError("contacts must hold at least one Contact, got none")
+        for i, c in enumerate(contacts):
+            if not isinstance(c, Contact):
+                raise ValueError(f"contacts[{i}] must be a Contact, got {c!r}")
+        dims = {c.dim for c in contacts}
+        if len(dims) != 1:
+            raise ValueError(f"contacts mix planar and spatial points: dims {sorted(dims)}")
+        dim = dims.pop()
+        center = np.zeros(dim) if self.center is None else _vector("center", self.center, (dim,))
+        center.setflags(write=False)
+        object.__setattr__(self, "contacts", contacts)
+        object.__setattr__(self, "center", center)
+
+    @property
+    def dim(self) -> int:
+        return self.contacts[0].dim
+
+    @property
+    def n(self) -> int:
+        """Number of contacts."""
+        return len(self.contacts)
+
+    @property
+    def n_tangent(self) -> int:
+        """Tangential components per contact: 1 planar, 2 spatial."""
+        return self.dim - 1
+
+    @property
+    def mu(self) -> np.ndarray:
+        return np.array([c.mu for c in self.contacts])
+
+    def key(self) -> tuple:
+        """A hashable value that identifies the geometry (used to cache solvers)."""
+        return (tuple(c.key() for c in self.contacts), tuple(self.center.tolist()))
+
+    def grasp_matrix(self) -> np.ndarray:
+        """The grasp matrix ``G`` (3 x 2n planar, 6 x 3n spatial), columns per
+        contact ordered ``(f_n, f_t...)``."""
+        return grasp_matrix(self)
+
+    def normal_tangent_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(G_n, G_t)``: the columns of ``G`` acting on the normal components
+        (m x n) and on the tangential ones (m x n k, contact-major)."""
+        G = self.grasp_matrix()
+        per = self.dim
+        normal_cols = np.arange(self.n) * per
+        tangent_cols = np.array([i * per + 1 + j for i in range(self.n) for j in range(per - 1)])
+        return G[:, normal_cols], G[:, tangent_cols]
+
+    def transformed(self, rotation: np.ndarray, translation: Sequence[float] | None = None) -> Grasp:
+        """A rigidly moved copy (contacts and centre)."""
+        R = np.asarray(rotation, dtype=float)
+        t = np.zeros(self.dim) if translation is None else np.asarray(translation, dtype=float)
+        return Grasp(
+            tuple(Contact(R @ c.position + t, R @ c.normal, c.mu) for c in self.contacts),
+            R @ self.center + t,
+            self.name,
+        )
+
+    def with_mu(self, mu: float) -> Grasp:
+        """The same geometry with every friction coefficient set to ``mu``."""
+        return Grasp(tuple(Contact(c.position, c.normal, mu) for c in self.contacts), self.center, self.name)
+
+
+def grasp_matrix(grasp: Grasp) -> np.ndarray:
+    """Stack ``[R_i ; (p_i - c) x R_i]`` for every contact (see module docstring)."""
+    blocks = []
+    for c in grasp.contacts:
+        R = np.column_stack([c.normal, c.tangents])
+        blocks.append(np.vstack([R, _moment_rows(c.position - grasp.center, R)]))
+    return np.hstack(blocks)

@@ -1,0 +1,92 @@
+"""The force-optimization program of a grasp, in one variable layout.
+
+Variables ``x = (f_n, f_t)``: the ``n`` normal components, then the tangential
+ones contact by contact (one each in the plane, two in space). Constraints::
+
+    E x = b,   b = (-w, 0)          equilibrium G f = -w, and f_t,i = 0 where mu_i = 0
+    C x >= 0                        planar cones  mu_i f_n,i -+ f_t,i >= 0 (mu_i > 0),
+                                    and f_n,i >= 0 where mu_i = 0
+    ||f_t,i|| <= mu_i f_n,i         spatial cones (second-order, exact)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .grasp import Grasp, wrench_dim
+
+__all__ = ["ForceProgram"]
+
+
+@dataclass(frozen=True, eq=False)
+class ForceProgram:
+    grasp: Grasp
+    E: np.ndarray
+    C: np.ndarray
+    soc: tuple[int, ...]  # spatial contacts with a second-order cone
+    G_n: np.ndarray
+    G_t: np.ndarray
+
+    @classmethod
+    def of(cls, grasp: Grasp) -> ForceProgram:
+        n, k = grasp.n, grasp.n_tangent
+        G_n, G_t = grasp.normal_tangent_matrices()
+        nx = n + n * k
+        eq = [np.hstack([G_n, G_t])]
+        rows = []
+        soc = []
+        for i, c in enumerate(grasp.contacts):
+            tcols = n + i * k + np.arange(k)
+            if c.mu == 0.0:
+                fixed = np.zeros((k, nx))
+                fixed[np.arange(k), tcols] = 1.0
+                eq.append(fixed)
+                row = np.zeros(nx)
+                row[i] = 1.0
+                rows.append(row)
+            elif k == 1:
+                for sign in (-1.0, 1.0):
+                    row = np.zeros(nx)
+                    row[i] = c.mu
+                    row[tcols[0]] = sign
+                    rows.append(row)
+            else:
+                soc.append(i)
+        C = np.array(rows) if rows else np.zeros((0, nx))
+        return cls(grasp, np.vstack(eq), C, tuple(soc), G_n, G_t)
+
+    @property
+    def n(self) -> int:
+        return self.grasp.n
+
+    @property
+    def k(self) -> int:
+        return self.grasp.n_tangent
+
+    @property
+    def nx(self) -> int:
+        return self.E.shape[1]
+
+    @property
+    def m(self) -> int:
+        """Wrench dimension (3 planar, 6 spatial)."""
+        return wrench_dim(self.grasp.dim)
+
+    @property
+    def linear(self) -> bool:
+        """True when every cone is polyhedral (planar grasps)."""
+        return not self.soc
+
+    def rhs(self, wrench: np.ndarray) -> np.ndarray:
+        """``b`` for the external wrench(es) ``w`` (shape ``(m,)`` or ``(N, m)``)."""
+        w = np.asarray(wrench, float)
+        pad = np.zeros(w.shape[:-1] + (self.E.shape[0] - self.m,))
+        return np.concatenate([-w, pad], axis=-1)
+
+    def tangent_rank_deficient(self) -> bool:
+        """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""
+        free = [i for i, c in enumerate(self.grasp.contacts) if c.mu > 0]
+        cols = np.concatenate([i * self.k + np.arange(self.k) for i in free]) if free else []
+        return bool(free) and np.linalg.matrix_rank(self.G_t[:, cols]) < len(cols)

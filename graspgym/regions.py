@@ -1,0 +1,153 @@
+"""Certified piecewise-linear solution maps of small parametric QPs.
+
+For the parametric program (``H`` positive semidefinite)::
+
+    minimize    1/2 x' H x
+    subject to  E x  = D_E p
+                C x >= D_C p
+
+fixing the active set ``A`` turns the KKT conditions into the linear system::
+
+    [ H   -E'  -C_A' ] [x ]   [ 0     ]
+    [ E    0    0    ] [l ] = [ D_E   ] p
+    [ C_A  0    0    ] [v ]   [ D_C,A ]
+
+whose (pseudo-)inverse gives ``x = Q_A p`` and ``v = N_A p``. The map is
+optimal exactly on the polyhedral cone of parameters where the inactive
+constraints hold and the multipliers are non-negative, ``T_A p >= 0``. A
+:class:`RegionCache` stores the regions it has learned and answers a query by
+one matrix product over all of them: a hit is certified optimal by the KKT
+conditions themselves, so the cache can never return a wrong answer, only
+miss. Regions are learned from an accurate solution of the full program.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from .kernels import region_solve, region_solve_batch
+
+__all__ = ["RegionCache", "TOL"]
+
+TOL = 1e-11
+"""Relative tolerance of the region tests (constraint slack and multipliers)."""
+
+
+@dataclass(frozen=True)
+class _Region:
+    active: frozenset
+    Q: np.ndarray  # (nx, np): x = Q p
+    T: np.ndarray  # (rows, np): valid where T p >= -TOL |p|
+
+
+class RegionCache:
+    """Learned regions of one parametric QP (see module docstring)."""
+
+    def __init__(self, H, E, D_E, C, D_C, max_regions: int = 512):
+        self.H, self.E, self.D_E, self.C, self.D_C = (np.asarray(a, float) for a in (H, E, D_E, C, D_C))
+        self.nx = self.H.shape[0]
+        self.max_regions = max_regions
+        self._regions: list[_Region] = []
+        self._known: dict[frozenset, _Region | None] = {}
+        self._T = np.zeros((0, self.D_E.shape[1]))
+        self._starts = np.zeros(0, dtype=np.int64)
+        self._ends = np.zeros(0, dtype=np.int64)
+        self._Q = np.zeros((0, self.nx, self.D_E.shape[1]))
+
+    def __len__(self) -> int:
+        return len(self._regions)
+
+    def copy(self) -> RegionCache:
+        """An independent cache that knows what this one knows."""
+        new = object.__new__(RegionCache)
+        new.__dict__.update(self.__dict__)
+        new._regions = list(self._regions)
+        new._known = dict(self._known)
+        return new
+
+    # -- building -------------------------------------------------------------
+    def region(self, active: frozenset) -> _Region | None:
+        """The region of active set ``active`` (built once, ``None`` if empty)."""
+        if active in self._known:
+            return self._known[active]
+        idx = np.array(sorted(active), dtype=np.intp)
+        inactive = np.setdiff1d(np.arange(self.C.shape[0]), idx)
+        CA = self.C[idx]
+        me, na, nx = self.E.shape[0], len(idx), self.nx
+        K = np.zeros((nx + me + na, nx + me + na))
+        K[:nx, :nx] = self.H
+        K[:nx, nx : nx + me] = -self.E.T
+        K[:nx, nx + me :] = -CA.T
+        K[nx : nx + me, :nx] = self.E
+        K[nx + me :, :nx] = CA
+        R = np.vstack([np.zeros((nx, self.D_E.shape[1])), self.D_E, self.D_C[idx]])
+        Z = np.linalg.pinv(K, rcond=1e-12) @ R
+        Z[np.abs(Z) < 1e-15] = 0.0
+        Q = Z[:nx]
+        rows = [self.C[inactive] @ Q - self.D_C[inactive], Z[nx + me :]]
+        residual = K @ Z - R
+        if np.abs(residual).max(initial=0.0) > 1e-9:
+            rows += [residual, -residual]  # valid only where the system is consistent
+        T = np.vstack(rows)
+        if T.shape[0] == 0:
+            T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
+        reg = _Region(active, Q, T)
+        self._known[active] = reg
+        return reg
+
+    def _insert(self, reg: _Region) -> None:
+        if len(self._regions) >= self.max_regions:
+            return
+        self._regions.append(reg)
+        self._T = np.ascontiguousarray(np.vstack([self._T, reg.T]))
+        ends = np.cumsum([r.T.shape[0] for r in self._regions])
+        self._ends = ends.astype(np.int64)
+        self._starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
+        self._Q = np.ascontiguousarray(np.stack([r.Q for r in self._regions]))
+
+    @staticmethod
+    def contains(reg: _Region, p: np.ndarray, tol: float = TOL) -> bool:
+        scale = max(float(np.abs(p).max()), 1e-300)
+        return bool(np.all(reg.T @ p >= -tol * scale))
+
+    def learn(self, p: np.ndarray, x: np.ndarray, multipliers: np.ndarray) -> np.ndarray | None:
+        """Learn the region around an accurate solution ``(x, multipliers)`` of
+        the program at ``p``; return the region's exact ``x`` or ``None``."""
+        scale = max(float(np.abs(p).max()), float(np.abs(x).max(initial=0.0)), 1e-300)
+        slack = self.C @ x - self.D_C @ p
+        near = slack <= 1e-6 * scale
+        strong = multipliers >= 1e-7 * scale
+        candidates = [
+            frozenset(np.flatnonzero(mask).tolist())
+            for mask in (multipliers > slack, near, near & strong, near | strong)
+        ]
+        base = sorted(candidates[1])  # degenerate points: try faces of the near-active set
+        for drop in (1, 2):
+            candidates += [frozenset(base) - set(c) for c in combinations(base, drop)]
+        for active in dict.fromkeys(candidates):
+            reg = self.region(active)
+            if reg is not None and self.contains(reg, p, 1e-9):
+                if reg not in self._regions:
+                    self._insert(reg)
+                return reg.Q @ p
+        return None
+
+    # -- querying ---------------------------------------------------------------
+    def lookup(self, p: np.ndarray) -> np.ndarray | None:
+        """Certified solution at ``p`` from a learned region, or ``None``."""
+        if not self._regions:
+            return None
+        x = np.empty(self.nx)
+        return x if region_solve(self._T, self._starts, self._ends, self._Q, p, TOL, x) >= 0 else None
+
+    def lookup_batch(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Solutions ``X`` (N, nx) for parameters ``P`` (N, np) and a hit mask."""
+        N = P.shape[0]
+        X = np.full((N, self.nx), np.nan)
+        if not self._regions or N == 0:
+            return X, np.zeros(N, dtype=bool)
+        r = region_solve_batch(self._T, self._starts, self._ends, self._Q, np.ascontiguousarray(P), TOL, X)
+        return X, r >= 0

@@ -1,0 +1,450 @@
+"""Optimal contact forces under an external wrench.
+
+For a grasp with grasp matrix ``G`` and an external wrench ``w`` at the
+centre, every criterion solves::
+
+    minimize    J(f_n)
+    subject to  G f = -w                     (equilibrium)
+                |f_t,i| <= mu_i f_n,i         (Coulomb cone; exact, linear in the plane)
+                f_n,i >= 0
+
+with ``J`` one of (see :mod:`graspgym.objectives`)
+
+* ``norm``:    ``||f_n||_2``                           (a QP)
+* ``minimax``: ``max_i f_n,i``, ties broken by the smallest ``||f_n||_2``
+               (an LP, then a QP on its optimal face)
+* ``entropy``: ``sum_i u_i log u_i - u_i + 1``, ``u = f_n / f_ref``
+
+Where ``f_n`` does not fix ``f_t`` (more tangential unknowns than equilibrium
+equations), the tangential forces are the smallest in L2 norm among those
+that balance the optimal ``f_n`` inside the cones.
+
+Planar programs take fast exact paths: norm and minimax have piecewise-linear
+solution maps, learned region by region and certified by their KKT conditions
+(:mod:`graspgym.regions`); entropy runs active-set Newton
+(:mod:`graspgym.entropy`). Clarabel's interior-point method
+(:mod:`graspgym.conic`) solves what these have not seen yet, and every spatial
+program (exact second-order cones).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .conic import solve_conic
+from .entropy import EntropyActiveSet
+from .grasp import Grasp
+from .kernels import all_finite, finish, with_level
+from .objectives import OBJECTIVES, check_f_ref, check_objective, criterion_value
+from .program import ForceProgram
+from .regions import RegionCache
+
+__all__ = [
+    "ForceSolution",
+    "BatchSolution",
+    "ForceSolver",
+    "solve_forces",
+    "solve_forces_batch",
+    "solver_for",
+]
+
+SEPARATION_TOL = 1e-9
+"""A normal force at or below this fraction of the wrench size counts as zero."""
+
+_LEVEL_MARGIN = 1e-10  # relative slack added to the minimax level (dual bound) for stage 2
+
+
+def _ratios(normal: np.ndarray, tangential: np.ndarray, mu: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """``|f_t| / (mu f_n)``, NaN where ``f_n`` is zero or ``mu = 0``."""
+    t = np.abs(tangential) if tangential.ndim == normal.ndim else np.linalg.norm(tangential, axis=-1)
+    sep = normal <= SEPARATION_TOL * scale[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = t / (mu * normal)
+    return np.where(sep | (mu == 0), np.nan, r)
+
+
+@dataclass(frozen=True, eq=False)
+class ForceSolution:
+    """One optimal-force solution.
+
+    ``normal`` (n,), ``tangential`` (n,) planar or (n, 2) spatial, ``forces``
+    (n, d) in the object frame, ``objective`` the criterion's value,
+    ``residual`` ``||G f + w||``, ``mu_ratio`` ``|f_t| / (mu f_n)`` per
+    contact (NaN where ``f_n = 0``). Infeasible solutions hold NaN arrays and
+    ``objective = inf``.
+    """
+
+    status: str
+    criterion: str
+    normal: np.ndarray
+    tangential: np.ndarray
+    objective: float
+    wrench: np.ndarray
+    grasp: Grasp = field(repr=False)
+    method: str = "region"
+
+    @property
+    def found(self) -> bool:
+        return self.status == "optimal"
+
+    @cached_property
+    def forces(self) -> np.ndarray:
+        g = self.grasp
+        normals = np.array([c.normal for c in g.contacts])
+        tangents = np.array([c.tangents for c in g.contacts])  # (n, d, k)
+        ft = self.tangential.reshape(g.n, g.n_tangent)
+        return self.normal[:, None] * normals + np.einsum("idk,ik->id", tangents, ft)
+
+    @cached_property
+    def residual(self) -> float:
+        f = np.column_stack([self.normal, self.tangential.reshape(self.grasp.n, -1)]).ravel()
+        return float(np.linalg.norm(self.grasp.grasp_matrix() @ f + self.wrench))
+
+    @cached_property
+    def mu_ratio(self) -> np.ndarray:
+        scale = np.array(max(float(np.abs(self.wrench).max()), 1e-300))
+        return _ratios(self.normal, self.tangential, self.grasp.mu, scale)
+
+    @property
+    def norm(self) -> float:
+        """``||f_n||_2``, comparable across criteria."""
+        return float(np.linalg.norm(self.normal))
+
+    def as_dict(self) -> dict:
+        def clean(a):
+            return [None if not np.isfinite(v) else float(v) for v in np.ravel(a)]
+
+        return {
+            "status": self.status,
+            "criterion": self.criterion,
+            "wrench": clean(self.wrench),
+            "normal": clean(self.normal),
+            "tangential": clean(self.tangential),
+            "forces": np.round(self.forces, 15).tolist() if self.found else None,
+            "objective": float(self.objective) if np.isfinite(self.objective) else None,
+            "norm": self.norm if self.found else None,
+            "mu_ratio": clean(self.mu_ratio),
+            "residual": self.residual if self.found else None,
+            "method": self.method,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class BatchSolution:
+    """Solutions for N wrenches: ``status`` (N,), ``normal`` (N, n),
+    ``tangential`` (N, n[, 2]), ``objective`` (N,), ``wrench`` (N, m)."""
+
+    status: np.ndarray
+    criterion: str
+    normal: np.ndarray
+    tangential: np.ndarray
+    objective: np.ndarray
+    wrench: np.ndarray
+    grasp: Grasp = field(repr=False)
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    def __getitem__(self, i: int) -> ForceSolution:
+        return ForceSolution(
+            str(self.status[i]),
+            self.criterion,
+            self.normal[i],
+            self.tangential[i],
+            float(self.objective[i]),
+            self.wrench[i],
+            self.grasp,
+        )
+
+    @property
+    def found(self) -> np.ndarray:
+        return self.status == "optimal"
+
+    @cached_property
+    def mu_ratio(self) -> np.ndarray:
+        scale = np.maximum(np.abs(self.wrench).max(axis=1), 1e-300)
+        return _ratios(self.normal, self.tangential, self.grasp.mu, scale)
+
+    @cached_property
+    def residual(self) -> np.ndarray:
+        G_n, G_t = self.grasp.normal_tangent_matrices()
+        t = self.tangential.reshape(len(self), -1)
+        return np.linalg.norm(self.normal @ G_n.T + t @ G_t.T + self.wrench, axis=1)
+
+    @property
+    def norm(self) -> np.ndarray:
+        return np.linalg.norm(self.normal, axis=1)
+
+
+class ForceSolver:
+    """The optimal-force solver of one grasp and criterion, with its learned
+    regions (use :func:`solver_for` to share one per grasp)."""
+
+    def __init__(self, grasp: Grasp, objective: str = "norm", f_ref: float = 1.0):
+        if not isinstance(grasp, Grasp):
+            raise ValueError(f"grasp must be a graspgym.Grasp, got {type(grasp).__name__}")
+        self.grasp = grasp
+        self.objective = check_objective(objective)
+        self.f_ref = check_f_ref(f_ref)
+        self._kind = OBJECTIVES.index(objective)
+        self.program = pr = ForceProgram.of(grasp)
+        n, m, me, nx = pr.n, pr.m, pr.E.shape[0], pr.nx
+        self._tie = None
+        if not pr.linear:
+            return
+        D_E = np.zeros((me, m))
+        D_E[:m] = np.eye(m)
+        H = np.zeros((nx, nx))
+        H[np.arange(n), np.arange(n)] = 1.0
+        if objective == "norm":
+            self._qp = RegionCache(H, pr.E, D_E, pr.C, np.zeros((pr.C.shape[0], m)))
+        elif objective == "minimax":
+            S = np.zeros((n, nx))
+            S[:, :n] = -np.eye(n)
+            D_C = np.zeros((pr.C.shape[0] + n, m + 1))
+            D_C[pr.C.shape[0] :, m] = -1.0
+            self._qp = RegionCache(H, pr.E, np.hstack([D_E, np.zeros((me, 1))]), np.vstack([pr.C, S]), D_C)
+            self._duals = np.zeros((0, m))
+        else:
+            self._entropy = EntropyActiveSet(pr, self.f_ref)
+        if pr.tangent_rank_deficient():
+            E_n, E_t = pr.E[:, :n], pr.E[:, n:]
+            C_n, C_t = pr.C[:, :n], pr.C[:, n:]
+            self._tie = RegionCache(
+                np.eye(nx - n),
+                E_t,
+                np.hstack([D_E, -E_n]),
+                C_t,
+                np.hstack([np.zeros((pr.C.shape[0], m)), -C_n]),
+            )
+
+    def copy(self) -> ForceSolver:
+        """An independent solver that knows what this one has learned. Two
+        copies fed the same wrenches return bitwise-equal answers, which is
+        how the environment makes rollouts reproducible."""
+        new = object.__new__(ForceSolver)
+        new.__dict__.update(self.__dict__)
+        for name in ("_qp", "_tie", "_entropy"):
+            if getattr(self, name, None) is not None:
+                setattr(new, name, getattr(self, name).copy())
+        return new
+
+    def warm_up(self, wrenches) -> ForceSolver:
+        """Learn the regions (or faces) of ``wrenches`` (N, m) ahead of time."""
+        for w in np.asarray(wrenches, float):
+            self.solve(w)
+        return self
+
+    # -- single ------------------------------------------------------------------
+    def solve(self, wrench) -> ForceSolution:
+        """Solve for one external wrench (``(fx, fy, mz)`` or ``(f, m)``)."""
+        w = self._check_wrench(wrench)
+        p = -w
+        x, method = self._stage1(p)
+        if x is None:
+            return self._infeasible(w)
+        if self._tie is not None:
+            x = self._tie_break(p, x)
+        return self._solution(w, x, method)
+
+    def _check_wrench(self, wrench) -> np.ndarray:
+        w = np.asarray(wrench, dtype=float)
+        if w.shape != (self.program.m,):
+            raise ValueError(
+                f"wrench must have shape ({self.program.m},) for this "
+                f"{'planar' if self.program.m == 3 else 'spatial'} grasp, got shape {w.shape}"
+            )
+        if not all_finite(w):
+            raise ValueError(f"wrench must be finite, got {w.tolist()}")
+        return w
+
+    def _stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
+        pr = self.program
+        if not pr.linear:
+            return self._conic_stage1(p)
+        if self.objective == "norm":
+            x = self._qp.lookup(p)
+            if x is not None:
+                return x, "region"
+            res = solve_conic(pr, pr.rhs(-p), "norm")
+            if res.infeasible or not res.ok:
+                return None, "interior-point"
+            x = self._qp.learn(p, res.x, res.lin_dual)
+            return (x, "region") if x is not None else (self._polish(res.x, p), "interior-point")
+        if self.objective == "minimax":
+            if len(self._duals):
+                q = with_level(self._duals, p, _LEVEL_MARGIN)
+                x = self._qp.lookup(q)
+                if x is not None:
+                    return x, "region"
+            res = solve_conic(pr, pr.rhs(-p), "minimax")
+            if res.infeasible or not res.ok:
+                return None, "interior-point"
+            self._add_dual(res)
+            q = with_level(self._duals, p, _LEVEL_MARGIN)
+            x = self._qp.lookup(q)
+            if x is not None:
+                return x, "region"
+            res2 = solve_conic(pr, pr.rhs(-p), "norm", level=q[-1])
+            if not res2.ok:
+                return self._polish(res.x, p), "interior-point"
+            x = self._qp.learn(q, res2.x, np.concatenate([res2.lin_dual, res2.level_dual]))
+            return (x, "region") if x is not None else (self._polish(res2.x, p), "interior-point")
+        x = self._entropy.solve(p)
+        if x is not None:
+            return x, "newton"
+        res = solve_conic(pr, pr.rhs(-p), "entropy", f_ref=self.f_ref)
+        if res.infeasible or not res.ok:
+            return None, "interior-point"
+        scale = max(float(np.abs(p).max()), 1e-300)
+        slack = pr.C @ res.x
+        for mask in (slack <= 1e-7 * scale, res.lin_dual > slack):
+            x = self._entropy.solve(p, start=frozenset(np.flatnonzero(mask).tolist()))
+            if x is not None:
+                return x, "newton"
+        return self._polish(res.x, p), "interior-point"
+
+    def _add_dual(self, res) -> None:
+        """Cache the LP dual of a minimax solution as an exact vertex: the
+        least-norm solution of the dual equations on the active constraints
+        ``E' y + C_A' v - S_L' s = 0, sum s = 1`` (kept when ``v, s >= 0``)."""
+        pr = self.program
+        n, nx, me = pr.n, pr.nx, pr.E.shape[0]
+        scale = max(float(np.abs(res.x).max(initial=0.0)), 1e-300)
+        act = np.flatnonzero(pr.C @ res.x <= 1e-7 * scale)
+        lev = np.flatnonzero(res.t - res.x[:n] <= 1e-7 * scale)
+        S = np.zeros((len(lev), nx))
+        S[np.arange(len(lev)), lev] = 1.0
+        A = np.zeros((nx + 1, me + len(act) + len(lev)))
+        A[:nx, :me] = pr.E.T
+        A[:nx, me : me + len(act)] = pr.C[act].T
+        A[:nx, me + len(act) :] = -S.T
+        A[nx, me + len(act) :] = 1.0
+        rhs = np.zeros(nx + 1)
+        rhs[nx] = 1.0
+        z = np.linalg.lstsq(A, rhs, rcond=None)[0]
+        exact = np.abs(A @ z - rhs).max() < 1e-12 and z[me:].min(initial=0.0) >= -1e-12
+        y = z[: pr.m] if exact else res.eq_dual[: pr.m]
+        if not len(self._duals) or np.abs(self._duals - y).max(axis=1).min() > 1e-9:
+            self._duals = np.vstack([self._duals, y])
+
+    def _conic_stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
+        pr = self.program
+        b = pr.rhs(-p)
+        res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
+        if res.infeasible or not res.ok:
+            return None, "interior-point"
+        if self.objective == "minimax":
+            scale = max(float(np.abs(p).max()), 1e-300)
+            res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * scale)
+            if res2.ok:
+                res = res2
+        return self._polish(res.x, p), "interior-point"
+
+    def _polish(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Project onto the equilibrium equations (least change)."""
+        b = self.program.rhs(-p)
+        E = self.program.E
+        return x + np.linalg.lstsq(E, b - E @ x, rcond=None)[0]
+
+    def _tie_break(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
+        n = self.program.n
+        q = np.concatenate([p, x[:n]])
+        ft = self._tie.lookup(q)
+        if ft is None:
+            res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
+            ft = self._tie.learn(q, res.x[n:], res.lin_dual) if res.ok else None
+            if ft is None:
+                return x
+        return np.concatenate([x[:n], ft])
+
+    def _solution(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
+        n = self.program.n
+        fn, value = finish(x, n, self._kind, self.f_ref)
+        ft = x[n:] if self.program.k == 1 else x[n:].reshape(n, self.program.k)
+        return ForceSolution("optimal", self.objective, fn, ft, value, w, self.grasp, method)
+
+    def _infeasible(self, w: np.ndarray) -> ForceSolution:
+        n, k = self.program.n, self.program.k
+        nan = np.full(n, np.nan)
+        ft = nan.copy() if k == 1 else np.full((n, k), np.nan)
+        return ForceSolution(
+            "infeasible", self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point"
+        )
+
+    # -- batch -------------------------------------------------------------------
+    def solve_batch(self, wrenches) -> BatchSolution:
+        """Solve for N wrenches (array (N, m)); equals N calls of :meth:`solve`."""
+        W = np.asarray(wrenches, dtype=float)
+        m, n, k = self.program.m, self.program.n, self.program.k
+        if W.ndim != 2 or W.shape[1] != m:
+            raise ValueError(f"wrenches must have shape (N, {m}), got {W.shape}")
+        if not all_finite(W):
+            raise ValueError("wrenches must be finite; found NaN or inf")
+        N = W.shape[0]
+        X = np.full((N, self.program.nx), np.nan)
+        status = np.full(N, "optimal", dtype=object)
+        P = -W
+        if self.program.linear and self.objective in ("norm", "minimax"):
+            if self.objective == "minimax" and len(self._duals):
+                scale = np.maximum(np.abs(P).max(axis=1), 1e-300)
+                levels = (self._duals @ P.T).max(axis=0) + _LEVEL_MARGIN * scale
+                X, hit = self._qp.lookup_batch(np.column_stack([P, levels]))
+            elif self.objective == "norm":
+                X, hit = self._qp.lookup_batch(P)
+            else:
+                hit = np.zeros(N, dtype=bool)
+        else:
+            hit = np.zeros(N, dtype=bool)
+        for i in np.flatnonzero(~hit):
+            x, _ = self._stage1(P[i])
+            if x is None:
+                status[i] = "infeasible"
+            else:
+                X[i] = x
+        if self._tie is not None:
+            ok = status == "optimal"
+            FT, thit = self._tie.lookup_batch(np.column_stack([P, X[:, :n]]))
+            X[ok & thit, n:] = FT[ok & thit]
+            for i in np.flatnonzero(ok & ~thit):
+                X[i] = self._tie_break(P[i], X[i])
+        fn = np.where(status[:, None] == "optimal", np.maximum(X[:, :n], 0.0), np.nan)
+        ft = X[:, n:] if k == 1 else X[:, n:].reshape(N, n, k)
+        value = np.where(
+            status == "optimal", criterion_value(self.objective, np.nan_to_num(fn), self.f_ref), np.inf
+        )
+        return BatchSolution(status.astype(str), self.objective, fn, ft, value, W, self.grasp)
+
+
+_SOLVERS: OrderedDict = OrderedDict()
+_MAX_SOLVERS = 64
+
+
+def solver_for(grasp: Grasp, objective: str = "norm", f_ref: float = 1.0) -> ForceSolver:
+    """The shared :class:`ForceSolver` of ``(grasp, objective, f_ref)``."""
+    check_objective(objective)
+    if not isinstance(grasp, Grasp):
+        raise ValueError(f"grasp must be a graspgym.Grasp, got {type(grasp).__name__}")
+    key = (grasp.key(), objective, float(f_ref))
+    solver = _SOLVERS.get(key)
+    if solver is None:
+        solver = _SOLVERS[key] = ForceSolver(grasp, objective, f_ref)
+        if len(_SOLVERS) > _MAX_SOLVERS:
+            _SOLVERS.popitem(last=False)
+    return solver
+
+
+def solve_forces(grasp: Grasp, wrench, objective: str = "norm", *, f_ref: float = 1.0) -> ForceSolution:
+    """Optimal contact forces of ``grasp`` under external ``wrench`` (module docstring)."""
+    return solver_for(grasp, objective, f_ref).solve(wrench)
+
+
+def solve_forces_batch(
+    grasp: Grasp, wrenches, objective: str = "norm", *, f_ref: float = 1.0
+) -> BatchSolution:
+    """:func:`solve_forces` for an array of wrenches (N, m) in one call."""
+    return solver_for(grasp, objective, f_ref).solve_batch(wrenches)
