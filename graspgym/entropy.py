@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kernels import entropy_face, nearest
+from .kernels import entropy_face, entropy_face_batch, nearest, nearest_batch
 from .program import ForceProgram
 
 __all__ = ["EntropyActiveSet"]
@@ -166,6 +166,28 @@ class EntropyActiveSet:
             if active in seen:
                 return None
         return None
+
+    def solve_batch(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Solutions for the rows of ``P`` on their guessed faces, batched by
+        face: ``(X, ok)``; rows not ``ok`` need :meth:`solve`."""
+        N = P.shape[0]
+        X = np.full((N, self.program.nx), np.nan)
+        ok = np.zeros(N, dtype=bool)
+        if not self._seen_face:
+            return X, ok
+        guess = nearest_batch(self._seen_p, len(self._seen_face), P)
+        for g in np.unique(guess):
+            face = self.face(self._seen_face[g])
+            if face.consistency.size:
+                continue
+            rows = np.flatnonzero(guess == g)
+            out = np.empty((len(rows), self.program.nx))
+            codes = entropy_face_batch(face.a, face.B, face.Bpinv, face.Q, face.X, face.Ci, face.W,
+                                       np.ascontiguousarray(P[rows]), self.f_ref, _EPS, _TOL, out)
+            good = codes == 0
+            X[rows[good]] = out[good]
+            ok[rows[good]] = True
+        return X, ok
 
     def _remember(self, p: np.ndarray, active: frozenset) -> None:
         slot = self._next % _MEMORY

@@ -110,6 +110,15 @@ def nearest(table, count, p):
 
 
 @njit(cache=True)
+def nearest_batch(table, count, P):
+    """:func:`nearest` for every row of ``P``."""
+    out = np.empty(P.shape[0], dtype=np.int64)
+    for k in range(P.shape[0]):
+        out[k] = nearest(table, count, P[k])
+    return out
+
+
+@njit(cache=True)
 def finish(x, n, kind, f_ref):
     """Normal forces clipped at 0 and the criterion's value
     (``kind`` 0 norm, 1 minimax, 2 entropy)."""
@@ -271,3 +280,14 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
             if negative[i]:
                 code = 1
     return code
+
+
+@njit(cache=True)
+def entropy_face_batch(A, B, Bpinv, Q, X, Ci, W, P, f_ref, eps_list, tol, X_out):
+    """:func:`entropy_face` for every row of ``P``; returns the codes."""
+    codes = np.empty(P.shape[0], dtype=np.int64)
+    violated = np.zeros(Ci.shape[0], dtype=np.bool_)
+    negative = np.zeros(W.shape[0], dtype=np.bool_)
+    for k in range(P.shape[0]):
+        codes[k] = entropy_face(A, B, Bpinv, Q, X, Ci, W, P[k], f_ref, eps_list, tol, X_out[k], violated, negative)
+    return codes

@@ -41,6 +41,7 @@ from .grasp import Grasp
 from .kernels import all_finite, finish, with_level
 from .objectives import OBJECTIVES, check_f_ref, check_objective, criterion_value
 from .program import ForceProgram
+from .quality import friction_ratio, limit_states, pattern
 from .regions import RegionCache
 
 __all__ = [
@@ -52,19 +53,7 @@ __all__ = [
     "solver_for",
 ]
 
-SEPARATION_TOL = 1e-9
-"""A normal force at or below this fraction of the wrench size counts as zero."""
-
 _LEVEL_MARGIN = 1e-10  # relative slack added to the minimax level (dual bound) for stage 2
-
-
-def _ratios(normal: np.ndarray, tangential: np.ndarray, mu: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """``|f_t| / (mu f_n)``, NaN where ``f_n`` is zero or ``mu = 0``."""
-    t = np.abs(tangential) if tangential.ndim == normal.ndim else np.linalg.norm(tangential, axis=-1)
-    sep = normal <= SEPARATION_TOL * scale[..., None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = t / (mu * normal)
-    return np.where(sep | (mu == 0), np.nan, r)
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,7 +96,16 @@ class ForceSolution:
     @cached_property
     def mu_ratio(self) -> np.ndarray:
         scale = np.array(max(float(np.abs(self.wrench).max()), 1e-300))
-        return _ratios(self.normal, self.tangential, self.grasp.mu, scale)
+        return friction_ratio(self.normal, self.tangential, self.grasp.mu, scale)
+
+    @property
+    def states(self) -> np.ndarray:
+        """Limit state per contact: ``stick``, ``slip`` or ``separate``."""
+        return limit_states(self.normal, self.mu_ratio, max(float(np.abs(self.wrench).max()), 1e-300))
+
+    @property
+    def pattern(self) -> str:
+        return pattern(self.states) if self.found else "infeasible"
 
     @property
     def norm(self) -> float:
@@ -128,6 +126,7 @@ class ForceSolution:
             "objective": float(self.objective) if np.isfinite(self.objective) else None,
             "norm": self.norm if self.found else None,
             "mu_ratio": clean(self.mu_ratio),
+            "pattern": self.pattern,
             "residual": self.residual if self.found else None,
             "method": self.method,
         }
@@ -167,7 +166,7 @@ class BatchSolution:
     @cached_property
     def mu_ratio(self) -> np.ndarray:
         scale = np.maximum(np.abs(self.wrench).max(axis=1), 1e-300)
-        return _ratios(self.normal, self.tangential, self.grasp.mu, scale)
+        return friction_ratio(self.normal, self.tangential, self.grasp.mu, scale)
 
     @cached_property
     def residual(self) -> np.ndarray:
@@ -178,6 +177,15 @@ class BatchSolution:
     @property
     def norm(self) -> np.ndarray:
         return np.linalg.norm(self.normal, axis=1)
+
+    @property
+    def states(self) -> np.ndarray:
+        """(N, n) limit states."""
+        return limit_states(self.normal, self.mu_ratio, np.maximum(np.abs(self.wrench).max(axis=1), 1e-300))
+
+    @property
+    def patterns(self) -> list[str]:
+        return [pattern(s) if ok else "infeasible" for s, ok in zip(self.states, self.found)]
 
 
 class ForceSolver:
@@ -398,6 +406,8 @@ class ForceSolver:
                 X, hit = self._qp.lookup_batch(P)
             else:
                 hit = np.zeros(N, dtype=bool)
+        elif self.program.linear:
+            X, hit = self._entropy.solve_batch(P)
         else:
             hit = np.zeros(N, dtype=bool)
         for i in np.flatnonzero(~hit):

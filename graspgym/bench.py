@@ -1,0 +1,109 @@
+"""Solver benchmark: ``graspgym bench``.
+
+Per-call time of :func:`graspgym.solve_forces` on the paper grasp for random
+unit force directions (after a warm-up on other directions), against
+cvxpy's parametrized path for the same programs (built once, a
+``Parameter`` for the wrench, re-solved with Clarabel; minimax as LP then
+tie-break QP), measured in the same run; then a 3600-direction sweep of all
+three criteria through the batched path. cvxpy is needed only here.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from . import presets
+from .objectives import OBJECTIVES
+from .solver import ForceSolver
+
+__all__ = ["main", "cvxpy_path"]
+
+
+def cvxpy_path(grasp, objective):
+    """A callable ``wrench -> f_n`` solving the program with cvxpy."""
+    try:
+        import cvxpy as cp
+    except ImportError as exc:
+        raise ImportError("the benchmark's reference needs cvxpy: pip install 'graspgym[test]'") from exc
+    G = grasp.grasp_matrix()
+    n = grasp.n
+    f = cp.Variable(2 * n)
+    w = cp.Parameter(3)
+    fn, ft = f[0::2], f[1::2]
+    cons = [G @ f == -w, fn >= 0, cp.abs(ft) <= cp.multiply(grasp.mu, fn)]
+    if objective == "norm":
+        probs = [cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons)]
+    elif objective == "entropy":
+        probs = [cp.Problem(cp.Minimize(cp.sum(-cp.entr(fn) - fn + 1)), cons)]
+    else:
+        t = cp.Variable()
+        level = cp.Parameter()
+        probs = [
+            cp.Problem(cp.Minimize(t), cons + [fn <= t]),
+            cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + [fn <= level]),
+        ]
+
+    def solve(wrench):
+        w.value = np.asarray(wrench, float)
+        probs[0].solve(solver=cp.CLARABEL)
+        if objective == "minimax":
+            level.value = float(t.value) * (1 + 1e-7) + 1e-9
+            probs[1].solve(solver=cp.CLARABEL)
+        return np.asarray(fn.value)
+
+    return solve
+
+
+def _per_call(fn, wrenches) -> float:
+    import warnings
+
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    t0 = time.perf_counter()
+    for w in wrenches:
+        fn(w)
+    return (time.perf_counter() - t0) / len(wrenches)
+
+
+def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 150, seed: int = 0) -> int:
+    rng = np.random.default_rng(seed)
+    grasp = presets.paper()
+
+    def unit_forces(k):
+        t = rng.uniform(0, 2 * np.pi, k)
+        return np.column_stack([np.cos(t), np.sin(t), np.zeros(k)])
+
+    results = {}
+    print(f"{'criterion':<10}{'graspgym [us]':>15}{'cvxpy [us]':>13}{'speed-up':>10}{'first call [ms]':>17}")
+    for objective in OBJECTIVES:
+        solver = ForceSolver(grasp, objective)
+        t0 = time.perf_counter()
+        solver.solve(unit_forces(1)[0])
+        first = time.perf_counter() - t0
+        solver.warm_up(unit_forces(500))
+        ours = _per_call(solver.solve, unit_forces(calls))
+        ref = cvxpy_path(grasp, objective)
+        ref(unit_forces(1)[0])  # compile
+        theirs = _per_call(ref, unit_forces(reference_calls))
+        results[objective] = {"us_per_call": ours * 1e6, "cvxpy_us_per_call": theirs * 1e6,
+                              "speedup": theirs / ours, "first_call_ms": first * 1e3}
+        print(f"{objective:<10}{ours * 1e6:>15.1f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x{first * 1e3:>17.1f}")
+    theta = np.radians(np.arange(3600) / 10.0)
+    W = np.column_stack([np.cos(theta), np.sin(theta), np.zeros_like(theta)])
+    solvers = {o: ForceSolver(grasp, o) for o in OBJECTIVES}
+    t0 = time.perf_counter()
+    for s in solvers.values():
+        s.solve_batch(W)
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for s in solvers.values():
+        s.solve_batch(W)
+    warm = time.perf_counter() - t0
+    results["sweep_3600_all_criteria_s"] = {"cold": cold, "warm": warm}
+    print(f"3600-direction sweep, all three criteria: {warm:.3f} s (first time, learning regions: {cold:.3f} s)")
+    if json_out:
+        with open(json_out, "w") as fh:
+            json.dump(results, fh, indent=2)
+    return 0

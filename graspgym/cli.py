@@ -1,0 +1,192 @@
+"""The ``graspgym`` command.
+
+    graspgym solve   --grasp paper --objective entropy --wrench 0,-1,0 [--json]
+    graspgym sweep   --grasp paper --objective norm --step-deg 1 --out sweep.csv
+    graspgym figures --grasp paper --out DIR
+    graspgym quality --grasp paper
+    graspgym bench   [--calls 2000]
+    graspgym demo    --out DIR
+
+Bad arguments print one line naming the valid choices and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from . import presets
+from .objectives import OBJECTIVES
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _grasp(name: str):
+    try:
+        return presets.get(name)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _objective(name: str) -> str:
+    if name not in OBJECTIVES:
+        raise argparse.ArgumentTypeError(f"unknown objective {name!r}; choose from {', '.join(OBJECTIVES)}")
+    return name
+
+
+def _wrench(text: str) -> np.ndarray:
+    try:
+        values = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"malformed wrench {text!r}; expected comma-separated numbers like 0,-1,0"
+        ) from None
+    if not np.all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"wrench {text!r} must be finite")
+    return values
+
+
+def _cmd_solve(args) -> int:
+    from .solver import solve_forces
+
+    try:
+        sol = solve_forces(args.grasp, args.wrench, args.objective, f_ref=args.f_ref)
+    except ValueError as exc:
+        print(f"graspgym solve: error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(sol.as_dict(), indent=2))
+        return 0
+    from .quality import contact_names
+
+    print(f"grasp {args.grasp.name}, criterion {sol.criterion}, wrench {sol.wrench.tolist()}: {sol.status}")
+    if sol.found:
+        for name, fn, ft, r, s in zip(contact_names(args.grasp.n), sol.normal, sol.tangential, sol.mu_ratio,
+                                      sol.states):
+            ratio = "   -  " if np.isnan(r) else f"{r:6.4f}"
+            print(f"  contact {name}: f_n = {fn:8.5f}  f_t = {float(np.linalg.norm(ft)):8.5f}  "
+                  f"mu/mu_s = {ratio}  {s}")
+        print(f"  objective = {sol.objective:.6g}  ||f_n|| = {sol.norm:.6g}  residual = {sol.residual:.1e}")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .sweep import sweep
+
+    s = sweep(args.grasp, args.objective, step_deg=args.step_deg, magnitude=args.magnitude, moment=args.moment)
+    if args.out:
+        s.to_csv(args.out)
+        print(f"wrote {len(s.theta_deg)} directions to {args.out}")
+    else:
+        import csv
+
+        from .sweep import csv_header
+
+        writer = csv.writer(sys.stdout)
+        writer.writerow(csv_header(args.grasp.n))
+        writer.writerows(s.rows())
+    if args.arcs:
+        print(s.describe_arcs(), file=sys.stderr)
+    return 0
+
+
+def _cmd_figures(args) -> int:
+    from .plots import save_all
+    from .sweep import sweep
+
+    sweeps = [sweep(args.grasp, o, step_deg=args.step_deg, moment=args.moment) for o in args.objective]
+    for s in sweeps:
+        s.to_csv(f"{args.out}/{s.criterion}_sweep.csv")
+    for path in save_all(sweeps, args.out):
+        print(path)
+    return 0
+
+
+def _cmd_quality(args) -> int:
+    from . import quality as q
+
+    g = args.grasp
+    print(f"grasp {g.name}: {g.n} contacts")
+    print(f"  min singular value of G : {q.min_singular_value(g):.4f}")
+    print(f"  volume (prod sing. val.): {q.grasp_volume(g):.4f}")
+    print(f"  Ferrari-Canny epsilon   : {q.ferrari_canny(g):.4f}")
+    print(f"  force closure           : {q.force_closure(g)}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from .bench import main as bench_main
+
+    return bench_main(calls=args.calls, json_out=args.json)
+
+
+def _cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    run_demo(args.out, episodes=args.episodes, seed=args.seed)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="graspgym", description="Grasp-quality graphs of optimal finger forces.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    grasp_help = f"preset grasp ({', '.join(presets.names())})"
+
+    s = sub.add_parser("solve", help="optimal forces for one wrench")
+    s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
+    s.add_argument("--objective", type=_objective, default="norm", help="norm, minimax or entropy")
+    s.add_argument("--wrench", type=_wrench, required=True, help="external wrench fx,fy,mz (planar)")
+    s.add_argument("--f-ref", type=float, default=1.0, help="entropy reference force")
+    s.add_argument("--json", action="store_true", help="print the solution as JSON")
+    s.set_defaults(func=_cmd_solve)
+
+    s = sub.add_parser("sweep", help="sweep the disturbance direction, write CSV")
+    s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
+    s.add_argument("--objective", type=_objective, default="norm", help="norm, minimax or entropy")
+    s.add_argument("--step-deg", type=float, default=1.0, help="angular step in degrees")
+    s.add_argument("--magnitude", type=float, default=1.0, help="disturbance force magnitude")
+    s.add_argument("--moment", type=float, default=0.0, help="constant disturbance moment")
+    s.add_argument("--out", help="CSV path (default: standard output)")
+    s.add_argument("--arcs", action="store_true", help="also print the motion arcs to standard error")
+    s.set_defaults(func=_cmd_sweep)
+
+    s = sub.add_parser("figures", help="the paper's graphs as PNG")
+    s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
+    s.add_argument("--objective", type=_objective, nargs="+", default=list(OBJECTIVES))
+    s.add_argument("--step-deg", type=float, default=0.5)
+    s.add_argument("--moment", type=float, default=0.0)
+    s.add_argument("--out", required=True, help="output directory")
+    s.set_defaults(func=_cmd_figures)
+
+    s = sub.add_parser("quality", help="classic scalar quality measures")
+    s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
+    s.set_defaults(func=_cmd_quality)
+
+    s = sub.add_parser("bench", help="solver speed against the cvxpy path")
+    s.add_argument("--calls", type=int, default=2000)
+    s.add_argument("--json", help="also write the figures as JSON")
+    s.set_defaults(func=_cmd_bench)
+
+    s = sub.add_parser("demo", help="the main job: graphs, policy evaluation, a rendered episode")
+    s.add_argument("--out", default="demo_out")
+    s.add_argument("--episodes", type=int, default=5)
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

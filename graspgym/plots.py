@@ -1,0 +1,187 @@
+"""The paper's graphs (matplotlib, imported lazily, drawn off-screen).
+
+For a sweep of one criterion: the normal force of every finger, the
+objective value with the force norm, and the normalized friction coefficient
+of every contact against the disturbance direction, with the arcs of equal
+limit pattern shaded and labelled by the impending motion they predict. A
+comparison figure overlays the three criteria; an ``overlay`` (a policy's
+settled forces, for example) is drawn as markers over the optimal curves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .quality import contact_names
+from .sweep import Sweep
+
+__all__ = ["Overlay", "figure_forces", "figure_objective", "figure_friction", "figure_criteria", "save_all"]
+
+_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
+_ARC_COLORS = ["#fde0dd", "#e0ecf4", "#e5f5e0", "#fff7bc", "#efedf5", "#fee6ce", "#deebf7", "#f0f0f0"]
+_CRITERION_STYLE = {"norm": "-", "minimax": "--", "entropy": ":"}
+
+
+@dataclass(frozen=True)
+class Overlay:
+    """Points drawn over a sweep: ``theta_deg`` (M,), ``normal`` (M, n),
+    ``objective`` (M,), ``mu_ratio`` (M, n), and a legend ``label``."""
+
+    theta_deg: np.ndarray
+    normal: np.ndarray
+    objective: np.ndarray
+    mu_ratio: np.ndarray
+    label: str = "policy"
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError as exc:  # pragma: no cover - matplotlib is a dependency
+        raise ImportError("graspgym's plots need matplotlib: pip install matplotlib") from exc
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _theta_axis(ax):
+    ax.set_xlim(0, 360)
+    ax.set_xticks(np.arange(0, 361, 45))
+    ax.set_xlabel("disturbance direction θ [deg]")
+    ax.grid(alpha=0.3)
+
+
+def _shade_arcs(ax, sweep: Sweep, label: bool = True, min_width: float = 12.0):
+    colors = {}
+    for arc in sweep.arcs():
+        key = arc["pattern"]
+        color = colors.setdefault(key, _ARC_COLORS[len(colors) % len(_ARC_COLORS)])
+        for a, b in ((arc["start"], arc["end"]), (arc["start"] + 360, arc["end"] + 360)):
+            lo, hi = max(a, 0.0), min(b, 360.0)
+            if hi > lo:
+                ax.axvspan(lo, hi, color=color, alpha=0.8, lw=0, zorder=0)
+                if label and hi - lo >= min_width:
+                    text = arc["motion"] + "\n" + key.replace("separate", "sep").replace("/", " ")
+                    ax.text((lo + hi) / 2, 0.98, text, transform=ax.get_xaxis_transform(), ha="center",
+                            va="top", fontsize=6.5, rotation=90, color="#333333", zorder=5)
+        ax.axvline(max(arc["start"], 0.0), color="#999999", lw=0.5, zorder=1)
+
+
+def _title(sweep: Sweep, what: str) -> str:
+    return f"{sweep.grasp.name}: {what} — {sweep.criterion} criterion"
+
+
+def figure_forces(sweep: Sweep, overlay: Overlay | None = None):
+    """Optimal normal force of every finger against θ."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    _shade_arcs(ax, sweep, label=False)
+    for i, name in enumerate(contact_names(sweep.grasp.n)):
+        color = _COLORS[i % len(_COLORS)]
+        ax.plot(sweep.theta_deg, sweep.normal[:, i], color=color, lw=1.8, label=f"finger {i + 1} ({name})")
+        if overlay is not None:
+            ax.plot(overlay.theta_deg, overlay.normal[:, i], "o", ms=3.5, mfc="none", color=color,
+                    label=f"{overlay.label}, finger {i + 1}")
+    _theta_axis(ax)
+    ax.set_ylabel("normal force f_n [N per N of disturbance]")
+    ax.set_ylim(bottom=0)
+    ax.set_title(_title(sweep, "optimal normal forces"))
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def figure_objective(sweep: Sweep, overlay: Overlay | None = None):
+    """Objective value and ``||f_n||`` against θ."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    _shade_arcs(ax, sweep, label=False)
+    ax.plot(sweep.theta_deg, sweep.objective, color="#222222", lw=1.8, label=f"objective ({sweep.criterion})")
+    ax.plot(sweep.theta_deg, sweep.norm, color="#1f77b4", lw=1.2, ls="--", label="force norm ||f_n||₂")
+    if overlay is not None:
+        ax.plot(overlay.theta_deg, overlay.objective, "o", ms=3.5, mfc="none", color="#222222",
+                label=f"{overlay.label} objective")
+    _theta_axis(ax)
+    ax.set_ylabel("value [N, or nats for entropy]")
+    ax.set_ylim(bottom=0)
+    ax.set_title(_title(sweep, "objective and force norm"))
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
+    """Normalized friction coefficient of every contact, arcs labelled."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 4.8))
+    _shade_arcs(ax, sweep, label=True)
+    for i, name in enumerate(contact_names(sweep.grasp.n)):
+        color = _COLORS[i % len(_COLORS)]
+        ax.plot(sweep.theta_deg, sweep.mu_ratio[:, i], color=color, lw=1.8, label=f"contact {name}")
+        if overlay is not None:
+            ax.plot(overlay.theta_deg, overlay.mu_ratio[:, i], "o", ms=3.5, mfc="none", color=color,
+                    label=f"{overlay.label}, {name}")
+    ax.axhline(1.0, color="k", lw=0.8, ls=":")
+    _theta_axis(ax)
+    ax.set_ylim(0, 1.9)
+    ax.set_yticks(np.arange(0, 1.01, 0.25))
+    ax.set_ylabel("normalized friction μ_i / μ_s  (gap: f_n = 0)")
+    ax.set_title(_title(sweep, "normalized friction and impending motion"))
+    ax.legend(fontsize=7, ncol=3, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def figure_criteria(sweeps: list[Sweep]):
+    """The criteria side by side: every finger's force, the norm, and the
+    largest friction ratio."""
+    plt = _pyplot()
+    n = sweeps[0].grasp.n
+    fig, axes = plt.subplots(n + 2, 1, figsize=(9, 2.1 * (n + 2)), sharex=True)
+    names = contact_names(n)
+    for s in sweeps:
+        ls = _CRITERION_STYLE.get(s.criterion, "-")
+        for i in range(n):
+            axes[i].plot(s.theta_deg, s.normal[:, i], ls=ls, lw=1.6, label=s.criterion)
+        axes[n].plot(s.theta_deg, s.norm, ls=ls, lw=1.6, label=s.criterion)
+        with np.errstate(all="ignore"):
+            worst = np.nanmax(np.where(np.isnan(s.mu_ratio), -np.inf, s.mu_ratio), axis=1)
+        axes[n + 1].plot(s.theta_deg, np.where(np.isfinite(worst), worst, np.nan), ls=ls, lw=1.6, label=s.criterion)
+    for i in range(n):
+        axes[i].set_ylabel(f"f_n finger {i + 1} ({names[i]}) [N]", fontsize=8)
+    axes[n].set_ylabel("||f_n||₂ [N]", fontsize=8)
+    axes[n + 1].set_ylabel("max μ_i/μ_s", fontsize=8)
+    axes[n + 1].set_ylim(0, 1.05)
+    for ax in axes:
+        _theta_axis(ax)
+        ax.legend(fontsize=7, loc="upper left")
+    for ax in axes[:-1]:
+        ax.set_xlabel("")
+    axes[0].set_title(f"{sweeps[0].grasp.name}: the three criteria compared (unit force disturbance)")
+    fig.tight_layout()
+    return fig
+
+
+def save(fig, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    _pyplot().close(fig)
+    return path
+
+
+def save_all(sweeps: list[Sweep], out_dir, prefix: str = "") -> list[Path]:
+    """Write ``{criterion}_forces/objective/friction.png`` per sweep and
+    ``criteria.png``; return the paths."""
+    out = Path(out_dir)
+    paths = []
+    for s in sweeps:
+        for name, make in (("forces", figure_forces), ("objective", figure_objective), ("friction", figure_friction)):
+            paths.append(save(make(s), out / f"{prefix}{s.criterion}_{name}.png"))
+    if len(sweeps) > 1:
+        paths.append(save(figure_criteria(sweeps), out / f"{prefix}criteria.png"))
+    return paths

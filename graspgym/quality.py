@@ -1,0 +1,205 @@
+"""Quality measures of a grasp and of its optimal forces.
+
+Per contact (PAPER.md sections 1 and 4):
+
+* normalized friction coefficient ``mu_i / mu_s = |f_t| / (mu_s f_n)`` in
+  ``[0, 1]``, NaN where ``f_n = 0`` (separating) or the contact is frictionless;
+* limit state: ``separate`` (``f_n = 0``), ``slip`` (ratio 1), ``stick``;
+* the pattern of states and the impending motion it implies: the rigid
+  twists ``(v, omega)`` that keep every sticking contact fixed and every
+  slipping one on the surface (``n . v_c = 0``); none but zero is ``static``,
+  a single one is a translation or a rotation about a point (named when it is
+  a contact), several are ``free`` (the pattern does not decide).
+
+Scalar measures beside them: the input/output ratio ``f.f / F.F``, the
+minimum singular value and the volume (product of singular values) of ``G``,
+force closure, and the Ferrari-Canny epsilon: the radius of the largest ball
+about the origin inside the convex hull of the primitive wrenches (cone edges
+at unit normal force; exact in the plane, ``edges`` per cone in space).
+"""
+
+from __future__ import annotations
+
+import string
+
+import numpy as np
+
+from .grasp import Grasp, grasp_matrix
+
+__all__ = [
+    "SEPARATION_TOL",
+    "SLIP_TOL",
+    "contact_names",
+    "friction_ratio",
+    "limit_states",
+    "pattern",
+    "impending_motion",
+    "arcs",
+    "input_output_ratio",
+    "min_singular_value",
+    "grasp_volume",
+    "ferrari_canny",
+    "force_closure",
+    "primitive_wrenches",
+]
+
+SEPARATION_TOL = 1e-9
+"""A normal force at or below this fraction of the wrench size counts as zero."""
+SLIP_TOL = 1e-6
+"""A friction ratio within this of 1 counts as slipping."""
+
+
+def contact_names(n: int) -> list[str]:
+    """``A, B, C, ...`` (the paper's names for the contacts)."""
+    return list(string.ascii_uppercase[:n]) if n <= 26 else [f"c{i + 1}" for i in range(n)]
+
+
+def friction_ratio(normal, tangential, mu, scale=1.0) -> np.ndarray:
+    """``|f_t| / (mu f_n)`` over the last axis of ``normal`` (NaN where
+    ``f_n <= SEPARATION_TOL * scale`` or ``mu = 0``)."""
+    normal = np.asarray(normal, float)
+    tangential = np.asarray(tangential, float)
+    t = np.abs(tangential) if tangential.ndim == normal.ndim else np.linalg.norm(tangential, axis=-1)
+    scale = np.asarray(scale, float)
+    sep = normal <= SEPARATION_TOL * (scale[..., None] if scale.ndim else scale)
+    mu = np.asarray(mu, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = t / (mu * normal)
+    return np.where(sep | (mu == 0), np.nan, r)
+
+
+def limit_states(normal, ratio, scale=1.0) -> np.ndarray:
+    """``separate`` / ``slip`` / ``stick`` per contact (same shape as ``normal``)."""
+    normal = np.asarray(normal, float)
+    scale = np.asarray(scale, float)
+    sep = normal <= SEPARATION_TOL * (scale[..., None] if scale.ndim else scale)
+    slip = np.nan_to_num(np.asarray(ratio, float), nan=0.0) >= 1.0 - SLIP_TOL
+    return np.where(sep, "separate", np.where(slip, "slip", "stick"))
+
+
+def pattern(states) -> str:
+    """One row of limit states as ``stick/slip/separate``."""
+    return "/".join(str(s) for s in states)
+
+
+def impending_motion(grasp: Grasp, states) -> str:
+    """Name the motion a pattern of limit states allows (planar grasps; see
+    module docstring). Spatial grasps get ``static`` or ``moving``."""
+    states = list(states)
+    if len(states) != grasp.n:
+        raise ValueError(f"states must have one entry per contact ({grasp.n}), got {len(states)}")
+    if all(s == "stick" for s in states):
+        return "static"
+    if grasp.dim != 2:
+        return "static" if sum(s == "stick" for s in states) >= 3 else "moving"
+    rows = []
+    for c, s in zip(grasp.contacts, states):
+        r = c.position - grasp.center
+        vel = np.array([[1.0, 0.0, -r[1]], [0.0, 1.0, r[0]]])  # v_c = v + omega x r
+        if s == "stick":
+            rows += list(vel)
+        elif s == "slip":
+            rows.append(c.normal @ vel)
+    A = np.array(rows) if rows else np.zeros((0, 3))
+    _, sv, Vt = np.linalg.svd(A) if len(A) else (None, np.zeros(0), np.eye(3))
+    rank = int(np.sum(sv > 1e-9))
+    if rank == 3:
+        return "static"
+    if rank < 2:
+        return "free"
+    vx, vy, om = Vt[-1]
+    if abs(om) < 1e-9:
+        return f"translate along ({vx:+.2f}, {vy:+.2f})".replace("+0.00", "0.00").replace("-0.00", "0.00")
+    centre = grasp.center + np.array([-vy / om, vx / om])
+    for name, c in zip(contact_names(grasp.n), grasp.contacts):
+        if np.linalg.norm(centre - c.position) < 1e-6:
+            return f"rotate about {name}"
+    return f"rotate about ({centre[0]:.2f}, {centre[1]:.2f})"
+
+
+def arcs(theta_deg, patterns) -> list[tuple[float, float, str]]:
+    """Maximal runs of equal pattern along a sweep: ``(start, end, pattern)``
+    in degrees, ends at the midpoint to the next sample; a run crossing 360
+    deg on a full circle is joined with the first one."""
+    theta = np.asarray(theta_deg, float)
+    patterns = list(patterns)
+    if len(theta) != len(patterns):
+        raise ValueError(f"theta_deg and patterns differ in length: {len(theta)} and {len(patterns)}")
+    if not len(theta):
+        return []
+    step = float(np.median(np.diff(theta))) if len(theta) > 1 else 360.0
+    out = []
+    start = 0
+    for i in range(1, len(theta) + 1):
+        if i == len(theta) or patterns[i] != patterns[start]:
+            out.append([theta[start] - step / 2, theta[i - 1] + step / 2, patterns[start]])
+            start = i
+    full = len(theta) > 1 and abs(theta[-1] + step - theta[0] - 360.0) < 1e-6
+    if full and len(out) > 1 and out[0][2] == out[-1][2]:
+        last = out.pop()
+        out[0][0] = last[0] - 360.0
+    return [(float(a), float(b), p) for a, b, p in out]
+
+
+def input_output_ratio(forces, wrench) -> float:
+    """``f.f / F.F``: squared contact forces over the squared disturbance."""
+    f = np.asarray(forces, float).ravel()
+    w = np.asarray(wrench, float).ravel()
+    ww = float(w @ w)
+    if ww == 0.0:
+        raise ValueError("wrench must be non-zero for the input/output ratio")
+    return float(f @ f) / ww
+
+
+def min_singular_value(grasp: Grasp) -> float:
+    """Smallest singular value of ``G``: the weakest direction of the grasp."""
+    return float(np.linalg.svd(grasp_matrix(grasp), compute_uv=False)[-1])
+
+
+def grasp_volume(grasp: Grasp) -> float:
+    """Product of the singular values of ``G`` (volume of the wrench ellipsoid)."""
+    return float(np.prod(np.linalg.svd(grasp_matrix(grasp), compute_uv=False)))
+
+
+def primitive_wrenches(grasp: Grasp, edges: int = 8, torque_scale: float = 1.0) -> np.ndarray:
+    """Wrenches of the friction-cone edges at unit normal force (rows);
+    moments divided by ``torque_scale``."""
+    if edges < 3:
+        raise ValueError(f"edges must be >= 3, got {edges}")
+    if not np.isfinite(torque_scale) or torque_scale <= 0:
+        raise ValueError(f"torque_scale must be a positive number, got {torque_scale!r}")
+    out = []
+    for c in grasp.contacts:
+        r = c.position - grasp.center
+        if c.mu == 0:
+            dirs = [c.normal]
+        elif grasp.dim == 2:
+            dirs = [c.normal + s * c.mu * c.tangents[:, 0] for s in (-1.0, 1.0)]
+        else:
+            ang = 2 * np.pi * np.arange(edges) / edges
+            dirs = [c.normal + c.mu * (np.cos(a) * c.tangents[:, 0] + np.sin(a) * c.tangents[:, 1]) for a in ang]
+        for f in dirs:
+            m = r[0] * f[1] - r[1] * f[0] if grasp.dim == 2 else np.cross(r, f)
+            out.append(np.concatenate([f, np.atleast_1d(m) / torque_scale]))
+    return np.array(out)
+
+
+def ferrari_canny(grasp: Grasp, edges: int = 8, torque_scale: float = 1.0) -> float:
+    """Ferrari-Canny epsilon (L1 version, sum of normal forces <= 1); 0 when the
+    origin is not strictly inside the primitive wrench hull."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    W = primitive_wrenches(grasp, edges, torque_scale)
+    if np.linalg.matrix_rank(W) < W.shape[1]:
+        return 0.0
+    try:
+        hull = ConvexHull(W)
+    except QhullError:
+        return 0.0
+    offsets = hull.equations[:, -1]  # normal . x + offset <= 0 inside, unit normals
+    return float(max(0.0, -offsets.max()))
+
+
+def force_closure(grasp: Grasp, edges: int = 8) -> bool:
+    """True when the contacts can resist every wrench (epsilon > 0)."""
+    return ferrari_canny(grasp, edges) > 1e-12

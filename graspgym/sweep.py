@@ -1,0 +1,146 @@
+"""Sweeps of the optimal forces over the disturbance direction.
+
+A force sweep applies ``w(theta) = (F cos theta, F sin theta, M)`` at the
+centre for theta on a grid over [0, 360) degrees; a moment sweep applies
+``w(theta) = (F cos theta, F sin theta, 0)`` through a point ``r`` off the
+centre, i.e. the moment ``r x F`` varies with the direction. The result holds
+every array the paper's graphs need and writes them as CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .grasp import Grasp
+from .objectives import check_objective
+from .quality import arcs, contact_names, impending_motion
+from .solver import BatchSolution, solve_forces_batch
+
+__all__ = ["Sweep", "sweep", "directions", "csv_header"]
+
+
+def directions(step_deg: float = 1.0) -> np.ndarray:
+    """Grid of angles in degrees, ``0, step, ..., < 360``."""
+    if not np.isfinite(step_deg) or not 0 < step_deg <= 180:
+        raise ValueError(f"step_deg must be in (0, 180], got {step_deg!r}")
+    return np.arange(0.0, 360.0 - 1e-9, step_deg)
+
+
+def csv_header(n: int) -> list[str]:
+    """``theta_deg,fn1..fnN,ft1..ftN,objective,norm,mu_ratio1..N,pattern``."""
+    idx = range(1, n + 1)
+    return (
+        ["theta_deg"] + [f"fn{i}" for i in idx] + [f"ft{i}" for i in idx]
+        + ["objective", "norm"] + [f"mu_ratio{i}" for i in idx] + ["pattern"]
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A sweep of one criterion: ``theta_deg`` (N,) and the batch solution."""
+
+    grasp: Grasp
+    criterion: str
+    theta_deg: np.ndarray
+    solution: BatchSolution = field(repr=False)
+
+    @property
+    def normal(self) -> np.ndarray:
+        return self.solution.normal
+
+    @property
+    def tangential(self) -> np.ndarray:
+        return self.solution.tangential
+
+    @property
+    def objective(self) -> np.ndarray:
+        return self.solution.objective
+
+    @property
+    def norm(self) -> np.ndarray:
+        return self.solution.norm
+
+    @property
+    def mu_ratio(self) -> np.ndarray:
+        return self.solution.mu_ratio
+
+    @property
+    def patterns(self) -> list[str]:
+        return self.solution.patterns
+
+    def arcs(self) -> list[dict]:
+        """Runs of equal limit pattern: ``start``/``end`` (deg), ``pattern``, ``motion``."""
+        out = []
+        for a, b, p in arcs(self.theta_deg, self.patterns):
+            motion = "infeasible" if p == "infeasible" else impending_motion(self.grasp, p.split("/"))
+            out.append({"start": a, "end": b, "pattern": p, "motion": motion})
+        return out
+
+    def describe_arcs(self) -> str:
+        names = contact_names(self.grasp.n)
+        lines = []
+        for arc in self.arcs():
+            states = arc["pattern"].split("/")
+            who = ", ".join(f"{n} {s}" for n, s in zip(names, states)) if arc["pattern"] != "infeasible" else ""
+            lines.append(f"{arc['start']:7.1f} .. {arc['end']:7.1f} deg  {arc['motion']:<22} {who}")
+        return "\n".join(lines)
+
+    def rows(self) -> list[list]:
+        def num(v):
+            return "" if not np.isfinite(v) else f"{v:.10g}"
+
+        if self.grasp.dim != 2:
+            raise ValueError("CSV rows are defined for planar sweeps (one tangential force per contact)")
+        out = []
+        for i, th in enumerate(self.theta_deg):
+            out.append(
+                [f"{th:g}"] + [num(v) for v in self.normal[i]] + [num(v) for v in self.tangential[i]]
+                + [num(self.objective[i]), num(self.norm[i])] + [num(v) for v in self.mu_ratio[i]]
+                + [self.patterns[i]]
+            )
+        return out
+
+    def to_csv(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(csv_header(self.grasp.n))
+            writer.writerows(self.rows())
+        return path
+
+
+def sweep(
+    grasp: Grasp,
+    objective: str = "norm",
+    *,
+    step_deg: float = 1.0,
+    magnitude: float = 1.0,
+    moment: float = 0.0,
+    offset: tuple[float, float] | None = None,
+    f_ref: float = 1.0,
+) -> Sweep:
+    """Solve ``objective`` for every direction (see module docstring).
+
+    ``moment`` adds a constant moment; ``offset`` applies the force at that
+    point (relative to the centre) instead, so the moment varies with theta.
+    """
+    check_objective(objective)
+    if grasp.dim != 2:
+        raise ValueError("sweep() sweeps planar grasps; use sphere_sweep() for spatial ones")
+    if not np.isfinite(magnitude) or magnitude <= 0:
+        raise ValueError(f"magnitude must be a positive number, got {magnitude!r}")
+    theta = directions(step_deg)
+    t = np.radians(theta)
+    F = magnitude * np.column_stack([np.cos(t), np.sin(t)])
+    if offset is not None:
+        r = np.asarray(offset, float)
+        M = r[0] * F[:, 1] - r[1] * F[:, 0]
+    else:
+        M = np.full(len(t), float(moment))
+    W = np.column_stack([F, M])
+    return Sweep(grasp, objective, theta, solve_forces_batch(grasp, W, objective, f_ref=f_ref))

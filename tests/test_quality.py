@@ -1,0 +1,110 @@
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+import graspgym as gg
+from graspgym import presets, quality
+
+
+def antipodal(mu=0.5, half=1.0):
+    return gg.Grasp((gg.Contact((-half, 0.0), (1.0, 0.0), mu), gg.Contact((half, 0.0), (-1.0, 0.0), mu)))
+
+
+def rotation(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def brute_force_epsilon(grasp):
+    """Independent epsilon: enumerate every plane through three primitive
+    wrenches; those with all wrenches on one side are facets of the hull."""
+    W = quality.primitive_wrenches(grasp)
+    best = np.inf
+    for i, j, k in combinations(range(len(W)), 3):
+        normal = np.cross(W[j] - W[i], W[k] - W[i])
+        if np.linalg.norm(normal) < 1e-12:
+            continue
+        normal /= np.linalg.norm(normal)
+        side = (W - W[i]) @ normal
+        if np.all(side <= 1e-12) or np.all(side >= -1e-12):
+            best = min(best, abs(W[i] @ normal))
+    return best
+
+
+def test_friction_ratio_and_states():
+    ratio = quality.friction_ratio([1.0, 0.0, 2.0], [0.5, 0.0, 0.8], [0.5, 0.5, 0.4])
+    np.testing.assert_allclose(ratio[[0, 2]], [1.0, 1.0])
+    assert np.isnan(ratio[1])
+    states = quality.limit_states([1.0, 0.0, 2.0], [0.3, np.nan, 1.0])
+    assert list(states) == ["stick", "separate", "slip"]
+
+
+def test_antipodal_grasp_measures():
+    g = antipodal(mu=0.5)
+    assert quality.force_closure(g)
+    eps = quality.ferrari_canny(g)
+    # the hull is the tetrahedron (1, +-mu, -+mu), (-1, -+mu, -+mu); its faces lie mu / sqrt(mu^2 + 2) away
+    assert eps == pytest.approx(0.5 / np.sqrt(0.5**2 + 2), rel=1e-12)
+    assert brute_force_epsilon(g) == pytest.approx(eps, rel=1e-12)
+    sv = np.linalg.svd(g.grasp_matrix(), compute_uv=False)
+    # G G' = diag(2, 2, 2 half^2): singular values sqrt(2) each for half = 1
+    np.testing.assert_allclose(sv, np.sqrt(2.0), atol=1e-12)
+    assert quality.min_singular_value(g) == pytest.approx(np.sqrt(2.0))
+    assert quality.grasp_volume(g) == pytest.approx(2.0**1.5)
+
+
+def test_frictionless_two_fingers_are_not_force_closure():
+    g = antipodal(mu=0.0)
+    assert not quality.force_closure(g)
+    assert quality.ferrari_canny(g) == 0.0
+    sol = gg.solve_forces(g, (0.0, 1.0, 0.0), "norm")  # nothing resists a force along the jaw
+    assert sol.status == "infeasible"
+
+
+def test_paper_grasp_is_force_closure_and_epsilon_matches_brute_force():
+    g = presets.paper()
+    assert quality.force_closure(g)
+    eps = quality.ferrari_canny(g)
+    assert eps > 0 and brute_force_epsilon(g) == pytest.approx(eps, rel=1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.3, 1.7, -2.2])
+def test_rotated_grasp_has_the_same_measures(angle):
+    g = presets.paper()
+    R = rotation(angle)
+    h = g.transformed(R, (0.4, -0.3))
+    assert quality.ferrari_canny(h) == pytest.approx(quality.ferrari_canny(g), rel=1e-9)
+    assert quality.min_singular_value(h) == pytest.approx(quality.min_singular_value(g), rel=1e-9)
+    assert quality.grasp_volume(h) == pytest.approx(quality.grasp_volume(g), rel=1e-9)
+    for objective in gg.OBJECTIVES:
+        w = np.array([0.6, -0.8, 0.1])
+        a = gg.solve_forces(g, w, objective)
+        b = gg.solve_forces(h, np.r_[R @ w[:2], w[2]], objective)
+        np.testing.assert_allclose(a.normal, b.normal, atol=1e-9)
+        np.testing.assert_allclose(a.mu_ratio, b.mu_ratio, atol=1e-9)
+
+
+def test_input_output_ratio():
+    sol = gg.solve_forces(presets.paper(), (1.0, 0.0, 0.0), "norm")
+    assert quality.input_output_ratio(sol.forces, sol.wrench) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="non-zero"):
+        quality.input_output_ratio(sol.forces, [0, 0, 0])
+
+
+def test_motion_labels_of_the_paper_example():
+    g = presets.paper()
+    assert quality.impending_motion(g, ["stick", "slip", "separate"]) == "rotate about A"
+    assert quality.impending_motion(g, ["slip", "stick", "separate"]) == "rotate about B"
+    assert quality.impending_motion(g, ["stick", "stick", "stick"]) == "static"
+    assert quality.impending_motion(g, ["slip", "slip", "separate"]) == "free"
+    with pytest.raises(ValueError, match="one entry per contact"):
+        quality.impending_motion(g, ["stick"])
+
+
+def test_arcs_join_across_360():
+    theta = np.arange(0, 360, 10.0)
+    pats = ["a" if (t < 50 or t >= 300) else "b" for t in theta]
+    out = quality.arcs(theta, pats)
+    assert [p for *_, p in out] == ["a", "b"]
+    assert out[0][0] == pytest.approx(-65.0) and out[0][1] == pytest.approx(45.0)

@@ -1,0 +1,70 @@
+import csv
+import json
+
+import numpy as np
+import pytest
+
+import graspgym as gg
+from graspgym import presets
+from graspgym.cli import main
+from graspgym.sweep import sweep
+
+
+def test_sweep_matches_single_solves_and_motion_arcs():
+    s = sweep(presets.paper(), "norm", step_deg=5)
+    assert len(s.theta_deg) == 72
+    for i in (0, 18, 45):
+        t = np.radians(s.theta_deg[i])
+        np.testing.assert_allclose(s.normal[i], gg.solve_forces(presets.paper(), (np.cos(t), np.sin(t), 0)).normal,
+                                   atol=1e-12)
+    motions = {a["motion"] for a in s.arcs()}
+    assert "rotate about A" in motions and "rotate about B" in motions
+    # entropy never separates a finger
+    assert all("separate" not in a["pattern"] for a in sweep(presets.paper(), "entropy", step_deg=5).arcs())
+
+
+def test_sweep_cli_writes_the_documented_csv(tmp_path):
+    out = tmp_path / "sweep.csv"
+    assert main(["sweep", "--grasp", "paper", "--objective", "norm", "--step-deg", "1", "--out", str(out)]) == 0
+    rows = list(csv.reader(out.open()))
+    assert rows[0] == ("theta_deg,fn1,fn2,fn3,ft1,ft2,ft3,objective,norm,mu_ratio1,mu_ratio2,mu_ratio3,"
+                       "pattern").split(",")
+    assert len(rows) == 361
+    row0 = dict(zip(rows[0], rows[1]))
+    assert float(row0["fn2"]) == pytest.approx(1.0) and row0["mu_ratio1"] == "" and row0["mu_ratio3"] == ""
+    assert row0["pattern"] == "separate/stick/separate"
+
+
+def test_solve_cli_json(capsys):
+    assert main(["solve", "--grasp", "paper", "--objective", "entropy", "--wrench", "0,1,0", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(data["normal"], [1, 1, 1], atol=1e-12)
+    assert data["status"] == "optimal"
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["solve", "--grasp", "cube", "--wrench", "0,1,0"], "choose from paper"),
+        (["solve", "--objective", "l1", "--wrench", "0,1,0"], "choose from norm, minimax, entropy"),
+        (["solve", "--wrench", "0,a,1"], "malformed wrench"),
+        (["solve", "--wrench", "1,0"], "shape (3,)"),
+        (["sweep", "--objective", "max"], "choose from norm, minimax, entropy"),
+    ],
+)
+def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        rc = main(argv)
+        raise SystemExit(rc)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
+
+
+def test_figures_cli_writes_pngs(tmp_path):
+    assert main(["figures", "--grasp", "paper", "--out", str(tmp_path), "--step-deg", "2"]) == 0
+    names = {p.name for p in tmp_path.glob("*.png")}
+    for o in gg.OBJECTIVES:
+        assert {f"{o}_forces.png", f"{o}_objective.png", f"{o}_friction.png"} <= names
+    assert "criteria.png" in names
+    assert (tmp_path / "norm_forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
