@@ -1,7 +1,12 @@
 """graspgym: grasp-quality measures of the paper *Graphical Representation of
-Robot Grasping Quality Measures*, and a Gymnasium environment built on them."""
+Robot Grasping Quality Measures*, and a Gymnasium environment built on them.
+
+Importing the package registers the environments (:data:`ENV_IDS`) with
+Gymnasium; the statics modules themselves never import it.
+"""
 
 from . import presets
+from .envs import ENV_IDS, register_envs
 from .grasp import Contact, Grasp, grasp_matrix
 from .objectives import OBJECTIVES, criterion_value
 from .solver import BatchSolution, ForceSolution, ForceSolver, solve_forces, solve_forces_batch, solver_for
@@ -21,4 +26,7 @@ __all__ = [
     "solve_forces_batch",
     "solver_for",
     "presets",
+    "ENV_IDS",
 ]
+
+register_envs()

@@ -87,9 +87,14 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
         ref = cvxpy_path(grasp, objective)
         ref(unit_forces(1)[0])  # compile
         theirs = _per_call(ref, unit_forces(reference_calls))
-        results[objective] = {"us_per_call": ours * 1e6, "cvxpy_us_per_call": theirs * 1e6,
-                              "speedup": theirs / ours, "first_call_ms": first * 1e3}
-        print(f"{objective:<10}{ours * 1e6:>15.1f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x{first * 1e3:>17.1f}")
+        results[objective] = {
+            "us_per_call": ours * 1e6,
+            "cvxpy_us_per_call": theirs * 1e6,
+            "speedup": theirs / ours,
+            "first_call_ms": first * 1e3,
+        }
+        row = f"{objective:<10}{ours * 1e6:>15.1f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x"
+        print(f"{row}{first * 1e3:>17.1f}")
     theta = np.radians(np.arange(3600) / 10.0)
     W = np.column_stack([np.cos(theta), np.sin(theta), np.zeros_like(theta)])
     solvers = {o: ForceSolver(grasp, o) for o in OBJECTIVES}
@@ -102,7 +107,9 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
         s.solve_batch(W)
     warm = time.perf_counter() - t0
     results["sweep_3600_all_criteria_s"] = {"cold": cold, "warm": warm}
-    print(f"3600-direction sweep, all three criteria: {warm:.3f} s (first time, learning regions: {cold:.3f} s)")
+    print(
+        f"3600-direction sweep, all three criteria: {warm:.3f} s (first time, learning regions: {cold:.3f} s)"
+    )
     if json_out:
         with open(json_out, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -69,11 +69,14 @@ def _cmd_solve(args) -> int:
 
     print(f"grasp {args.grasp.name}, criterion {sol.criterion}, wrench {sol.wrench.tolist()}: {sol.status}")
     if sol.found:
-        for name, fn, ft, r, s in zip(contact_names(args.grasp.n), sol.normal, sol.tangential, sol.mu_ratio,
-                                      sol.states):
+        for name, fn, ft, r, s in zip(
+            contact_names(args.grasp.n), sol.normal, sol.tangential, sol.mu_ratio, sol.states
+        ):
             ratio = "   -  " if np.isnan(r) else f"{r:6.4f}"
-            print(f"  contact {name}: f_n = {fn:8.5f}  f_t = {float(np.linalg.norm(ft)):8.5f}  "
-                  f"mu/mu_s = {ratio}  {s}")
+            print(
+                f"  contact {name}: f_n = {fn:8.5f}  f_t = {float(np.linalg.norm(ft)):8.5f}  "
+                f"mu/mu_s = {ratio}  {s}"
+            )
         print(f"  objective = {sol.objective:.6g}  ||f_n|| = {sol.norm:.6g}  residual = {sol.residual:.1e}")
     return 0
 
@@ -81,7 +84,9 @@ def _cmd_solve(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import sweep
 
-    s = sweep(args.grasp, args.objective, step_deg=args.step_deg, magnitude=args.magnitude, moment=args.moment)
+    s = sweep(
+        args.grasp, args.objective, step_deg=args.step_deg, magnitude=args.magnitude, moment=args.moment
+    )
     if args.out:
         s.to_csv(args.out)
         print(f"wrote {len(s.theta_deg)} directions to {args.out}")

@@ -182,8 +182,20 @@ class EntropyActiveSet:
                 continue
             rows = np.flatnonzero(guess == g)
             out = np.empty((len(rows), self.program.nx))
-            codes = entropy_face_batch(face.a, face.B, face.Bpinv, face.Q, face.X, face.Ci, face.W,
-                                       np.ascontiguousarray(P[rows]), self.f_ref, _EPS, _TOL, out)
+            codes = entropy_face_batch(
+                face.a,
+                face.B,
+                face.Bpinv,
+                face.Q,
+                face.X,
+                face.Ci,
+                face.W,
+                np.ascontiguousarray(P[rows]),
+                self.f_ref,
+                _EPS,
+                _TOL,
+                out,
+            )
             good = codes == 0
             X[rows[good]] = out[good]
             ok[rows[good]] = True

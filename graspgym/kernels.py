@@ -289,5 +289,7 @@ def entropy_face_batch(A, B, Bpinv, Q, X, Ci, W, P, f_ref, eps_list, tol, X_out)
     violated = np.zeros(Ci.shape[0], dtype=np.bool_)
     negative = np.zeros(W.shape[0], dtype=np.bool_)
     for k in range(P.shape[0]):
-        codes[k] = entropy_face(A, B, Bpinv, Q, X, Ci, W, P[k], f_ref, eps_list, tol, X_out[k], violated, negative)
+        codes[k] = entropy_face(
+            A, B, Bpinv, Q, X, Ci, W, P[k], f_ref, eps_list, tol, X_out[k], violated, negative
+        )
     return codes

@@ -66,8 +66,18 @@ def _shade_arcs(ax, sweep: Sweep, label: bool = True, min_width: float = 12.0):
                 ax.axvspan(lo, hi, color=color, alpha=0.8, lw=0, zorder=0)
                 if label and hi - lo >= min_width:
                     text = arc["motion"] + "\n" + key.replace("separate", "sep").replace("/", " ")
-                    ax.text((lo + hi) / 2, 0.98, text, transform=ax.get_xaxis_transform(), ha="center",
-                            va="top", fontsize=6.5, rotation=90, color="#333333", zorder=5)
+                    ax.text(
+                        (lo + hi) / 2,
+                        0.98,
+                        text,
+                        transform=ax.get_xaxis_transform(),
+                        ha="center",
+                        va="top",
+                        fontsize=6.5,
+                        rotation=90,
+                        color="#333333",
+                        zorder=5,
+                    )
         ax.axvline(max(arc["start"], 0.0), color="#999999", lw=0.5, zorder=1)
 
 
@@ -84,8 +94,15 @@ def figure_forces(sweep: Sweep, overlay: Overlay | None = None):
         color = _COLORS[i % len(_COLORS)]
         ax.plot(sweep.theta_deg, sweep.normal[:, i], color=color, lw=1.8, label=f"finger {i + 1} ({name})")
         if overlay is not None:
-            ax.plot(overlay.theta_deg, overlay.normal[:, i], "o", ms=3.5, mfc="none", color=color,
-                    label=f"{overlay.label}, finger {i + 1}")
+            ax.plot(
+                overlay.theta_deg,
+                overlay.normal[:, i],
+                "o",
+                ms=3.5,
+                mfc="none",
+                color=color,
+                label=f"{overlay.label}, finger {i + 1}",
+            )
     _theta_axis(ax)
     ax.set_ylabel("normal force f_n [N per N of disturbance]")
     ax.set_ylim(bottom=0)
@@ -103,8 +120,15 @@ def figure_objective(sweep: Sweep, overlay: Overlay | None = None):
     ax.plot(sweep.theta_deg, sweep.objective, color="#222222", lw=1.8, label=f"objective ({sweep.criterion})")
     ax.plot(sweep.theta_deg, sweep.norm, color="#1f77b4", lw=1.2, ls="--", label="force norm ||f_n||₂")
     if overlay is not None:
-        ax.plot(overlay.theta_deg, overlay.objective, "o", ms=3.5, mfc="none", color="#222222",
-                label=f"{overlay.label} objective")
+        ax.plot(
+            overlay.theta_deg,
+            overlay.objective,
+            "o",
+            ms=3.5,
+            mfc="none",
+            color="#222222",
+            label=f"{overlay.label} objective",
+        )
     _theta_axis(ax)
     ax.set_ylabel("value [N, or nats for entropy]")
     ax.set_ylim(bottom=0)
@@ -123,8 +147,15 @@ def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
         color = _COLORS[i % len(_COLORS)]
         ax.plot(sweep.theta_deg, sweep.mu_ratio[:, i], color=color, lw=1.8, label=f"contact {name}")
         if overlay is not None:
-            ax.plot(overlay.theta_deg, overlay.mu_ratio[:, i], "o", ms=3.5, mfc="none", color=color,
-                    label=f"{overlay.label}, {name}")
+            ax.plot(
+                overlay.theta_deg,
+                overlay.mu_ratio[:, i],
+                "o",
+                ms=3.5,
+                mfc="none",
+                color=color,
+                label=f"{overlay.label}, {name}",
+            )
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     _theta_axis(ax)
     ax.set_ylim(0, 1.9)
@@ -150,7 +181,9 @@ def figure_criteria(sweeps: list[Sweep]):
         axes[n].plot(s.theta_deg, s.norm, ls=ls, lw=1.6, label=s.criterion)
         with np.errstate(all="ignore"):
             worst = np.nanmax(np.where(np.isnan(s.mu_ratio), -np.inf, s.mu_ratio), axis=1)
-        axes[n + 1].plot(s.theta_deg, np.where(np.isfinite(worst), worst, np.nan), ls=ls, lw=1.6, label=s.criterion)
+        axes[n + 1].plot(
+            s.theta_deg, np.where(np.isfinite(worst), worst, np.nan), ls=ls, lw=1.6, label=s.criterion
+        )
     for i in range(n):
         axes[i].set_ylabel(f"f_n finger {i + 1} ({names[i]}) [N]", fontsize=8)
     axes[n].set_ylabel("||f_n||₂ [N]", fontsize=8)
@@ -180,7 +213,11 @@ def save_all(sweeps: list[Sweep], out_dir, prefix: str = "") -> list[Path]:
     out = Path(out_dir)
     paths = []
     for s in sweeps:
-        for name, make in (("forces", figure_forces), ("objective", figure_objective), ("friction", figure_friction)):
+        for name, make in (
+            ("forces", figure_forces),
+            ("objective", figure_objective),
+            ("friction", figure_friction),
+        ):
             paths.append(save(make(s), out / f"{prefix}{s.criterion}_{name}.png"))
     if len(sweeps) > 1:
         paths.append(save(figure_criteria(sweeps), out / f"{prefix}criteria.png"))

@@ -177,7 +177,9 @@ def primitive_wrenches(grasp: Grasp, edges: int = 8, torque_scale: float = 1.0) 
             dirs = [c.normal + s * c.mu * c.tangents[:, 0] for s in (-1.0, 1.0)]
         else:
             ang = 2 * np.pi * np.arange(edges) / edges
-            dirs = [c.normal + c.mu * (np.cos(a) * c.tangents[:, 0] + np.sin(a) * c.tangents[:, 1]) for a in ang]
+            dirs = [
+                c.normal + c.mu * (np.cos(a) * c.tangents[:, 0] + np.sin(a) * c.tangents[:, 1]) for a in ang
+            ]
         for f in dirs:
             m = r[0] * f[1] - r[1] * f[0] if grasp.dim == 2 else np.cross(r, f)
             out.append(np.concatenate([f, np.atleast_1d(m) / torque_scale]))

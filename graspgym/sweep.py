@@ -34,8 +34,12 @@ def csv_header(n: int) -> list[str]:
     """``theta_deg,fn1..fnN,ft1..ftN,objective,norm,mu_ratio1..N,pattern``."""
     idx = range(1, n + 1)
     return (
-        ["theta_deg"] + [f"fn{i}" for i in idx] + [f"ft{i}" for i in idx]
-        + ["objective", "norm"] + [f"mu_ratio{i}" for i in idx] + ["pattern"]
+        ["theta_deg"]
+        + [f"fn{i}" for i in idx]
+        + [f"ft{i}" for i in idx]
+        + ["objective", "norm"]
+        + [f"mu_ratio{i}" for i in idx]
+        + ["pattern"]
     )
 
 
@@ -85,7 +89,9 @@ class Sweep:
         lines = []
         for arc in self.arcs():
             states = arc["pattern"].split("/")
-            who = ", ".join(f"{n} {s}" for n, s in zip(names, states)) if arc["pattern"] != "infeasible" else ""
+            who = (
+                ", ".join(f"{n} {s}" for n, s in zip(names, states)) if arc["pattern"] != "infeasible" else ""
+            )
             lines.append(f"{arc['start']:7.1f} .. {arc['end']:7.1f} deg  {arc['motion']:<22} {who}")
         return "\n".join(lines)
 
@@ -98,8 +104,11 @@ class Sweep:
         out = []
         for i, th in enumerate(self.theta_deg):
             out.append(
-                [f"{th:g}"] + [num(v) for v in self.normal[i]] + [num(v) for v in self.tangential[i]]
-                + [num(self.objective[i]), num(self.norm[i])] + [num(v) for v in self.mu_ratio[i]]
+                [f"{th:g}"]
+                + [num(v) for v in self.normal[i]]
+                + [num(v) for v in self.tangential[i]]
+                + [num(self.objective[i]), num(self.norm[i])]
+                + [num(v) for v in self.mu_ratio[i]]
                 + [self.patterns[i]]
             )
         return out

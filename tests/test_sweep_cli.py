@@ -15,8 +15,9 @@ def test_sweep_matches_single_solves_and_motion_arcs():
     assert len(s.theta_deg) == 72
     for i in (0, 18, 45):
         t = np.radians(s.theta_deg[i])
-        np.testing.assert_allclose(s.normal[i], gg.solve_forces(presets.paper(), (np.cos(t), np.sin(t), 0)).normal,
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            s.normal[i], gg.solve_forces(presets.paper(), (np.cos(t), np.sin(t), 0)).normal, atol=1e-12
+        )
     motions = {a["motion"] for a in s.arcs()}
     assert "rotate about A" in motions and "rotate about B" in motions
     # entropy never separates a finger
@@ -25,10 +26,13 @@ def test_sweep_matches_single_solves_and_motion_arcs():
 
 def test_sweep_cli_writes_the_documented_csv(tmp_path):
     out = tmp_path / "sweep.csv"
-    assert main(["sweep", "--grasp", "paper", "--objective", "norm", "--step-deg", "1", "--out", str(out)]) == 0
+    assert (
+        main(["sweep", "--grasp", "paper", "--objective", "norm", "--step-deg", "1", "--out", str(out)]) == 0
+    )
     rows = list(csv.reader(out.open()))
-    assert rows[0] == ("theta_deg,fn1,fn2,fn3,ft1,ft2,ft3,objective,norm,mu_ratio1,mu_ratio2,mu_ratio3,"
-                       "pattern").split(",")
+    assert rows[0] == (
+        "theta_deg,fn1,fn2,fn3,ft1,ft2,ft3,objective,norm,mu_ratio1,mu_ratio2,mu_ratio3,pattern"
+    ).split(",")
     assert len(rows) == 361
     row0 = dict(zip(rows[0], rows[1]))
     assert float(row0["fn2"]) == pytest.approx(1.0) and row0["mu_ratio1"] == "" and row0["mu_ratio3"] == ""

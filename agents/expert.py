@@ -1,0 +1,141 @@
+"""The optimal-force expert and the baseline controllers.
+
+The expert reads the disturbance ``w`` (the wrist sensor), the pose error
+``e`` and the velocity ``v`` from the observation, adds a PD corrective
+wrench that pulls drift back, and commands the optimal normal forces of the
+env's criterion at the design friction ``mu * safety`` (the friction safety
+margin)::
+
+    f = argmin J(f_n)  s.t.  G f = -(w - w_pd),  |f_t| <= safety mu f_n,
+    w_pd = -(K_p e + K_d v)
+
+Every controller here speaks stable-baselines3's
+``predict(observation, state=None, episode_start=None, deterministic=True)``
+and accepts one observation or a batch, so the same evaluation code runs
+experts, baselines and learned policies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from graspgym.envs.three_finger import SPIN_SCALE, VEL_SCALE
+from graspgym.solver import ForceSolver
+
+__all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
+
+
+class _Policy:
+    def __init__(self, env):
+        self.env = env.unwrapped
+        self.action_space = self.env.action_space
+        self.observation_space = self.env.observation_space
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:  # one observation -> one action
+        raise NotImplementedError
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float64)
+        if obs.shape == self.observation_space.shape:
+            return self._act(obs), state
+        if obs.ndim == 2 and obs.shape[1:] == self.observation_space.shape:
+            return np.stack([self._act(o) for o in obs]), state
+        raise ValueError(
+            f"observation must have shape {self.observation_space.shape} or (N, ...), got {obs.shape}"
+        )
+
+
+class OptimalForceExpert(_Policy):
+    """Solver forces for the sensed wrench plus PD correction (module docstring).
+
+    ``natural_frequency`` [rad/s] and ``damping_ratio`` set the PD gains from
+    the object's mass and inertia; ``safety`` defaults to the env's.
+    """
+
+    def __init__(
+        self, env, natural_frequency: float = 15.0, damping_ratio: float = 1.0, safety: float | None = None
+    ):
+        super().__init__(env)
+        u = self.env
+        world = u.world
+        safety = u.safety if safety is None else float(safety)
+        if not 0 < safety <= 1:
+            raise ValueError(f"safety must be in (0, 1], got {safety!r}")
+        self.solver = ForceSolver(world.grasp.with_mu(u.mu * safety), u.objective)
+        inertia = world.mass * (world.width**2 + world.height**2) / 12.0
+        w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
+        self.kp = np.array([world.mass * w2, world.mass * w2, inertia * w2])
+        self.kd = np.array([world.mass * zw, world.mass * zw, inertia * zw])
+        self._obs_to_wrench = u._wrench_scale
+        self._obs_to_pose = np.array([u.pos_tol, u.pos_tol, u.ang_tol])
+        self._obs_to_vel = np.array([VEL_SCALE, VEL_SCALE, SPIN_SCALE])
+
+    def forces(self, obs: np.ndarray) -> np.ndarray:
+        """Commanded normal forces [N] for one observation."""
+        w = obs[:3] * self._obs_to_wrench
+        e = obs[3:6] * self._obs_to_pose
+        v = obs[6:9] * self._obs_to_vel
+        w_pd = -(self.kp * e + self.kd * v)
+        sol = self.solver.solve(w - w_pd)
+        if not sol.found:
+            return np.full(3, self.env.max_force)
+        return np.clip(sol.normal, 0.0, self.env.max_force)
+
+    def _act(self, obs):
+        u = self.env
+        f = self.forces(obs)
+        if u.action_mode == "absolute":
+            return u.force_to_action(f)
+        base = self.solver.solve(obs[:3] * self._obs_to_wrench)  # the env's residual base, recomputed
+        base_f = np.clip(base.normal, 0.0, u.max_force) if base.found else np.zeros(3)
+        return np.clip((f - base_f) / (u.residual_scale * u.max_force), -1, 1).astype(np.float32)
+
+
+class RandomPolicy(_Policy):
+    """Uniform random actions from a seeded generator."""
+
+    def __init__(self, env, seed: int = 0):
+        super().__init__(env)
+        self.rng = np.random.default_rng(seed)
+
+    def _act(self, obs):
+        return self.rng.uniform(-1.0, 1.0, self.action_space.shape).astype(np.float32)
+
+
+class ConstantSqueeze(_Policy):
+    """The smallest constant forces that hold the worst disturbance of the
+    configured range: for every direction on a 1-degree grid at the largest
+    magnitude, the solver's forces; the element-wise maximum over all of them
+    (the naive controller a user would otherwise write)."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        u = self.env
+        d = u.disturbance
+        t = np.radians(np.arange(0.0, 360.0, 1.0))
+        W = d.max_magnitude * np.column_stack([np.cos(t), np.sin(t), np.zeros_like(t)])
+        if d.torque:
+            W = np.concatenate([W + [0, 0, s * d.torque] for s in (-1, 1)])
+        sweep = ForceSolver(u.world.grasp.with_mu(u.mu * u.safety), "minimax").solve_batch(W)
+        self.squeeze = np.clip(
+            np.nanmax(np.where(sweep.found[:, None], sweep.normal, np.nan), axis=0), 0.0, u.max_force
+        )
+
+    def _act(self, obs):
+        u = self.env
+        if u.action_mode == "absolute":
+            return u.force_to_action(self.squeeze)
+        raise ValueError(
+            "ConstantSqueeze needs action_mode='absolute' (a residual action depends on the state)"
+        )
+
+
+def make_baseline(name: str, env, seed: int = 0) -> _Policy:
+    """``expert``, ``random`` or ``squeeze``."""
+    if name == "expert":
+        return OptimalForceExpert(env)
+    if name == "random":
+        return RandomPolicy(env, seed)
+    if name == "squeeze":
+        return ConstantSqueeze(env)
+    raise ValueError(f"unknown baseline {name!r}; choose from expert, random, squeeze")

@@ -1,0 +1,136 @@
+"""Seeded disturbance processes: the external wrench ``(fx, fy, mz)`` on the
+held object at every control step, drawn from the environment's generator.
+
+* ``constant``: direction ``theta ~ U[0, 2 pi)``, magnitude ``F ~ U[lo, hi]``,
+  moment ``M ~ U[-m, m]``, held for the episode;
+* ``piecewise``: like ``constant``, redrawn with probability ``switch_prob``
+  at every step;
+* ``random_walk``: ``theta`` and ``F`` (and ``M``) diffuse, ``F`` reflected
+  into ``[lo, hi]``;
+* ``impulse``: a constant wrench plus, with probability ``impulse_prob`` per
+  step, a kick of up to ``impulse_scale * hi`` in a random direction lasting
+  ``impulse_steps`` steps.
+
+``reset(rng, theta=..., magnitude=..., torque=...)`` fixes the first draw
+(the environment's ``reset(options={"disturbance": {...}})`` passes them).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["PROCESSES", "Disturbance", "make_disturbance"]
+
+PROCESSES: tuple[str, ...] = ("constant", "piecewise", "random_walk", "impulse")
+
+
+class Disturbance:
+    """One disturbance process (see module docstring)."""
+
+    def __init__(
+        self,
+        process: str = "piecewise",
+        magnitude: tuple[float, float] = (0.5, 2.0),
+        torque: float = 0.0,
+        switch_prob: float = 0.02,
+        walk_angle: float = 0.05,
+        walk_magnitude: float = 0.05,
+        impulse_prob: float = 0.02,
+        impulse_scale: float = 1.0,
+        impulse_steps: int = 2,
+    ):
+        if process not in PROCESSES:
+            raise ValueError(f"unknown disturbance process {process!r}; choose from {', '.join(PROCESSES)}")
+        lo, hi = (float(v) for v in magnitude)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi and hi > 0):
+            raise ValueError(
+                f"magnitude must be a range (lo, hi) with 0 <= lo <= hi, hi > 0, got {magnitude!r}"
+            )
+        torque = float(torque)
+        if not math.isfinite(torque) or torque < 0:
+            raise ValueError(f"torque must be a finite number >= 0 (the moment bound), got {torque!r}")
+        for name, p in (("switch_prob", switch_prob), ("impulse_prob", impulse_prob)):
+            if not 0 <= p <= 1:
+                raise ValueError(f"{name} must be in [0, 1], got {p!r}")
+        self.process, self.lo, self.hi, self.torque = process, lo, hi, torque
+        self.switch_prob, self.walk_angle, self.walk_magnitude = switch_prob, walk_angle, walk_magnitude
+        self.impulse_prob, self.impulse_scale, self.impulse_steps = (
+            impulse_prob,
+            impulse_scale,
+            int(impulse_steps),
+        )
+        self.theta = self.magnitude = self.moment = 0.0
+        self._kick = np.zeros(3)
+        self._kick_left = 0
+
+    @property
+    def max_magnitude(self) -> float:
+        """Largest force the process can apply [N] (impulses included)."""
+        return self.hi * (1.0 + (self.impulse_scale if self.process == "impulse" else 0.0))
+
+    def _draw(self, rng: np.random.Generator) -> None:
+        self.theta = float(rng.uniform(0.0, 2 * math.pi))
+        self.magnitude = float(rng.uniform(self.lo, self.hi))
+        self.moment = float(rng.uniform(-self.torque, self.torque)) if self.torque else 0.0
+
+    def reset(self, rng: np.random.Generator, theta=None, magnitude=None, torque=None) -> np.ndarray:
+        """Start an episode; returns the first wrench."""
+        self._draw(rng)
+        if theta is not None:
+            self.theta = float(theta)
+        if magnitude is not None:
+            self.magnitude = float(magnitude)
+        if torque is not None:
+            self.moment = float(torque)
+        for name, v in (("theta", self.theta), ("magnitude", self.magnitude), ("torque", self.moment)):
+            if not math.isfinite(v):
+                raise ValueError(f"disturbance {name} must be finite, got {v!r}")
+        self._kick_left = 0
+        return self.wrench()
+
+    def wrench(self) -> np.ndarray:
+        w = np.array(
+            [self.magnitude * math.cos(self.theta), self.magnitude * math.sin(self.theta), self.moment]
+        )
+        return w + self._kick if self._kick_left > 0 else w
+
+    def step(self, rng: np.random.Generator) -> np.ndarray:
+        """Advance one control step; returns the new wrench."""
+        if self.process == "piecewise":
+            if rng.random() < self.switch_prob:
+                self._draw(rng)
+        elif self.process == "random_walk":
+            da, dm, dt = rng.standard_normal(3)
+            self.theta = (self.theta + self.walk_angle * da) % (2 * math.pi)
+            span = self.hi - self.lo
+            m = self.magnitude + self.walk_magnitude * span * dm
+            if span > 0:  # reflect into [lo, hi]
+                m = self.lo + abs((m - self.lo + span) % (2 * span) - span)
+            self.magnitude = m
+            if self.torque:
+                self.moment = float(
+                    np.clip(self.moment + self.walk_magnitude * self.torque * dt, -self.torque, self.torque)
+                )
+        elif self.process == "impulse":
+            if self._kick_left > 0:
+                self._kick_left -= 1
+            elif rng.random() < self.impulse_prob:
+                a = rng.uniform(0.0, 2 * math.pi)
+                k = rng.uniform(0.0, self.impulse_scale * self.hi)
+                self._kick = np.array([k * math.cos(a), k * math.sin(a), 0.0])
+                self._kick_left = self.impulse_steps
+        return self.wrench()
+
+
+def make_disturbance(spec) -> Disturbance:
+    """A :class:`Disturbance` from a process name, a dict of its arguments,
+    or an existing instance."""
+    if isinstance(spec, Disturbance):
+        return spec
+    if isinstance(spec, str):
+        return Disturbance(spec)
+    if isinstance(spec, dict):
+        return Disturbance(**spec)
+    raise ValueError(f"disturbance must be a process name, a dict or a Disturbance, got {spec!r}")

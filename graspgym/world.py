@@ -1,0 +1,229 @@
+"""The pymunk world: a rectangle held by three force-controlled fingers.
+
+Units are SI (m, kg, s, N). The object is a ``width`` x ``height`` box of
+``mass`` with its centre of mass at the origin. Each finger is a small disc
+on a groove joint along its contact normal, with infinite moment of inertia:
+it slides freely along the normal and is rigid tangentially and in rotation.
+At every physics substep finger ``i`` is pushed into the object by its
+commanded normal force ``f_i n_i`` (a very soft spring anchored far behind
+the finger and tensioned for the finger's nominal position, so the force is
+applied inside pymunk's step; it deviates by ``SPRING_STIFFNESS`` times the
+finger's travel from there, below 1e-4 N for a travel of 1 cm), and the
+disturbance wrench ``(fx, fy, mz)`` acts at the object's centre of mass.
+Contact friction is Coulomb friction with coefficient ``mu`` (pymunk multiplies the shapes'
+coefficients; the fingers carry 1).
+
+The layout is the paper's: fingers at the middles of the left (A), right (B)
+and top (C) sides. :attr:`GraspWorld.grasp` is the same geometry as a
+:class:`graspgym.Grasp` in the object frame, so the force solver works on
+exactly what is simulated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+from pymunk._chipmunk import lib as _cp  # direct calls in the substep loop (no Python bookkeeping needed)
+
+from .grasp import Contact, Grasp
+
+__all__ = ["GraspWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS"]
+
+DEFAULT_DT = 1.0 / 200.0  # physics substep [s]
+DEFAULT_SUBSTEPS = 4  # substeps per control step: 50 Hz control
+FINGER_RADIUS = 0.004  # finger tip disc [m]
+FINGER_MASS = 0.02  # [kg]
+FINGER_TRAVEL = 0.03  # groove half-length along the normal [m]
+SPRING_STIFFNESS = 0.01  # [N/m] of the force-applying springs
+SPRING_ANCHOR = 0.5  # distance of the spring anchor behind the finger [m]
+MAX_SPEED = 5.0  # [m/s] beyond this the physics is deemed to have blown up
+MAX_SPIN = 200.0  # [rad/s]
+
+
+def _check_positive(name, value):
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return value
+
+
+class GraspWorld:
+    """The simulated grasp (see module docstring)."""
+
+    def __init__(
+        self,
+        width: float = 0.08,
+        height: float = 0.08,
+        mass: float = 0.5,
+        mu: float = 0.4,
+        gravity: float = 0.0,
+        dt: float = DEFAULT_DT,
+        substeps: int = DEFAULT_SUBSTEPS,
+        iterations: int = 20,
+    ):
+        self.width = _check_positive("width", width)
+        self.height = _check_positive("height", height)
+        self.mass = _check_positive("mass", mass)
+        self.mu = float(mu)
+        if not math.isfinite(self.mu) or self.mu < 0:
+            raise ValueError(f"mu must be a finite number >= 0, got {mu!r}")
+        self.gravity = float(gravity)
+        self.dt = _check_positive("dt", dt)
+        if int(substeps) < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps!r}")
+        self.substeps = int(substeps)
+        self.iterations = int(iterations)
+        hw, hh = self.width / 2, self.height / 2
+        self.contact_points = np.array([[-hw, 0.0], [hw, 0.0], [0.0, hh]])
+        self.normals = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, -1.0]])
+        self.tangents = np.column_stack([-self.normals[:, 1], self.normals[:, 0]])
+        self.grasp = Grasp(
+            tuple(Contact(p, n, self.mu) for p, n in zip(self.contact_points, self.normals)), name="world"
+        )
+        self._build()
+        self.reset()
+
+    @property
+    def control_dt(self) -> float:
+        """Duration of one control step [s]."""
+        return self.dt * self.substeps
+
+    def _build(self) -> None:
+        """Create the bodies and shapes once; :meth:`reset` (re)adds them."""
+        space = pymunk.Space()
+        space.iterations = self.iterations
+        space.gravity = (0.0, -self.gravity)
+        space.collision_slop = 1e-5
+        space.collision_persistence = 3
+        body = pymunk.Body(self.mass, pymunk.moment_for_box(self.mass, (self.width, self.height)))
+        box = pymunk.Poly.create_box(body, (self.width, self.height))
+        box.friction = self.mu
+        box.elasticity = 0.0
+        fingers, discs = [], []
+        for _ in range(3):
+            f = pymunk.Body(FINGER_MASS, float("inf"))
+            disc = pymunk.Circle(f, FINGER_RADIUS)
+            disc.friction = 1.0
+            disc.elasticity = 0.0
+            fingers.append(f)
+            discs.append(disc)
+        space.add(body, *fingers)
+        self.space, self.body, self._box = space, body, box
+        self.fingers, self._finger_shapes = fingers, discs
+        self._shapes = [box, *discs]
+        self._constraints: list = []
+        self._springs: list = []
+        self._normals = [tuple(n) for n in self.normals.tolist()]
+        self._centres = [tuple(c - n * FINGER_RADIUS) for c, n in zip(self.contact_points, self.normals)]
+
+    def reset(self) -> None:
+        """Put the object and fingers back at rest in their initial pose.
+
+        Shapes and constraints are removed and re-added in a fixed order (new
+        constraints, so no warm-start impulse survives; no arbiter survives
+        its shapes), and one empty step in between clears the bodies' bias
+        velocities, so a reset world steps bitwise like a new one."""
+        space = self.space
+        if self._constraints:
+            space.remove(*self._shapes, *self._constraints)
+        for b in (self.body, *self.fingers):
+            b.velocity, b.angular_velocity, b.force, b.torque = (0.0, 0.0), 0.0, (0.0, 0.0), 0.0
+        space.step(self.dt)  # nothing to collide or constrain: clears pymunk's bias velocities
+        body = self.body
+        body.position, body.angle = (0.0, 0.0), 0.0
+        body.velocity, body.angular_velocity = (0.0, 0.0), 0.0
+        body.force, body.torque = (0.0, 0.0), 0.0
+        constraints, springs = [], []
+        static = space.static_body
+        for f, centre, (nx, ny) in zip(self.fingers, self._centres, self._normals):
+            cx, cy = centre
+            f.position, f.velocity, f.force = centre, (0.0, 0.0), (0.0, 0.0)
+            groove = pymunk.GrooveJoint(
+                static,
+                f,
+                (cx - nx * FINGER_TRAVEL, cy - ny * FINGER_TRAVEL),
+                (cx + nx * FINGER_TRAVEL, cy + ny * FINGER_TRAVEL),
+                (0, 0),
+            )
+            spring = pymunk.DampedSpring(
+                static,
+                f,
+                (cx - nx * SPRING_ANCHOR, cy - ny * SPRING_ANCHOR),
+                (0, 0),
+                SPRING_ANCHOR,
+                SPRING_STIFFNESS,
+                0.0,
+            )
+            constraints += [groove, spring]
+            springs.append(spring)
+        space.add(*self._shapes, *constraints)
+        self._constraints, self._springs = constraints, springs
+        self.contact_normal = np.zeros(3)
+        self.contact_tangent = np.zeros(3)
+        self.pose_error = np.zeros(3)
+        self.velocity = np.zeros(3)
+        self.blew_up = False
+        self.time = 0.0
+
+    # -- stepping ------------------------------------------------------------------
+    def step(self, normal_forces: np.ndarray, wrench: np.ndarray) -> None:
+        """Advance one control step with the fingers pushing ``normal_forces``
+        [N] and the disturbance ``wrench`` ``(fx, fy, mz)`` [N, N, N m]."""
+        if self.blew_up:
+            return
+        fx, fy, mz = (float(v) for v in wrench)
+        for spring, f in zip(self._springs, normal_forces):
+            spring.rest_length = SPRING_ANCHOR + float(f) / SPRING_STIFFNESS
+        body, space, dt = self.body, self.space, self.dt
+        force = (fx, fy)
+        body.force, body.torque = force, mz
+        space.step(dt)  # the first substep through pymunk keeps its bookkeeping
+        handle, space_handle = body._body, space._space
+        for _ in range(self.substeps - 1):
+            _cp.cpBodySetForce(handle, force)
+            _cp.cpBodySetTorque(handle, mz)
+            _cp.cpSpaceStep(space_handle, dt)
+        self.time += self.control_dt
+        self._measure()
+        (x, y), angle = body.position, body.angle
+        (vx, vy), spin = body.velocity, body.angular_velocity
+        self.pose_error = np.array([x, y, angle])
+        self.velocity = np.array([vx, vy, spin])
+        finite = all(math.isfinite(v) for v in (x, y, angle, vx, vy, spin))
+        if not finite or math.hypot(vx, vy) > MAX_SPEED or abs(spin) > MAX_SPIN:
+            self.blew_up = True
+
+    def _measure(self) -> None:
+        """Contact forces on the object from its arbiters in the last substep,
+        in each contact's frame (``f_n`` along the inward normal). Iterating
+        from the object, the arbiter normal points from the object to the
+        finger, which identifies the finger (A: -x, B: +x, C: +y)."""
+        fn = [0.0, 0.0, 0.0]
+        ft = [0.0, 0.0, 0.0]
+        angle = self.body.angle
+        c, s = math.cos(angle), math.sin(angle)
+        inv_dt = 1.0 / self.dt
+        normals = self._normals
+
+        def collect(arbiter):
+            mx, my = arbiter.normal
+            ox, oy = c * mx + s * my, -s * mx + c * my  # object frame
+            i = (0 if ox < 0 else 1) if abs(ox) > abs(oy) else 2
+            jx, jy = arbiter.total_impulse
+            fx, fy = inv_dt * (c * jx + s * jy), inv_dt * (-s * jx + c * jy)
+            nx, ny = normals[i]
+            fn[i] += fx * nx + fy * ny
+            ft[i] += -fx * ny + fy * nx
+
+        self.body.each_arbiter(collect)
+        self.contact_normal = np.array(fn)
+        self.contact_tangent = np.array(ft)
+
+    # -- state ---------------------------------------------------------------------------
+    # pose_error: (dx, dy, dphi) of the object from its initial pose [m, m, rad]
+    # velocity:   (vx, vy, omega) [m/s, m/s, rad/s]; both updated by step()
+
+    def finger_positions(self) -> np.ndarray:
+        return np.array([tuple(f.position) for f in self.fingers])

@@ -1,0 +1,217 @@
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import graspgym
+from agents.expert import OptimalForceExpert
+from graspgym.disturbances import PROCESSES
+from graspgym.world import GraspWorld
+
+ENV_ID = "graspgym/ThreeFinger-v0"
+
+
+def rollout(env, seed, steps=60, policy=None, options=None):
+    obs, info = env.reset(seed=seed, options=options)
+    rng = np.random.default_rng(123)
+    out = [obs]
+    rewards, infos = [], [info]
+    for _ in range(steps):
+        a = (
+            policy.predict(obs)[0]
+            if policy
+            else rng.uniform(-0.2, 0.2, 3).astype(np.float32)
+            + env.unwrapped.force_to_action(info["optimal_normal_forces"])
+        )
+        obs, r, term, trunc, info = env.step(a)
+        out.append(obs)
+        rewards.append(r)
+        infos.append(info)
+        if term or trunc:
+            break
+    return np.array(out), np.array(rewards), infos
+
+
+def test_registered_and_listed():
+    assert ENV_ID in graspgym.ENV_IDS and ENV_ID in gym.registry
+    env = gym.make("graspgym:graspgym/ThreeFinger-v0")
+    assert env.spec.max_episode_steps == 200
+
+
+def test_gymnasium_and_sb3_checkers_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(gym.make(ENV_ID).unwrapped)
+        sb3_check_env(gym.make(ENV_ID).unwrapped, warn=True)
+        check_env(gym.make(ENV_ID, render_mode="rgb_array").unwrapped)
+    assert not [str(w.message) for w in caught]
+
+
+def test_same_seed_same_rollout_bitwise_and_different_seeds_differ():
+    a = gym.make(ENV_ID, objective="entropy")
+    b = gym.make(ENV_ID, objective="entropy")
+    rollout(b, 9)  # b has a history; it must not matter
+    oa, ra, ia = rollout(a, 3)
+    ob, rb, ib = rollout(b, 3)
+    np.testing.assert_array_equal(oa, ob)
+    np.testing.assert_array_equal(ra, rb)
+    for x, y in zip(ia, ib):
+        for k in ("optimal_normal_forces", "mu_ratio", "pose_error", "normal_forces"):
+            np.testing.assert_array_equal(x[k], y[k])
+        assert (
+            x["pattern"] == y["pattern"]
+            and x["objective_ratio"] == y["objective_ratio"]
+            or (np.isnan(x["objective_ratio"]) and np.isnan(y["objective_ratio"]))
+        )
+    oc, _, _ = rollout(a, 4)
+    assert not np.array_equal(oa[:10], oc[:10])
+
+
+@pytest.mark.parametrize(
+    "bad", [np.array([np.nan, 0, 0]), np.array([np.inf, 0, 0]), np.zeros(2), np.zeros((1, 3))]
+)
+def test_bad_actions_raise_and_leave_the_state_alone(bad):
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    before = env.unwrapped.world.pose_error.copy(), env.unwrapped._steps
+    with pytest.raises(ValueError, match="action"):
+        env.step(bad)
+    assert np.array_equal(env.unwrapped.world.pose_error, before[0]) and env.unwrapped._steps == before[1]
+
+
+def test_out_of_range_actions_are_clipped():
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=0)
+    np.testing.assert_allclose(env.action_to_force([5.0, -5.0, 0.0]), [env.max_force, 0.0, env.max_force / 2])
+    f = np.array([1.0, 2.5, 0.3])
+    np.testing.assert_allclose(env.action_to_force(env.force_to_action(f)), f, atol=1e-6)
+    res = gym.make(ENV_ID, action_mode="residual").unwrapped
+    res.reset(seed=0)
+    np.testing.assert_allclose(res.action_to_force(np.zeros(3)), res._base)
+    np.testing.assert_allclose(
+        res.action_to_force(res.force_to_action(res._base + 0.2)), res._base + 0.2, atol=1e-6
+    )
+
+
+def test_reset_option_fixes_the_disturbance():
+    env = gym.make(ENV_ID)
+    _, info = env.reset(
+        seed=0, options={"disturbance": {"process": "constant", "theta": 1.2, "magnitude": 1.5}}
+    )
+    np.testing.assert_allclose(info["disturbance"], [1.5 * np.cos(1.2), 1.5 * np.sin(1.2), 0.0])
+    for _ in range(5):
+        _, _, _, _, info = env.step(env.action_space.sample())
+    np.testing.assert_allclose(info["disturbance"][:2], [1.5 * np.cos(1.2), 1.5 * np.sin(1.2)])
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"gravity": 1})
+    with pytest.raises(ValueError, match="unknown disturbance process"):
+        env.reset(options={"disturbance": {"process": "storm"}})
+
+
+def test_bad_constructor_arguments():
+    with pytest.raises(ValueError, match="objective"):
+        gym.make(ENV_ID, objective="l3")
+    with pytest.raises(ValueError, match="action_mode"):
+        gym.make(ENV_ID, action_mode="delta")
+    with pytest.raises(ValueError, match="max_force"):
+        gym.make(ENV_ID, max_force=-1.0)
+    with pytest.raises(ValueError, match="unknown reward weight"):
+        gym.make(ENV_ID, reward_weights={"speed": 1.0})
+
+
+@pytest.mark.parametrize("process", PROCESSES)
+@pytest.mark.parametrize("objective", graspgym.OBJECTIVES)
+def test_optimal_force_controller_holds_every_episode(process, objective):
+    env = gym.make(ENV_ID, disturbance=process, objective=objective)
+    expert = OptimalForceExpert(env)
+    for seed in range(8):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(200):
+            obs, _, term, trunc, info = env.step(expert.predict(obs)[0])
+            assert not term, (seed, info["pose_error"])
+            if trunc:
+                break
+        assert trunc and info["is_success"] if "is_success" in info else trunc
+
+
+@pytest.mark.parametrize("deg", np.arange(0.0, 360.0, 15.0))
+def test_statics_fidelity_hold_below_and_slip_above_the_friction_cone(deg):
+    """Forces designed for mu_design; the world has mu_world < mu_design. Where
+    the statics' friction ratio at mu_world is below 0.9 the object holds;
+    where it is above 1.15 (excess >= 5% of the load) it slips."""
+    from graspgym import solve_forces
+    from graspgym.quality import friction_ratio
+
+    mu_world, load = 0.3, 2.0
+    world = GraspWorld(mu=mu_world)
+    t = np.radians(deg)
+    w = load * np.array([np.cos(t), np.sin(t), 0.0])
+    for mu_design in (0.25, 0.45):
+        sol = solve_forces(world.grasp.with_mu(mu_design), w, "norm")
+        ratio = np.nanmax(friction_ratio(sol.normal, sol.tangential, mu_world))
+        excess = np.max(np.abs(sol.tangential) - mu_world * sol.normal)
+        world.reset()
+        for _ in range(50):  # one second
+            world.step(sol.normal, w)
+        drift = np.hypot(*world.pose_error[:2])
+        if ratio < 0.9:
+            assert drift < 0.002, (mu_design, ratio, drift)
+        elif ratio > 1.15 and excess > 0.05 * load:
+            assert drift > 0.01, (mu_design, ratio, drift)
+
+
+def test_measured_contact_forces_match_the_statics():
+    from graspgym import solve_forces
+
+    world = GraspWorld(mu=0.4)
+    w = np.array([0.8, -1.1, 0.0])
+    sol = solve_forces(world.grasp.with_mu(0.3), w, "entropy")
+    for _ in range(20):
+        world.step(sol.normal, w)
+    np.testing.assert_allclose(world.contact_normal, sol.normal, atol=2e-3)
+    np.testing.assert_allclose(world.contact_tangent, sol.tangential, atol=2e-2)
+
+
+def test_rendering_returns_an_image_and_costs_nothing_otherwise(monkeypatch):
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 480, 3) and frame.dtype == np.uint8 and frame.std() > 0
+    from graspgym.envs import rendering
+
+    quiet = gym.make(ENV_ID)
+    monkeypatch.setattr(rendering.Renderer, "draw", lambda *a: (_ for _ in ()).throw(AssertionError))
+    quiet.reset(seed=0)
+    quiet.step(quiet.action_space.sample())
+
+
+def test_vector_envs_wrappers_and_pickling():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    for mode in ("sync", "async"):
+        venv = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode=mode)
+        obs, _ = venv.reset(seed=0)
+        assert obs.shape == (2, 18)
+        obs, r, term, trunc, info = venv.step(venv.action_space.sample())
+        assert r.shape == (2,)
+        venv.close()
+    # forkserver workers start a fresh interpreter: the "module:" prefix imports graspgym there
+    sub = make_vec_env("graspgym:" + ENV_ID, n_envs=2, vec_env_cls=SubprocVecEnv, seed=0)
+    assert sub.reset().shape == (2, 18)
+    sub.step(np.zeros((2, 3), np.float32))
+    sub.close()
+    env = gym.wrappers.RecordEpisodeStatistics(gym.make(ENV_ID))
+    env.reset(seed=0)
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        if term or trunc:
+            assert "episode" in info
+            break
+    clone = pickle.loads(pickle.dumps(gym.make(ENV_ID)))
+    assert clone.reset(seed=0)[0].shape == (18,)
