@@ -61,7 +61,7 @@ class OptimalForceExpert(_Policy):
         safety = u.safety if safety is None else float(safety)
         if not 0 < safety <= 1:
             raise ValueError(f"safety must be in (0, 1], got {safety!r}")
-        self.solver = ForceSolver(world.grasp.with_mu(u.mu * safety), u.objective)
+        self.solver = ForceSolver(world.grasp.with_mu(u.design_mu * safety), u.objective)
         inertia = world.mass * (world.width**2 + world.height**2) / 12.0
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
         self.kp = np.array([world.mass * w2, world.mass * w2, inertia * w2])
@@ -103,31 +103,55 @@ class RandomPolicy(_Policy):
 
 
 class ConstantSqueeze(_Policy):
-    """The smallest constant forces that hold the worst disturbance of the
-    configured range: for every direction on a 1-degree grid at the largest
-    magnitude, the solver's forces; the element-wise maximum over all of them
-    (the naive controller a user would otherwise write)."""
+    """The smallest constant forces that hold every disturbance of the
+    configured range (the naive controller a user would otherwise write):
+    the robust LP
+
+        minimize sum(f_n)  s.t. for every w on a 2-degree grid at the largest
+        magnitude (and +-torque): exists f_t(w) with G_n f_n + G_t f_t(w) = -w,
+        |f_t(w)| <= mu f_n,   0 <= f_n <= max_force
+
+    at the design friction. When no such forces exist below ``max_force``
+    (``holds_all`` is False) it squeezes with the largest forces allowed.
+    """
 
     def __init__(self, env):
         super().__init__(env)
+        from scipy.optimize import linprog
+        from scipy.sparse import lil_matrix
+
         u = self.env
         d = u.disturbance
-        t = np.radians(np.arange(0.0, 360.0, 1.0))
+        t = np.radians(np.arange(0.0, 360.0, 2.0))
         W = d.max_magnitude * np.column_stack([np.cos(t), np.sin(t), np.zeros_like(t)])
         if d.torque:
             W = np.concatenate([W + [0, 0, s * d.torque] for s in (-1, 1)])
-        sweep = ForceSolver(u.world.grasp.with_mu(u.mu * u.safety), "minimax").solve_batch(W)
-        self.squeeze = np.clip(
-            np.nanmax(np.where(sweep.found[:, None], sweep.normal, np.nan), axis=0), 0.0, u.max_force
-        )
+        G_n, G_t = u.design_grasp.normal_tangent_matrices()
+        n, K, mu = G_n.shape[1], len(W), u.design_grasp.mu
+        nv = n + K * n
+        A_eq, b_eq = lil_matrix((3 * K, nv)), np.zeros(3 * K)
+        A_ub, b_ub = lil_matrix((2 * n * K, nv)), np.zeros(2 * n * K)
+        for k, w in enumerate(W):
+            cols = n + k * n + np.arange(n)
+            A_eq[3 * k : 3 * k + 3, :n] = G_n
+            A_eq[3 * k : 3 * k + 3, cols] = G_t
+            b_eq[3 * k : 3 * k + 3] = -w
+            for i in range(n):
+                for s, row in ((1.0, 2 * (k * n + i)), (-1.0, 2 * (k * n + i) + 1)):
+                    A_ub[row, cols[i]] = s
+                    A_ub[row, i] = -mu[i]
+        c = np.zeros(nv)
+        c[:n] = 1.0
+        bounds = [(0.0, u.max_force)] * n + [(None, None)] * (K * n)
+        res = linprog(c, A_ub=A_ub.tocsr(), b_ub=b_ub, A_eq=A_eq.tocsr(), b_eq=b_eq, bounds=bounds, method="highs")
+        self.holds_all = bool(res.status == 0)
+        self.squeeze = res.x[:n] if self.holds_all else np.full(n, u.max_force)
 
     def _act(self, obs):
         u = self.env
         if u.action_mode == "absolute":
             return u.force_to_action(self.squeeze)
-        raise ValueError(
-            "ConstantSqueeze needs action_mode='absolute' (a residual action depends on the state)"
-        )
+        raise ValueError("ConstantSqueeze needs action_mode='absolute' (a residual action depends on the state)")
 
 
 def make_baseline(name: str, env, seed: int = 0) -> _Policy:

@@ -6,7 +6,7 @@ held at the middles of its left (A), right (B) and top (C) sides, no gravity
 by default; a disturbance wrench (:mod:`graspgym.disturbances`) acts at the
 centre of mass. The agent commands the three normal forces; friction does the
 rest. The optimal-force solver gives the reference forces ``f*`` for the
-current disturbance at the design friction ``mu * safety``.
+current disturbance at the design friction ``design_mu * safety``.
 
 Action: ``Box(-1, 1, (3,), float32)``. ``absolute`` mode: ``f = (a + 1) / 2 *
 max_force``. ``residual`` mode: ``f = f*(w_measured) + a * residual_scale *
@@ -52,9 +52,11 @@ info: ``optimal_normal_forces``, ``normal_forces`` (commanded), ``objective``,
 (measured limit states), ``disturbance``, ``blew_up``,
 ``reward_terms``; ``is_success`` on the last step of an episode.
 
-Arguments: ``objective``, ``mu`` (world friction), ``safety`` (design friction
-factor), ``disturbance`` (process name, dict or Disturbance), ``max_force``,
-``obs_noise``, ``reward_weights``, ``shaping``, ``gamma``, ``action_mode``,
+Arguments: ``objective``, ``mu`` (world friction), ``design_mu`` (the friction
+the solver assumes, default ``mu``), ``safety`` (design friction factor: the
+solver uses ``design_mu * safety``), ``disturbance`` (process name, dict or
+Disturbance), ``max_force``, ``obs_noise``, ``sensor_delay`` (steps by which
+the wrench reading lags), ``reward_weights``, ``shaping``, ``gamma``, ``action_mode``,
 ``residual_scale``, ``pos_tol``, ``ang_tol``, ``width``, ``height``, ``mass``,
 ``gravity``, ``render_mode`` (``rgb_array`` or ``human``).
 """
@@ -104,10 +106,12 @@ class ThreeFingerEnv(gym.Env):
         self,
         objective: str = "norm",
         mu: float = 0.4,
+        design_mu: float | None = None,
         safety: float = 0.8,
         disturbance="piecewise",
         max_force: float = 6.0,
         obs_noise: float = 0.0,
+        sensor_delay: int = 0,
         reward_weights: dict | None = None,
         shaping: bool = True,
         gamma: float = 0.99,
@@ -140,6 +144,9 @@ class ThreeFingerEnv(gym.Env):
             raise ValueError(f"safety must be in (0, 1], got {safety!r}")
         if not math.isfinite(obs_noise) or obs_noise < 0:
             raise ValueError(f"obs_noise must be a finite number >= 0, got {obs_noise!r}")
+        if int(sensor_delay) != sensor_delay or sensor_delay < 0:
+            raise ValueError(f"sensor_delay must be a whole number of steps >= 0, got {sensor_delay!r}")
+        self.sensor_delay = int(sensor_delay)
         weights = dict(DEFAULT_REWARD_WEIGHTS)
         for k, v in (reward_weights or {}).items():
             if k not in weights:
@@ -152,7 +159,10 @@ class ThreeFingerEnv(gym.Env):
         self.pos_tol, self.ang_tol = float(pos_tol), float(ang_tol)
         self.render_mode = render_mode
         self.world = GraspWorld(width=width, height=height, mass=mass, mu=mu, gravity=gravity)
-        self.design_grasp = self.world.grasp.with_mu(self.mu * self.safety)
+        self.design_mu = self.mu if design_mu is None else float(design_mu)
+        if not math.isfinite(self.design_mu) or self.design_mu < 0:
+            raise ValueError(f"design_mu must be a finite number >= 0, got {design_mu!r}")
+        self.design_grasp = self.world.grasp.with_mu(self.design_mu * self.safety)
         self.disturbance: Disturbance = make_disturbance(disturbance)
         f_max = self.disturbance.max_magnitude
         self._wrench_scale = np.array([f_max, f_max, f_max * self.world.width / 2])
@@ -230,7 +240,7 @@ class ThreeFingerEnv(gym.Env):
                 )
         self._episode_disturbance = process
         self._wrench = process.reset(self.np_random, **overrides)
-        self._sense()
+        self._sense(first=True)
         self._optimal = self._solve(self._wrench)
         self._base = self._reference(self._measured)
         self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(3)
@@ -269,13 +279,20 @@ class ThreeFingerEnv(gym.Env):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         return a
 
-    def _sense(self) -> None:
-        """The wrench as the wrist sensor reports it."""
+    def _sense(self, first: bool = False) -> None:
+        """The wrench as the wrist sensor reports it: ``sensor_delay`` steps
+        old, with Gaussian noise."""
+        wrench = self._wrench
+        if self.sensor_delay:
+            if first:
+                self._history = [wrench] * self.sensor_delay
+            self._history.append(wrench)
+            wrench = self._history.pop(0)
         if self.obs_noise:
             noise = self.np_random.normal(0.0, self.obs_noise, 3) * self._wrench_scale
-            self._measured = self._wrench + noise
+            self._measured = wrench + noise
         else:
-            self._measured = self._wrench
+            self._measured = wrench
 
     def _solve(self, wrench):
         return self._solver.solve(wrench)

@@ -1,0 +1,149 @@
+"""Evaluate policies by the paper's measures: ``python -m agents.evaluate``.
+
+    python -m agents.evaluate --policy expert --policy experiments/policies/norm.zip \
+        --objective norm --episodes 100 --seed 0 --json results.json
+
+Per policy, over ``episodes`` seeded episodes (seeds ``seed, seed+1, ...``):
+
+* ``success_rate``: fraction of episodes in which the object is held to the end;
+* ``mean_objective_ratio``: the criterion's value for the commanded forces
+  over the optimum for the same disturbance, averaged over steps;
+* ``mean_mu_ratio`` / ``max_mu_ratio``: measured normalized friction
+  ``|f_t| / (mu f_n)`` over loaded contacts and steps;
+* ``mean_pose_error``: mean ``|(dx, dy)|`` [m]; ``mean_force_norm``: mean
+  ``||f_cmd||`` [N]; ``mean_return``, ``mean_length``; ``episodes``;
+* ``step_time_us``: the policy's mean inference time per step.
+
+The same seed gives the same numbers. With one ``--policy`` the JSON's top
+level holds these keys; with several, one entry per policy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import graspgym  # noqa: F401 - registers the environments
+from graspgym.objectives import OBJECTIVES
+
+from .policies import BASELINES, load_policy, policy_env_kwargs
+
+__all__ = ["evaluate", "evaluate_specs", "markdown_table", "main", "METRICS"]
+
+ENV_ID = "graspgym/ThreeFinger-v0"
+METRICS = ("success_rate", "mean_objective_ratio", "mean_mu_ratio", "max_mu_ratio", "mean_pose_error",
+           "mean_force_norm", "mean_return", "mean_length", "episodes", "step_time_us")
+
+
+def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = False) -> dict:
+    """Run ``episodes`` episodes of ``policy`` (anything with SB3's
+    ``predict``) deterministically; return the metrics of the module docstring."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    successes, returns, lengths = [], [], []
+    ratios, mus, poses, forces = [], [], [], []
+    infer = 0.0
+    steps = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, desc="episodes", leave=False)
+    for ep in range(episodes):
+        obs, info = env.reset(seed=seed + ep)
+        total, held = 0.0, True
+        while True:
+            t0 = time.perf_counter()
+            action, _ = policy.predict(obs, deterministic=True)
+            infer += time.perf_counter() - t0
+            obs, reward, term, trunc, info = env.step(action)
+            steps += 1
+            total += float(reward)
+            ratios.append(info["objective_ratio"])
+            mus.append(info["mu_ratio"])
+            poses.append(float(np.hypot(*info["pose_error"][:2])))
+            forces.append(float(np.linalg.norm(info["normal_forces"])))
+            if term or trunc:
+                held = not term
+                break
+        successes.append(held)
+        returns.append(total)
+        lengths.append(env.unwrapped._steps)
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
+    mus = np.array(mus, dtype=float)
+    finite = np.isfinite(mus)
+    return {
+        "success_rate": float(np.mean(successes)),
+        "mean_objective_ratio": float(np.nanmean(ratios)),
+        "mean_mu_ratio": float(mus[finite].mean()) if finite.any() else float("nan"),
+        "max_mu_ratio": float(mus[finite].max()) if finite.any() else float("nan"),
+        "mean_pose_error": float(np.mean(poses)),
+        "mean_force_norm": float(np.mean(forces)),
+        "mean_return": float(np.mean(returns)),
+        "mean_length": float(np.mean(lengths)),
+        "episodes": int(episodes),
+        "step_time_us": 1e6 * infer / max(steps, 1),
+    }
+
+
+def evaluate_specs(specs, objective="norm", episodes=20, seed=0, env_kwargs=None, progress=False) -> dict:
+    """Evaluate every policy in ``specs`` (names or model paths) on fresh envs."""
+    out = {}
+    for spec in specs:
+        kwargs = {"objective": objective, **(env_kwargs or {}), **policy_env_kwargs(spec)}
+        env = gym.make(ENV_ID, **kwargs)
+        policy = load_policy(spec, env, seed)
+        out[spec] = evaluate(policy, env, episodes, seed, progress)
+        env.close()
+    return out
+
+
+def markdown_table(results: dict) -> str:
+    """The policies side by side."""
+    cols = ["success_rate", "mean_objective_ratio", "mean_mu_ratio", "max_mu_ratio", "mean_pose_error",
+            "mean_force_norm", "step_time_us"]
+    head = "| policy | success | objective ratio | mean mu/mu_s | max mu/mu_s | pose error [mm] | force norm [N] " \
+           "| inference [us] |"
+    lines = [head, "|" + "---|" * (len(cols) + 1)]
+    for name, r in results.items():
+        vals = [f"{r['success_rate']:.3f}", f"{r['mean_objective_ratio']:.3f}", f"{r['mean_mu_ratio']:.3f}",
+                f"{r['max_mu_ratio']:.3f}", f"{1000 * r['mean_pose_error']:.2f}", f"{r['mean_force_norm']:.2f}",
+                f"{r['step_time_us']:.0f}"]
+        lines.append(f"| {name} | " + " | ".join(vals) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
+    p.add_argument("--policy", action="append", required=True,
+                   help=f"{', '.join(BASELINES)} or a saved model path (repeatable)")
+    p.add_argument("--objective", choices=OBJECTIVES, default="norm")
+    p.add_argument("--episodes", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--disturbance", default=None, help="disturbance process (default: the env's)")
+    p.add_argument("--json", help="write the metrics as JSON")
+    args = p.parse_args(argv)
+    env_kwargs = {"disturbance": args.disturbance} if args.disturbance else {}
+    try:
+        results = evaluate_specs(args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True)
+    except ValueError as exc:
+        print(f"agents.evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    print(markdown_table(results))
+    if args.json:
+        payload = results[args.policy[0]] if len(args.policy) == 1 else results
+        with open(args.json, "w") as fh:
+            json.dump(payload, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
