@@ -36,8 +36,18 @@ from .policies import BASELINES, load_policy, policy_env_kwargs
 __all__ = ["evaluate", "evaluate_specs", "markdown_table", "main", "METRICS"]
 
 ENV_ID = "graspgym/ThreeFinger-v0"
-METRICS = ("success_rate", "mean_objective_ratio", "mean_mu_ratio", "max_mu_ratio", "mean_pose_error",
-           "mean_force_norm", "mean_return", "mean_length", "episodes", "step_time_us")
+METRICS = (
+    "success_rate",
+    "mean_objective_ratio",
+    "mean_mu_ratio",
+    "max_mu_ratio",
+    "mean_pose_error",
+    "mean_force_norm",
+    "mean_return",
+    "mean_length",
+    "episodes",
+    "step_time_us",
+)
 
 
 def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = False) -> dict:
@@ -106,25 +116,35 @@ def evaluate_specs(specs, objective="norm", episodes=20, seed=0, env_kwargs=None
     return out
 
 
+_TABLE = (  # (metric, column header, format)
+    ("success_rate", "success", "{:.3f}"),
+    ("mean_objective_ratio", "objective ratio", "{:.3f}"),
+    ("mean_mu_ratio", "mean mu/mu_s", "{:.3f}"),
+    ("max_mu_ratio", "max mu/mu_s", "{:.3f}"),
+    ("mean_pose_error", "pose error [mm]", "{:.2f}"),
+    ("mean_force_norm", "force norm [N]", "{:.2f}"),
+    ("step_time_us", "inference [us]", "{:.0f}"),
+)
+
+
 def markdown_table(results: dict) -> str:
     """The policies side by side."""
-    cols = ["success_rate", "mean_objective_ratio", "mean_mu_ratio", "max_mu_ratio", "mean_pose_error",
-            "mean_force_norm", "step_time_us"]
-    head = "| policy | success | objective ratio | mean mu/mu_s | max mu/mu_s | pose error [mm] | force norm [N] " \
-           "| inference [us] |"
-    lines = [head, "|" + "---|" * (len(cols) + 1)]
+    lines = ["| policy | " + " | ".join(h for _, h, _ in _TABLE) + " |", "|---" * (len(_TABLE) + 1) + "|"]
     for name, r in results.items():
-        vals = [f"{r['success_rate']:.3f}", f"{r['mean_objective_ratio']:.3f}", f"{r['mean_mu_ratio']:.3f}",
-                f"{r['max_mu_ratio']:.3f}", f"{1000 * r['mean_pose_error']:.2f}", f"{r['mean_force_norm']:.2f}",
-                f"{r['step_time_us']:.0f}"]
-        lines.append(f"| {name} | " + " | ".join(vals) + " |")
+        scale = {"mean_pose_error": 1000.0}
+        cells = [fmt.format(r[k] * scale.get(k, 1.0)) for k, _, fmt in _TABLE]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
-    p.add_argument("--policy", action="append", required=True,
-                   help=f"{', '.join(BASELINES)} or a saved model path (repeatable)")
+    p.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        help=f"{', '.join(BASELINES)} or a saved model path (repeatable)",
+    )
     p.add_argument("--objective", choices=OBJECTIVES, default="norm")
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
@@ -133,7 +153,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     env_kwargs = {"disturbance": args.disturbance} if args.disturbance else {}
     try:
-        results = evaluate_specs(args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True)
+        results = evaluate_specs(
+            args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True
+        )
     except ValueError as exc:
         print(f"agents.evaluate: error: {exc}", file=sys.stderr)
         return 2

@@ -143,7 +143,9 @@ class ConstantSqueeze(_Policy):
         c = np.zeros(nv)
         c[:n] = 1.0
         bounds = [(0.0, u.max_force)] * n + [(None, None)] * (K * n)
-        res = linprog(c, A_ub=A_ub.tocsr(), b_ub=b_ub, A_eq=A_eq.tocsr(), b_eq=b_eq, bounds=bounds, method="highs")
+        res = linprog(
+            c, A_ub=A_ub.tocsr(), b_ub=b_ub, A_eq=A_eq.tocsr(), b_eq=b_eq, bounds=bounds, method="highs"
+        )
         self.holds_all = bool(res.status == 0)
         self.squeeze = res.x[:n] if self.holds_all else np.full(n, u.max_force)
 
@@ -151,7 +153,9 @@ class ConstantSqueeze(_Policy):
         u = self.env
         if u.action_mode == "absolute":
             return u.force_to_action(self.squeeze)
-        raise ValueError("ConstantSqueeze needs action_mode='absolute' (a residual action depends on the state)")
+        raise ValueError(
+            "ConstantSqueeze needs action_mode='absolute' (a residual action depends on the state)"
+        )
 
 
 def make_baseline(name: str, env, seed: int = 0) -> _Policy:

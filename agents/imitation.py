@@ -86,24 +86,22 @@ def fit(model, obs, actions, returns, cfg: BCConfig, seed: int = 0, progress=Non
     params = list(policy.actor.parameters()) if hasattr(policy, "actor") else list(policy.parameters())
     optimizer = th.optim.Adam(params, lr=cfg.learning_rate)
     gen = th.Generator().manual_seed(seed)
-    O = th.as_tensor(obs, device=policy.device)
+    X = th.as_tensor(obs, device=policy.device)
     A = th.as_tensor(actions, device=policy.device)
     R = th.as_tensor(returns, device=policy.device)
-    n = len(O)
-    loss_value = float("nan")
+    n = len(X)
     for _ in range(cfg.epochs):
         perm = th.randperm(n, generator=gen)
         for start in range(0, n, cfg.batch_size):
             idx = perm[start : start + cfg.batch_size]
-            pred = _deterministic(policy, O[idx])
+            pred = _deterministic(policy, X[idx])
             loss = th.mean((pred - A[idx]) ** 2)
             if is_ppo:
-                values = policy.predict_values(O[idx]).flatten()
+                values = policy.predict_values(X[idx]).flatten()
                 loss = loss + 0.5 * th.mean((values - R[idx]) ** 2) / (1.0 + R.abs().mean())
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            loss_value = float(loss)
         if progress is not None:
             progress.update()
     if is_ppo and hasattr(policy, "log_std"):
@@ -133,8 +131,15 @@ def dagger(model, env, expert, cfg: BCConfig, seed: int = 0, progress: bool = Tr
     errors = [fit(model, obs, act, ret, cfg, seed)]
     for k in range(cfg.dagger_iterations):
         beta = 0.5 ** (k + 1)
-        o, a, r = collect(env, expert, cfg.dagger_steps, learner=model, beta=beta, seed=seed + 10_000 * (k + 1),
-                          progress=bar)
+        o, a, r = collect(
+            env,
+            expert,
+            cfg.dagger_steps,
+            learner=model,
+            beta=beta,
+            seed=seed + 10_000 * (k + 1),
+            progress=bar,
+        )
         obs, act, ret = np.concatenate([obs, o]), np.concatenate([act, a]), np.concatenate([ret, r])
         errors.append(fit(model, obs, act, ret, cfg, seed + k + 1))
     bar.close()

@@ -33,7 +33,9 @@ def policy_env_kwargs(spec: str) -> dict:
     """Env arguments a policy needs (its action mode) — empty for baselines."""
     if spec in BASELINES:
         return {}
-    return {k: v for k, v in sidecar(spec).get("env_kwargs", {}).items() if k in ("action_mode", "residual_scale")}
+    return {
+        k: v for k, v in sidecar(spec).get("env_kwargs", {}).items() if k in ("action_mode", "residual_scale")
+    }
 
 
 def load_policy(spec: str, env, seed: int = 0):
@@ -42,7 +44,9 @@ def load_policy(spec: str, env, seed: int = 0):
         return make_baseline(spec, env, seed)
     path = Path(spec)
     if not path.exists():
-        raise ValueError(f"policy {spec!r} is neither one of {', '.join(BASELINES)} nor an existing model file")
+        raise ValueError(
+            f"policy {spec!r} is neither one of {', '.join(BASELINES)} nor an existing model file"
+        )
     algo = sidecar(path).get("algo")
     algos = _algos()
     if algo is not None:

@@ -27,7 +27,6 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import yaml
 
 import graspgym  # noqa: F401 - registers the environments
@@ -56,8 +55,16 @@ def _score(metrics: dict) -> tuple:
     return (round(metrics["success_rate"], 3), -metrics["mean_objective_ratio"])
 
 
-def train(algo: str, objective: str, timesteps: int | None, seed: int, out: str, config: dict,
-          log_dir: str = "runs", progress: bool = True) -> dict:
+def train(
+    algo: str,
+    objective: str,
+    timesteps: int | None,
+    seed: int,
+    out: str,
+    config: dict,
+    log_dir: str = "runs",
+    progress: bool = True,
+) -> dict:
     import torch as th
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.callbacks import BaseCallback
@@ -121,8 +128,11 @@ def train(algo: str, objective: str, timesteps: int | None, seed: int, out: str,
     rl_time, rl_sps = 0.0, float("nan")
     if timesteps > 0:
         t0 = time.perf_counter()
-        model.learn(total_timesteps=timesteps, callback=KeepBest(int(eval_cfg.get("freq", 10000))),
-                    progress_bar=progress and _has_rich())
+        model.learn(
+            total_timesteps=timesteps,
+            callback=KeepBest(int(eval_cfg.get("freq", 10000))),
+            progress_bar=progress and _has_rich(),
+        )
         rl_time = time.perf_counter() - t0
         rl_sps = timesteps / rl_time
         final = evaluate(model, eval_env, eval_episodes, eval_seed)
@@ -147,7 +157,9 @@ def train(algo: str, objective: str, timesteps: int | None, seed: int, out: str,
         "bc_env_steps": bc_cfg.expert_steps + bc_cfg.dagger_iterations * bc_cfg.dagger_steps,
         "rl_wall_time_s": rl_time,
         "rl_env_steps_per_s": rl_sps,
-        "command": " ".join(["python -m agents.train", *sys.argv[1:]]) if sys.argv[0].endswith("train.py") else "",
+        "command": " ".join(["python -m agents.train", *sys.argv[1:]])
+        if sys.argv[0].endswith("train.py")
+        else "",
     }
     out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float))
     venv.close()
@@ -178,7 +190,9 @@ def main(argv=None) -> int:
     p.add_argument("--timesteps", type=int, default=None, help="RL fine-tuning steps (default: the config's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="model path (default: experiments/policies/<objective>.zip)")
-    p.add_argument("--config", default=None, help="YAML config (default: experiments/configs/<algo>_<objective>.yaml)")
+    p.add_argument(
+        "--config", default=None, help="YAML config (default: experiments/configs/<algo>_<objective>.yaml)"
+    )
     p.add_argument("--log-dir", default="runs")
     args = p.parse_args(argv)
     try:
@@ -189,8 +203,10 @@ def main(argv=None) -> int:
     out = args.out or f"experiments/policies/{args.objective}.zip"
     meta = train(args.algo, args.objective, args.timesteps, args.seed, out, config, args.log_dir)
     m = meta["eval"]
-    print(f"saved {out}: success {m['success_rate']:.3f}, objective ratio {m['mean_objective_ratio']:.3f}, "
-          f"wall time {meta['train_wall_time_s']:.0f} s (best at step {meta['best_step']})")
+    print(
+        f"saved {out}: success {m['success_rate']:.3f}, objective ratio {m['mean_objective_ratio']:.3f}, "
+        f"wall time {meta['train_wall_time_s']:.0f} s (best at step {meta['best_step']})"
+    )
     return 0
 
 

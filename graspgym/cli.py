@@ -134,7 +134,8 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    from .demo import run_demo
+    # the demo is the application on top of everything: it runs the agents package
+    from agents.demo import run_demo
 
     run_demo(args.out, episodes=args.episodes, seed=args.seed)
     return 0

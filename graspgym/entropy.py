@@ -47,6 +47,11 @@ class _Face:
     W: np.ndarray  # (|A|, n): cone multipliers v = W log(u) / f_ref
     consistency: np.ndarray  # rows that must vanish at p (rank-deficient faces)
 
+    @property
+    def arrays(self) -> tuple:
+        """The face as :func:`graspgym.kernels.entropy_face` takes it."""
+        return self.a, self.B, self.Bpinv, self.Q, self.X, self.Ci, self.W
+
 
 class EntropyActiveSet:
     """Entropy solutions for one planar program (see module docstring)."""
@@ -121,13 +126,7 @@ class EntropyActiveSet:
         violated = np.zeros(face.Ci.shape[0], dtype=np.bool_)
         negative = np.zeros(face.W.shape[0], dtype=np.bool_)
         code = entropy_face(
-            face.a,
-            face.B,
-            face.Bpinv,
-            face.Q,
-            face.X,
-            face.Ci,
-            face.W,
+            *face.arrays,
             p,
             self.f_ref,
             _EPS,
@@ -183,13 +182,7 @@ class EntropyActiveSet:
             rows = np.flatnonzero(guess == g)
             out = np.empty((len(rows), self.program.nx))
             codes = entropy_face_batch(
-                face.a,
-                face.B,
-                face.Bpinv,
-                face.Q,
-                face.X,
-                face.Ci,
-                face.W,
+                *face.arrays,
                 np.ascontiguousarray(P[rows]),
                 self.f_ref,
                 _EPS,

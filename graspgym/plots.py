@@ -81,6 +81,11 @@ def _shade_arcs(ax, sweep: Sweep, label: bool = True, min_width: float = 12.0):
         ax.axvline(max(arc["start"], 0.0), color="#999999", lw=0.5, zorder=1)
 
 
+def _markers(ax, x, y, color, label):
+    """Overlay points (a policy's settled values) as open circles."""
+    ax.plot(x, y, "o", ms=3.5, mfc="none", color=color, label=label)
+
+
 def _title(sweep: Sweep, what: str) -> str:
     return f"{sweep.grasp.name}: {what} — {sweep.criterion} criterion"
 
@@ -94,15 +99,7 @@ def figure_forces(sweep: Sweep, overlay: Overlay | None = None):
         color = _COLORS[i % len(_COLORS)]
         ax.plot(sweep.theta_deg, sweep.normal[:, i], color=color, lw=1.8, label=f"finger {i + 1} ({name})")
         if overlay is not None:
-            ax.plot(
-                overlay.theta_deg,
-                overlay.normal[:, i],
-                "o",
-                ms=3.5,
-                mfc="none",
-                color=color,
-                label=f"{overlay.label}, finger {i + 1}",
-            )
+            _markers(ax, overlay.theta_deg, overlay.normal[:, i], color, f"{overlay.label}, finger {i + 1}")
     _theta_axis(ax)
     ax.set_ylabel("normal force f_n [N per N of disturbance]")
     ax.set_ylim(bottom=0)
@@ -120,15 +117,7 @@ def figure_objective(sweep: Sweep, overlay: Overlay | None = None):
     ax.plot(sweep.theta_deg, sweep.objective, color="#222222", lw=1.8, label=f"objective ({sweep.criterion})")
     ax.plot(sweep.theta_deg, sweep.norm, color="#1f77b4", lw=1.2, ls="--", label="force norm ||f_n||₂")
     if overlay is not None:
-        ax.plot(
-            overlay.theta_deg,
-            overlay.objective,
-            "o",
-            ms=3.5,
-            mfc="none",
-            color="#222222",
-            label=f"{overlay.label} objective",
-        )
+        _markers(ax, overlay.theta_deg, overlay.objective, "#222222", f"{overlay.label} objective")
     _theta_axis(ax)
     ax.set_ylabel("value [N, or nats for entropy]")
     ax.set_ylim(bottom=0)
@@ -147,15 +136,7 @@ def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
         color = _COLORS[i % len(_COLORS)]
         ax.plot(sweep.theta_deg, sweep.mu_ratio[:, i], color=color, lw=1.8, label=f"contact {name}")
         if overlay is not None:
-            ax.plot(
-                overlay.theta_deg,
-                overlay.mu_ratio[:, i],
-                "o",
-                ms=3.5,
-                mfc="none",
-                color=color,
-                label=f"{overlay.label}, {name}",
-            )
+            _markers(ax, overlay.theta_deg, overlay.mu_ratio[:, i], color, f"{overlay.label}, {name}")
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     _theta_axis(ax)
     ax.set_ylim(0, 1.9)

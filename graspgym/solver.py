@@ -271,37 +271,49 @@ class ForceSolver:
         return w
 
     def _stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
-        pr = self.program
-        if not pr.linear:
+        """Optimal ``x`` at ``p = -w`` (or ``None`` if infeasible) and the path taken."""
+        if not self.program.linear:
             return self._conic_stage1(p)
-        if self.objective == "norm":
-            x = self._qp.lookup(p)
+        return {"norm": self._norm, "minimax": self._minimax, "entropy": self._entropy_stage1}[
+            self.objective
+        ](p)
+
+    def _learn(self, cache: RegionCache, q: np.ndarray, res, multipliers, p) -> tuple[np.ndarray, str]:
+        """The region-exact answer learned from an interior-point solution,
+        or the polished interior-point answer when no region fits."""
+        x = cache.learn(q, res.x, multipliers)
+        return (x, "region") if x is not None else (self._polish(res.x, p), "interior-point")
+
+    def _norm(self, p):
+        x = self._qp.lookup(p)
+        if x is not None:
+            return x, "region"
+        res = solve_conic(self.program, self.program.rhs(-p), "norm")
+        if res.infeasible or not res.ok:
+            return None, "interior-point"
+        return self._learn(self._qp, p, res, res.lin_dual, p)
+
+    def _minimax(self, p):
+        pr = self.program
+        if len(self._duals):
+            x = self._qp.lookup(with_level(self._duals, p, _LEVEL_MARGIN))
             if x is not None:
                 return x, "region"
-            res = solve_conic(pr, pr.rhs(-p), "norm")
-            if res.infeasible or not res.ok:
-                return None, "interior-point"
-            x = self._qp.learn(p, res.x, res.lin_dual)
-            return (x, "region") if x is not None else (self._polish(res.x, p), "interior-point")
-        if self.objective == "minimax":
-            if len(self._duals):
-                q = with_level(self._duals, p, _LEVEL_MARGIN)
-                x = self._qp.lookup(q)
-                if x is not None:
-                    return x, "region"
-            res = solve_conic(pr, pr.rhs(-p), "minimax")
-            if res.infeasible or not res.ok:
-                return None, "interior-point"
-            self._add_dual(res)
-            q = with_level(self._duals, p, _LEVEL_MARGIN)
-            x = self._qp.lookup(q)
-            if x is not None:
-                return x, "region"
-            res2 = solve_conic(pr, pr.rhs(-p), "norm", level=q[-1])
-            if not res2.ok:
-                return self._polish(res.x, p), "interior-point"
-            x = self._qp.learn(q, res2.x, np.concatenate([res2.lin_dual, res2.level_dual]))
-            return (x, "region") if x is not None else (self._polish(res2.x, p), "interior-point")
+        res = solve_conic(pr, pr.rhs(-p), "minimax")
+        if res.infeasible or not res.ok:
+            return None, "interior-point"
+        self._add_dual(res)
+        q = with_level(self._duals, p, _LEVEL_MARGIN)
+        x = self._qp.lookup(q)
+        if x is not None:
+            return x, "region"
+        res2 = solve_conic(pr, pr.rhs(-p), "norm", level=q[-1])
+        if not res2.ok:
+            return self._polish(res.x, p), "interior-point"
+        return self._learn(self._qp, q, res2, np.concatenate([res2.lin_dual, res2.level_dual]), p)
+
+    def _entropy_stage1(self, p):
+        pr = self.program
         x = self._entropy.solve(p)
         if x is not None:
             return x, "newton"

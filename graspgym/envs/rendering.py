@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 SIZE = 480  # frame side [px]
-PIXELS_PER_M = 2400.0
-FORCE_LENGTH = 0.012  # arrow length per newton [m]
+PIXELS_PER_M = 3000.0
+FORCE_LENGTH = 0.02  # arrow length per newton [m]
 
 
 def _ratio_color(r: float) -> tuple[int, int, int]:

@@ -77,6 +77,12 @@ from ..world import GraspWorld
 
 __all__ = ["ThreeFingerEnv", "DEFAULT_REWARD_WEIGHTS"]
 
+
+def _clip(x, lo: float, hi: float) -> np.ndarray:
+    """``np.clip`` without its dispatch overhead (small arrays, every step)."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
 DEFAULT_REWARD_WEIGHTS = {"hold": 1.0, "pose": 0.5, "quality": 1.0, "drop": 20.0, "shaping": 1.0}
 OBS_BOUND = 10.0
 VEL_SCALE = 0.1  # [m/s]
@@ -192,10 +198,10 @@ class ThreeFingerEnv(gym.Env):
     # -- action mapping --------------------------------------------------------------
     def action_to_force(self, action) -> np.ndarray:
         """Normal forces [N] for an action (clipped to the action box)."""
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        a = _clip(np.asarray(action, dtype=float), -1.0, 1.0)
         if self.action_mode == "absolute":
             return (a + 1.0) * (0.5 * self.max_force)
-        return np.clip(self._base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
+        return _clip(self._base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
 
     def force_to_action(self, forces) -> np.ndarray:
         """The action that commands ``forces`` [N] (clipped to the action box)."""
@@ -204,7 +210,7 @@ class ThreeFingerEnv(gym.Env):
             a = 2.0 * f / self.max_force - 1.0
         else:
             a = (f - self._base) / (self.residual_scale * self.max_force)
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
+        return _clip(a, -1.0, 1.0).astype(np.float32)
 
     # -- the MDP -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -257,7 +263,7 @@ class ThreeFingerEnv(gym.Env):
         action = self._check_action(action)
         forces = self.action_to_force(action)
         self.world.step(forces, self._wrench)
-        self._command, self._prev_action = forces, np.clip(action, -1, 1).astype(np.float32)
+        self._command, self._prev_action = forces, _clip(action, -1.0, 1.0).astype(np.float32)
         self._wrench = self._episode_disturbance.step(self.np_random)
         self._sense()
         self._optimal = self._solve(self._wrench)
@@ -303,7 +309,7 @@ class ThreeFingerEnv(gym.Env):
             sol = self._optimal
         else:
             sol = self._solve(measured)
-        return np.clip(sol.normal, 0.0, self.max_force) if sol.found else np.zeros(3)
+        return _clip(sol.normal, 0.0, self.max_force) if sol.found else np.zeros(3)
 
     def _dropped(self) -> bool:
         dx, dy, dphi = self.world.pose_error.tolist()
@@ -351,7 +357,7 @@ class ThreeFingerEnv(gym.Env):
         w = self.world
         raw = np.concatenate([self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent])
         obs = np.empty(18, dtype=np.float32)
-        obs[:15] = np.clip(raw * self._obs_scale[:15], -OBS_BOUND, OBS_BOUND)
+        obs[:15] = _clip(raw * self._obs_scale[:15], -OBS_BOUND, OBS_BOUND)
         obs[15:] = self._prev_action
         return obs
 

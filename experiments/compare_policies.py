@@ -1,0 +1,60 @@
+"""Expert vs shipped policies vs baselines, for each criterion (the README table).
+
+    python experiments/compare_policies.py [--episodes 100] [--seed 0]
+
+Writes ``experiments/results/compare_seed{seed}.json`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import graspgym
+from agents.evaluate import evaluate_specs, markdown_table
+
+
+@dataclass
+class Config:
+    episodes: int = 100
+    """seeded episodes per policy (seeds seed .. seed + episodes - 1)"""
+    seed: int = 0
+    """first episode seed"""
+    policies: str = "experiments/policies"
+    """directory of the shipped policies ({criterion}.zip)"""
+    out: str = "experiments/results"
+    """output directory"""
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--episodes", type=int, default=Config.episodes)
+    p.add_argument("--seed", type=int, default=Config.seed)
+    a = p.parse_args()
+    cfg = Config(episodes=a.episodes, seed=a.seed)
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    everything, md = {}, []
+    for objective in graspgym.OBJECTIVES:
+        shipped = Path(cfg.policies) / f"{objective}.zip"
+        specs = ["expert"] + ([str(shipped)] if shipped.exists() else []) + ["squeeze", "random"]
+        results = evaluate_specs(specs, objective, cfg.episodes, cfg.seed, progress=True)
+        results = {("shipped policy" if k == str(shipped) else k): v for k, v in results.items()}
+        everything[objective] = results
+        md += [
+            f"### {objective} criterion ({cfg.episodes} episodes, seed {cfg.seed})",
+            "",
+            markdown_table(results),
+            "",
+        ]
+        print(md[-3])
+    stem = out / f"compare_seed{cfg.seed}"
+    stem.with_suffix(".json").write_text(json.dumps(everything, indent=2))
+    stem.with_suffix(".md").write_text("\n".join(md))
+    print(stem.with_suffix(".md"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,55 @@
+"""The paper's figures: the three-fingered square under a unit force swept
+over every direction, for the three criteria, plus the torque and
+off-centre-force sweeps.
+
+    python experiments/paper_figures.py [--out experiments/results/paper]
+
+Writes per criterion ``{criterion}_{forces,objective,friction}.png`` and
+``{criterion}_sweep.csv``, ``criteria.png`` comparing them, ``arcs.md`` (the
+motion arcs), and the same for a force applied off the centre of mass
+(``offset_*``: the moment varies with the direction).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import graspgym
+from graspgym import presets
+from graspgym.plots import save_all
+from graspgym.sweep import sweep
+
+
+@dataclass
+class Config:
+    out: str = "experiments/results/paper"
+    """output directory"""
+    step_deg: float = 0.5
+    """angular resolution of the sweeps [deg]"""
+    offset: tuple[float, float] = (0.0, 0.5)
+    """application point of the off-centre force, relative to the centre"""
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", default=Config.out)
+    cfg = Config(out=p.parse_args().out)
+    out = Path(cfg.out)
+    grasp = presets.paper()
+    lines = ["# Motion arcs of the paper's grasp", ""]
+    for prefix, kwargs in (("", {}), ("offset_", {"offset": cfg.offset})):
+        sweeps = [sweep(grasp, o, step_deg=cfg.step_deg, **kwargs) for o in graspgym.OBJECTIVES]
+        for s in sweeps:
+            s.to_csv(out / f"{prefix}{s.criterion}_sweep.csv")
+            title = "unit force at the centre" if not prefix else f"unit force applied at {cfg.offset}"
+            lines += [f"## {s.criterion}, {title}", "", "```", s.describe_arcs(), "```", ""]
+        for path in save_all(sweeps, out, prefix=prefix):
+            print(path)
+    (out / "arcs.md").write_text("\n".join(lines))
+    print(out / "arcs.md")
+
+
+if __name__ == "__main__":
+    main()

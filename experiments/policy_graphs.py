@@ -1,0 +1,61 @@
+"""The paper's graphs for the shipped policies (and the expert): settled
+forces under constant disturbances over the solver's optimal curves.
+
+    python experiments/policy_graphs.py [--seed 0]
+
+Writes ``experiments/results/policy_graphs_seed{seed}/{policy}/policy_{criterion}_*.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium as gym
+
+import graspgym
+from agents.policies import load_policy, policy_env_kwargs
+from agents.policy_graph import save_policy_graphs
+
+
+@dataclass
+class Config:
+    seed: int = 0
+    """episode seed of every settled direction"""
+    step_deg: float = 10.0
+    """direction grid [deg]"""
+    magnitude: float = 1.0
+    """constant disturbance [N]"""
+    policies: str = "experiments/policies"
+    """directory of the shipped policies"""
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seed", type=int, default=Config.seed)
+    cfg = Config(seed=p.parse_args().seed)
+    root = Path(f"experiments/results/policy_graphs_seed{cfg.seed}")
+    for objective in graspgym.OBJECTIVES:
+        for spec in ("expert", str(Path(cfg.policies) / f"{objective}.zip")):
+            if spec != "expert" and not Path(spec).exists():
+                continue
+            kwargs = policy_env_kwargs(spec)
+            env = gym.make("graspgym/ThreeFinger-v0", objective=objective, **kwargs)
+            name = "expert" if spec == "expert" else "shipped"
+            paths = save_policy_graphs(
+                load_policy(spec, env, cfg.seed),
+                objective,
+                root / name,
+                kwargs,
+                label=name,
+                magnitude=cfg.magnitude,
+                step_deg=cfg.step_deg,
+                seed=cfg.seed,
+                progress=True,
+            )
+            print(*paths, sep="\n")
+
+
+if __name__ == "__main__":
+    main()

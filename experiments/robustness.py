@@ -1,0 +1,93 @@
+"""Robustness of the expert and the shipped policies: sensor noise, sensing
+delay, and world friction lower than the friction they were designed for.
+
+    python experiments/robustness.py [--episodes 50] [--seed 0]
+
+Every condition is one set of env arguments; each policy is evaluated on the
+same seeded episodes. Writes ``experiments/results/robustness_seed{seed}.json``,
+``.md`` and a bar chart of the success rates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import graspgym
+from agents.evaluate import evaluate_specs
+
+
+@dataclass
+class Config:
+    episodes: int = 50
+    """seeded episodes per policy and condition"""
+    seed: int = 0
+    """first episode seed"""
+    conditions: dict = field(
+        default_factory=lambda: {
+            "nominal": {},
+            "noise 2%": {"obs_noise": 0.02},
+            "noise 5%": {"obs_noise": 0.05},
+            "delay 1 step": {"sensor_delay": 1},
+            "delay 3 steps": {"sensor_delay": 3},
+            "friction 0.34 (designed 0.4)": {"mu": 0.34, "design_mu": 0.4},
+            "friction 0.30 (designed 0.4)": {"mu": 0.30, "design_mu": 0.4},
+        }
+    )
+    """condition name -> env arguments"""
+    policies: str = "experiments/policies"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--episodes", type=int, default=Config.episodes)
+    p.add_argument("--seed", type=int, default=Config.seed)
+    p.add_argument("--objective", default="norm", choices=graspgym.OBJECTIVES)
+    a = p.parse_args()
+    cfg = Config(episodes=a.episodes, seed=a.seed)
+    shipped = Path(cfg.policies) / f"{a.objective}.zip"
+    specs = ["expert"] + ([str(shipped)] if shipped.exists() else [])
+    results = {}
+    for name, kwargs in cfg.conditions.items():
+        res = evaluate_specs(specs, a.objective, cfg.episodes, cfg.seed, env_kwargs=kwargs)
+        results[name] = {("shipped policy" if k == str(shipped) else k): v for k, v in res.items()}
+        print(name, {k: round(v["success_rate"], 3) for k, v in results[name].items()})
+    out = Path("experiments/results")
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"robustness_{a.objective}_seed{cfg.seed}"
+    stem.with_suffix(".json").write_text(json.dumps(results, indent=2))
+    policies = list(next(iter(results.values())))
+    lines = [
+        "| condition | " + " | ".join(f"{p} success / objective ratio" for p in policies) + " |",
+        "|---|" + "---|" * len(policies),
+    ]
+    for name, res in results.items():
+        cells = [f"{res[p]['success_rate']:.2f} / {res[p]['mean_objective_ratio']:.3f}" for p in policies]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(9, 4))
+    x = np.arange(len(results))
+    for k, pol in enumerate(policies):
+        ax.bar(x + 0.4 * k - 0.2, [results[c][pol]["success_rate"] for c in results], 0.4, label=pol)
+    ax.set_xticks(x, list(results), rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1.05)
+    ax.set_title(f"robustness, {a.objective} criterion ({cfg.episodes} episodes, seed {cfg.seed})")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(stem.with_suffix(".png"), dpi=120)
+    print(stem.with_suffix(".png"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import graspgym  # noqa: F401
+from agents.evaluate import evaluate, evaluate_specs
+from agents.evaluate import main as evaluate_main
+from agents.expert import ConstantSqueeze, OptimalForceExpert, RandomPolicy
+from agents.imitation import BCConfig, action_error, collect, fit
+from graspgym.disturbances import PROCESSES
+
+ENV_ID = "graspgym/ThreeFinger-v0"
+SHIPPED = Path(__file__).resolve().parent.parent / "experiments" / "policies"
+TINY = {
+    "timesteps": 256,
+    "n_envs": 2,
+    "env": {"disturbance": "piecewise"},
+    "algo_kwargs": {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [32, 32]}},
+    "bc": {"expert_steps": 400, "dagger_iterations": 1, "dagger_steps": 200, "epochs": 2},
+    "eval": {"freq": 128, "episodes": 1},
+}
+
+
+@pytest.mark.parametrize("process", PROCESSES)
+def test_expert_holds_at_least_99_percent(process):
+    env = gym.make(ENV_ID, disturbance=process)
+    result = evaluate(OptimalForceExpert(env), env, episodes=25, seed=100)
+    assert result["success_rate"] >= 0.99
+    assert result["mean_objective_ratio"] < 1.1
+
+
+def test_expert_accepts_batches_and_speaks_sb3():
+    env = gym.make(ENV_ID)
+    expert = OptimalForceExpert(env)
+    obs, _ = env.reset(seed=0)
+    single, state = expert.predict(obs, state=None, episode_start=None, deterministic=True)
+    batch, _ = expert.predict(np.stack([obs, obs]))
+    assert state is None and single.shape == (3,) and batch.shape == (2, 3)
+    np.testing.assert_array_equal(batch[0], single)
+    assert env.action_space.contains(single)
+    with pytest.raises(ValueError, match="observation must have shape"):
+        expert.predict(np.zeros(5))
+
+
+def test_evaluation_is_deterministic_for_a_seed():
+    env = gym.make(ENV_ID)
+    a = evaluate(RandomPolicy(env, seed=3), env, episodes=3, seed=7)
+    b = evaluate(RandomPolicy(env, seed=3), gym.make(ENV_ID), episodes=3, seed=7)
+    a.pop("step_time_us"), b.pop("step_time_us")
+    assert a == b
+    e1 = evaluate_specs(["expert"], episodes=2, seed=5)["expert"]
+    e2 = evaluate_specs(["expert"], episodes=2, seed=5)["expert"]
+    e1.pop("step_time_us"), e2.pop("step_time_us")
+    assert e1 == e2
+
+
+def test_constant_squeeze_holds_every_direction_when_it_says_so():
+    env = gym.make(ENV_ID, max_force=20.0)
+    squeeze = ConstantSqueeze(env)
+    assert squeeze.holds_all
+    grasp = env.unwrapped.design_grasp
+    G_n, G_t = grasp.normal_tangent_matrices()
+    F = env.unwrapped.disturbance.max_magnitude
+    for deg in np.arange(0.5, 360, 7.0):  # off the LP's grid
+        w = F * np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0])
+        ft = np.linalg.solve(G_t, -w - G_n @ squeeze.squeeze)
+        assert np.all(np.abs(ft) <= grasp.mu * squeeze.squeeze * 1.01 + 1e-9)
+    assert not ConstantSqueeze(gym.make(ENV_ID, max_force=6.0)).holds_all
+
+
+def test_behaviour_cloning_reduces_the_action_error_on_held_out_states():
+    from stable_baselines3 import PPO
+
+    env = gym.make(ENV_ID)
+    expert = OptimalForceExpert(env)
+    model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [64, 64]})
+    obs, act, ret = collect(env, expert, 3000, seed=0)
+    held_obs, held_act, _ = collect(env, expert, 1000, seed=500)
+    before = action_error(model, held_obs, held_act)
+    after = fit(model, obs, act, ret, BCConfig(epochs=15), seed=0)
+    held = action_error(model, held_obs, held_act)
+    assert after < before and held < 0.25 * before
+
+
+def test_tiny_end_to_end_training_save_load_evaluate(tmp_path, capsys):
+    from agents.train import train
+
+    out = tmp_path / "tiny.zip"
+    meta = train("ppo", "norm", None, 0, str(out), TINY, log_dir=str(tmp_path / "runs"), progress=False)
+    assert out.exists() and out.with_suffix(".json").exists()
+    assert meta["train_wall_time_s"] > 0 and meta["timesteps"] == 256
+    assert list((tmp_path / "runs").rglob("progress.csv"))
+    assert evaluate_main(["--policy", str(out), "--episodes", "2", "--json", str(tmp_path / "r.json")]) == 0
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert {
+        "success_rate",
+        "mean_objective_ratio",
+        "mean_mu_ratio",
+        "max_mu_ratio",
+        "mean_pose_error",
+        "mean_force_norm",
+        "episodes",
+    } <= set(data)
+    assert data["episodes"] == 2
+
+
+@pytest.mark.parametrize("objective", ["norm", "minimax", "entropy"])
+def test_shipped_policy_loads_and_holds(objective):
+    path = SHIPPED / f"{objective}.zip"
+    assert path.exists(), f"shipped policy {path} is missing"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["train_wall_time_s"] < 15 * 60
+    result = evaluate_specs([str(path)], objective, episodes=5, seed=2024)[str(path)]
+    assert result["success_rate"] >= 0.8
+
+
+def test_unknown_policy_is_a_clear_error(capsys):
+    assert evaluate_main(["--policy", "nope.zip", "--episodes", "1"]) == 2
+    assert "neither one of expert, random, squeeze" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("objective", ["norm"])
+def test_full_training_reaches_the_targets(tmp_path, objective):
+    from agents.train import load_config, train
+
+    out = tmp_path / f"{objective}.zip"
+    meta = train("ppo", objective, None, 1, str(out), load_config("ppo", objective), log_dir=str(tmp_path))
+    result = evaluate_specs([str(out)], objective, episodes=100, seed=0)[str(out)]
+    assert result["success_rate"] >= 0.98 and result["mean_objective_ratio"] <= 1.15
+    assert meta["train_wall_time_s"] < 15 * 60
