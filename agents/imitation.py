@@ -120,27 +120,41 @@ def action_error(model, obs, actions) -> float:
     return float(np.mean((np.clip(pred, -1, 1) - actions) ** 2))
 
 
-def dagger(model, env, expert, cfg: BCConfig, seed: int = 0, progress: bool = True) -> list[float]:
+def dagger(
+    model, env, expert, cfg: BCConfig, seed: int = 0, progress: bool = True, normalizer=None
+) -> list[float]:
     """Behaviour cloning then ``cfg.dagger_iterations`` DAgger rounds; returns
-    the action error after each fit."""
+    the action error after each fit. With a ``VecNormalize`` ``normalizer``
+    its statistics are set from the expert's observations and the policy is
+    fitted on normalized observations."""
     from tqdm import tqdm
+
+    from .policies import NormalizedPolicy
+
+    learner, norm = model, (lambda o: o)
+    if normalizer is not None:
+        learner, norm = NormalizedPolicy(model, normalizer), normalizer.normalize_obs
 
     total = cfg.expert_steps + cfg.dagger_iterations * cfg.dagger_steps
     bar = tqdm(total=total, desc="expert rollouts (BC + DAgger)", disable=not progress)
     obs, act, ret = collect(env, expert, cfg.expert_steps, seed=seed, progress=bar)
-    errors = [fit(model, obs, act, ret, cfg, seed)]
+    if normalizer is not None:
+        normalizer.obs_rms.mean = obs.mean(axis=0).astype(np.float64)
+        normalizer.obs_rms.var = obs.var(axis=0).astype(np.float64) + 1e-6
+        normalizer.obs_rms.count = float(len(obs))
+    errors = [fit(model, norm(obs), act, ret, cfg, seed)]
     for k in range(cfg.dagger_iterations):
         beta = 0.5 ** (k + 1)
         o, a, r = collect(
             env,
             expert,
             cfg.dagger_steps,
-            learner=model,
+            learner=learner,
             beta=beta,
             seed=seed + 10_000 * (k + 1),
             progress=bar,
         )
         obs, act, ret = np.concatenate([obs, o]), np.concatenate([act, a]), np.concatenate([ret, r])
-        errors.append(fit(model, obs, act, ret, cfg, seed + k + 1))
+        errors.append(fit(model, norm(obs), act, ret, cfg, seed + k + 1))
     bar.close()
     return errors

@@ -5,11 +5,14 @@ algorithm, the env arguments it was trained with, training wall time)."""
 from __future__ import annotations
 
 import json
+import pickle
 from pathlib import Path
+
+import numpy as np
 
 from .expert import make_baseline
 
-__all__ = ["ALGOS", "BASELINES", "load_policy", "sidecar", "policy_env_kwargs"]
+__all__ = ["ALGOS", "BASELINES", "NormalizedPolicy", "load_policy", "sidecar", "policy_env_kwargs"]
 
 BASELINES = ("expert", "random", "squeeze")
 
@@ -21,6 +24,17 @@ def _algos():
 
 
 ALGOS = ("ppo", "sac", "td3")
+
+
+class NormalizedPolicy:
+    """A model trained on ``VecNormalize``-d observations, acting on raw ones."""
+
+    def __init__(self, model, normalizer):
+        self.model, self.normalizer = model, normalizer
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = self.normalizer.normalize_obs(np.asarray(observation, dtype=np.float32))
+        return self.model.predict(obs, state, episode_start, deterministic)
 
 
 def sidecar(path) -> dict:
@@ -47,10 +61,16 @@ def load_policy(spec: str, env, seed: int = 0):
         raise ValueError(
             f"policy {spec!r} is neither one of {', '.join(BASELINES)} nor an existing model file"
         )
-    algo = sidecar(path).get("algo")
+    meta = sidecar(path)
+    algo = meta.get("algo")
     algos = _algos()
     if algo is not None:
-        return algos[algo].load(path, device="cpu")
+        model = algos[algo].load(path, device="cpu")
+        stats = path.with_suffix(".vecnormalize.pkl")
+        if meta.get("config", {}).get("normalize") and stats.exists():
+            with stats.open("rb") as fh:
+                return NormalizedPolicy(model, pickle.load(fh))
+        return model
     for cls in algos.values():  # no sidecar: try each algorithm
         try:
             return cls.load(path, device="cpu")

@@ -35,7 +35,7 @@ from graspgym.objectives import OBJECTIVES
 from .evaluate import ENV_ID, evaluate
 from .expert import OptimalForceExpert
 from .imitation import BCConfig, dagger
-from .policies import ALGOS
+from .policies import ALGOS, NormalizedPolicy
 
 __all__ = ["train", "main", "load_config", "CONFIG_DIR"]
 
@@ -98,12 +98,22 @@ def train(
 
     bc_env = gym.make(ENV_ID, **env_kwargs)
     bc_cfg = BCConfig(**config.get("bc", {}))
-    errors = dagger(model, bc_env, OptimalForceExpert(bc_env), bc_cfg, seed=seed, progress=progress)
+    normalizer = venv if config.get("normalize") else None
+    errors = dagger(
+        model, bc_env, OptimalForceExpert(bc_env), bc_cfg, seed=seed, progress=progress, normalizer=normalizer
+    )
+    acting = NormalizedPolicy(model, venv) if normalizer is not None else model
     bc_time = time.perf_counter() - t_start
-    best = {"metrics": evaluate(model, eval_env, eval_episodes, eval_seed), "step": 0}
+    best = {"metrics": evaluate(acting, eval_env, eval_episodes, eval_seed), "step": 0}
     out_path = Path(out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(out_path)
+
+    def save_best() -> None:  # the model and, when used, the normalization it was evaluated with
+        model.save(out_path)
+        if normalizer is not None:
+            venv.save(str(out_path.with_suffix(".vecnormalize.pkl")))
+
+    save_best()
     model.logger.record("eval/success_rate", best["metrics"]["success_rate"])
     model.logger.record("eval/mean_objective_ratio", best["metrics"]["mean_objective_ratio"])
     model.logger.dump(0)
@@ -117,12 +127,12 @@ def train(
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next:
                 self.next += self.every
-                m = evaluate(self.model, eval_env, eval_episodes, eval_seed)
+                m = evaluate(acting, eval_env, eval_episodes, eval_seed)
                 self.logger.record("eval/success_rate", m["success_rate"])
                 self.logger.record("eval/mean_objective_ratio", m["mean_objective_ratio"])
                 if _score(m) > _score(best["metrics"]):
                     best.update(metrics=m, step=self.num_timesteps)
-                    self.model.save(out_path)
+                    save_best()
             return True
 
     rl_time, rl_sps = 0.0, float("nan")
@@ -135,12 +145,10 @@ def train(
         )
         rl_time = time.perf_counter() - t0
         rl_sps = timesteps / rl_time
-        final = evaluate(model, eval_env, eval_episodes, eval_seed)
+        final = evaluate(acting, eval_env, eval_episodes, eval_seed)
         if _score(final) > _score(best["metrics"]):
             best.update(metrics=final, step=timesteps)
-            model.save(out_path)
-    if config.get("normalize"):
-        venv.save(str(out_path.with_suffix(".vecnormalize.pkl")))
+            save_best()
     wall = time.perf_counter() - t_start
     meta = {
         "algo": algo,

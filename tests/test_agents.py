@@ -85,6 +85,29 @@ def test_behaviour_cloning_reduces_the_action_error_on_held_out_states():
     assert after < before and held < 0.25 * before
 
 
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_train_from_the_clone(tmp_path, algo):
+    from agents.policies import load_policy
+    from agents.train import train
+
+    cfg = {
+        "timesteps": 300,
+        "env": {"disturbance": "constant"},
+        "algo_kwargs": {"learning_starts": 100, "batch_size": 32, "policy_kwargs": {"net_arch": [32, 32]}},
+        "bc": {"expert_steps": 300, "dagger_iterations": 1, "dagger_steps": 100, "epochs": 2},
+        "eval": {"freq": 150, "episodes": 1},
+        "normalize": algo == "sac",
+    }
+    out = tmp_path / f"{algo}.zip"
+    meta = train(algo, "entropy", None, 0, str(out), cfg, log_dir=str(tmp_path / "runs"), progress=False)
+    assert meta["algo"] == algo and out.exists()
+    if algo == "sac":
+        assert out.with_suffix(".vecnormalize.pkl").exists()
+    env = gym.make(ENV_ID)
+    action, _ = load_policy(str(out), env).predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(action)
+
+
 def test_tiny_end_to_end_training_save_load_evaluate(tmp_path, capsys):
     from agents.train import train
 
