@@ -4,6 +4,7 @@
     graspgym sweep   --grasp paper --objective norm --step-deg 1 --out sweep.csv
     graspgym figures --grasp paper --out DIR
     graspgym quality --grasp paper
+    graspgym compare --grasp two_finger --grasp paper --grasp four_finger --out DIR
     graspgym bench   [--calls 2000]
     graspgym demo    --out DIR
 
@@ -127,6 +128,36 @@ def _cmd_quality(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from . import quality as q
+    from .plots import figure_grasps, save
+    from .sweep import sweep
+
+    sweeps = [sweep(g, args.objective, step_deg=args.step_deg, moment=args.moment) for g in args.grasp]
+    lines = [
+        "| grasp | fingers | min singular value | volume | Ferrari-Canny epsilon | force closure "
+        "| mean ||f_n|| | max ||f_n|| | directions resisted |",
+        "|---" * 9 + "|",
+    ]
+    for s in sweeps:
+        g, ok = s.grasp, np.isfinite(s.objective)
+        norm = s.norm[ok]
+        lines.append(
+            f"| {g.name} | {g.n} | {q.min_singular_value(g):.4f} | {q.grasp_volume(g):.4f} | "
+            f"{q.ferrari_canny(g):.4f} | {q.force_closure(g)} | {norm.mean() if ok.any() else float('nan'):.4f} | "
+            f"{norm.max() if ok.any() else float('nan'):.4f} | {ok.mean():.0%} |"
+        )
+    table = "\n".join(lines)
+    print(table)
+    if args.out:
+        from pathlib import Path
+
+        out = Path(args.out)
+        print(save(figure_grasps(sweeps), out / f"compare_{args.objective}.png"))
+        (out / f"compare_{args.objective}.md").write_text(table + "\n")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from .bench import main as bench_main
 
@@ -175,6 +206,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("quality", help="classic scalar quality measures")
     s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
     s.set_defaults(func=_cmd_quality)
+
+    s = sub.add_parser("compare", help="several grasps of one object: graphs overlaid, scalar measures")
+    s.add_argument("--grasp", type=_grasp, action="append", required=True, help=grasp_help + "; repeat")
+    s.add_argument("--objective", type=_objective, default="norm", help="norm, minimax or entropy")
+    s.add_argument("--step-deg", type=float, default=1.0)
+    s.add_argument("--moment", type=float, default=0.0)
+    s.add_argument("--out", help="output directory for compare_<objective>.png and .md")
+    s.set_defaults(func=_cmd_compare)
 
     s = sub.add_parser("bench", help="solver speed against the cvxpy path")
     s.add_argument("--calls", type=int, default=2000)

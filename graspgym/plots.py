@@ -18,7 +18,15 @@ import numpy as np
 from .quality import contact_names
 from .sweep import Sweep
 
-__all__ = ["Overlay", "figure_forces", "figure_objective", "figure_friction", "figure_criteria", "save_all"]
+__all__ = [
+    "Overlay",
+    "figure_forces",
+    "figure_objective",
+    "figure_friction",
+    "figure_criteria",
+    "figure_grasps",
+    "save_all",
+]
 
 _COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf"]
 _ARC_COLORS = ["#fde0dd", "#e0ecf4", "#e5f5e0", "#fff7bc", "#efedf5", "#fee6ce", "#deebf7", "#f0f0f0"]
@@ -176,6 +184,40 @@ def figure_criteria(sweeps: list[Sweep]):
     for ax in axes[:-1]:
         ax.set_xlabel("")
     axes[0].set_title(f"{sweeps[0].grasp.name}: the three criteria compared (unit force disturbance)")
+    fig.tight_layout()
+    return fig
+
+
+def _worst_ratio(s: Sweep) -> np.ndarray:
+    with np.errstate(all="ignore"):
+        worst = np.nanmax(np.where(np.isnan(s.mu_ratio), -np.inf, s.mu_ratio), axis=1)
+    return np.where(np.isfinite(worst), worst, np.nan)
+
+
+def figure_grasps(sweeps: list[Sweep]):
+    """Several grasps of one object, one criterion: force norm, largest
+    finger force, objective and largest friction ratio against θ."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    panels = (
+        ("||f_n||₂ [N]", lambda s: s.norm),
+        ("max_i f_n,i [N]", lambda s: s.normal.max(axis=1)),
+        (f"objective ({sweeps[0].criterion})", lambda s: s.objective),
+        ("max μ_i/μ_s", _worst_ratio),
+    )
+    for k, s in enumerate(sweeps):
+        color = _COLORS[k % len(_COLORS)]
+        for ax, (_, value) in zip(axes, panels):
+            y = np.where(np.isfinite(s.objective), value(s), np.nan)
+            ax.plot(s.theta_deg, y, color=color, lw=1.6, label=f"{s.grasp.name} ({s.grasp.n} fingers)")
+    for ax, (label, _) in zip(axes, panels):
+        ax.set_ylabel(label, fontsize=8)
+        _theta_axis(ax)
+        ax.legend(fontsize=7, loc="upper left")
+    for ax in axes[:-1]:
+        ax.set_xlabel("")
+    axes[3].set_ylim(0, 1.05)
+    axes[0].set_title(f"grasps compared — {sweeps[0].criterion} criterion (gaps: disturbance not resisted)")
     fig.tight_layout()
     return fig
 

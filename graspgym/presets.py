@@ -3,7 +3,11 @@
 ``paper()`` is the three-fingered square of the paper's worked example: side 2,
 centre of mass at the origin, ``mu = 0.4``, fingers at the middles of the left
 (A), right (B) and top (C) sides. ``rectangle`` places the same three fingers
-on any rectangle.
+on any rectangle. ``polygon`` places 2 to 8 fingers on any convex polygon by
+edge and position along the edge (normals follow from the edges); the paper's
+two- and four-fingered planar grasps of the same square are ``two_finger``
+(an antipodal pinch at the middles of the left and right sides) and
+``four_finger`` (the middles of all four sides).
 """
 
 from __future__ import annotations
@@ -14,7 +18,17 @@ import numpy as np
 
 from .grasp import Contact, Grasp
 
-__all__ = ["PRESETS", "get", "paper", "rectangle", "names"]
+__all__ = [
+    "PRESETS",
+    "get",
+    "paper",
+    "rectangle",
+    "polygon",
+    "polygon_centroid",
+    "two_finger",
+    "four_finger",
+    "names",
+]
 
 PAPER_MU = 0.4
 """Static friction coefficient of the paper's example."""
@@ -35,13 +49,85 @@ def rectangle(width: float = 2.0, height: float = 2.0, mu: float = PAPER_MU) -> 
     return Grasp(contacts, name=f"rectangle_{width:g}x{height:g}")
 
 
+def _polygon_vertices(vertices) -> np.ndarray:
+    V = np.asarray(vertices, dtype=float)
+    if V.ndim != 2 or V.shape[1] != 2 or len(V) < 3:
+        raise ValueError(f"vertices must be an array of at least 3 points (V, 2), got shape {V.shape}")
+    if not np.all(np.isfinite(V)):
+        raise ValueError("vertices must be finite")
+    edges = np.roll(V, -1, axis=0) - V
+    area2 = float(np.sum(V[:, 0] * np.roll(V[:, 1], -1) - np.roll(V[:, 0], -1) * V[:, 1]))
+    if abs(area2) < 1e-12:
+        raise ValueError("vertices enclose no area")
+    if area2 < 0:  # make them counter-clockwise
+        V = V[::-1]
+        edges = np.roll(V, -1, axis=0) - V
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    if np.any(turns < -1e-12):
+        raise ValueError("vertices must form a convex polygon")
+    return V
+
+
+def polygon_centroid(vertices) -> np.ndarray:
+    """Area centroid of a polygon (the centre of mass of a uniform plate)."""
+    V = _polygon_vertices(vertices)
+    x, y = V[:, 0], V[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6 * area)
+
+
+def polygon(vertices, placements, mu: float = PAPER_MU, name: str = "polygon", center=None) -> Grasp:
+    """Fingers on a convex polygon.
+
+    ``placements`` lists ``(edge, t)``: finger on edge ``edge`` (from vertex
+    ``edge`` to the next, counter-clockwise) at fraction ``t`` in (0, 1) of
+    its length; its normal is the edge's inward normal. ``mu`` is one
+    coefficient or one per finger; ``center`` defaults to the area centroid.
+    """
+    V = _polygon_vertices(vertices)
+    placements = list(placements)
+    if not 2 <= len(placements) <= 8:
+        raise ValueError(f"placements must place 2 to 8 fingers, got {len(placements)}")
+    mus = np.broadcast_to(np.asarray(mu, dtype=float), (len(placements),))
+    contacts = []
+    for k, (edge, t) in enumerate(placements):
+        if int(edge) != edge or not 0 <= edge < len(V):
+            raise ValueError(f"placements[{k}]: edge must be an index in [0, {len(V) - 1}], got {edge!r}")
+        if not 0.0 < float(t) < 1.0:
+            raise ValueError(f"placements[{k}]: t must be in (0, 1), got {t!r}")
+        a, b = V[int(edge)], V[(int(edge) + 1) % len(V)]
+        d = b - a
+        contacts.append(Contact(a + float(t) * d, (-d[1], d[0]), float(mus[k])))
+    return Grasp(tuple(contacts), polygon_centroid(V) if center is None else center, name)
+
+
+_SQUARE = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]  # edges: 0 bottom, 1 right, 2 top, 3 left
+
+
+def two_finger(mu: float = PAPER_MU) -> Grasp:
+    """The paper's square pinched at the middles of its left and right sides."""
+    return polygon(_SQUARE, [(3, 0.5), (1, 0.5)], mu, "two_finger")
+
+
+def four_finger(mu: float = PAPER_MU) -> Grasp:
+    """The paper's square held at the middles of all four sides (left, right,
+    top, bottom: the paper's three fingers and one more underneath)."""
+    return polygon(_SQUARE, [(3, 0.5), (1, 0.5), (2, 0.5), (0, 0.5)], mu, "four_finger")
+
+
 def paper() -> Grasp:
     """The paper's three-fingered square grasp (PAPER.md section 3)."""
     g = rectangle(2.0, 2.0, PAPER_MU)
     return Grasp(g.contacts, g.center, "paper")
 
 
-PRESETS: dict[str, Callable[[], Grasp]] = {"paper": paper}
+PRESETS: dict[str, Callable[[], Grasp]] = {
+    "paper": paper,
+    "two_finger": two_finger,
+    "four_finger": four_finger,
+}
 
 
 def names() -> list[str]:
