@@ -141,11 +141,10 @@ def _cmd_compare(args) -> int:
     ]
     for s in sweeps:
         g, ok = s.grasp, np.isfinite(s.objective)
-        norm = s.norm[ok]
+        mean, worst = (s.norm[ok].mean(), s.norm[ok].max()) if ok.any() else (np.nan, np.nan)
         lines.append(
             f"| {g.name} | {g.n} | {q.min_singular_value(g):.4f} | {q.grasp_volume(g):.4f} | "
-            f"{q.ferrari_canny(g):.4f} | {q.force_closure(g)} | {norm.mean() if ok.any() else float('nan'):.4f} | "
-            f"{norm.max() if ok.any() else float('nan'):.4f} | {ok.mean():.0%} |"
+            f"{q.ferrari_canny(g):.4f} | {q.force_closure(g)} | {mean:.4f} | {worst:.4f} | {ok.mean():.0%} |"
         )
     table = "\n".join(lines)
     print(table)
