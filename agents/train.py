@@ -170,7 +170,9 @@ def train(
         else "",
     }
     out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float))
-    venv.close()
+    model.logger.close()
+    for env in (venv, eval_env, bc_env):
+        env.close()
     return meta
 
 

@@ -7,7 +7,9 @@ off-centre-force sweeps.
 Writes per criterion ``{criterion}_{forces,objective,friction}.png`` and
 ``{criterion}_sweep.csv``, ``criteria.png`` comparing them, ``arcs.md`` (the
 motion arcs), and the same for a force applied off the centre of mass
-(``offset_*``: the moment varies with the direction).
+(``offset_*``: the moment varies with the direction), and for directions in
+the (fx, mz) plane, which pass through the pure torques at 90 and 270 deg
+(``fx_mz_*``).
 """
 
 from __future__ import annotations
@@ -39,12 +41,17 @@ def main() -> None:
     out = Path(cfg.out)
     grasp = presets.paper()
     lines = ["# Motion arcs of the paper's grasp", ""]
-    for prefix, kwargs in (("", {}), ("offset_", {"offset": cfg.offset})):
+    cases = (("", {}), ("offset_", {"offset": cfg.offset}), ("fx_mz_", {"plane": ("fx", "mz")}))
+    titles = {
+        "": "unit force at the centre",
+        "offset_": f"unit force applied at {cfg.offset}",
+        "fx_mz_": "unit wrench in the (fx, mz) plane (pure torque at 90 and 270 deg)",
+    }
+    for prefix, kwargs in cases:
         sweeps = [sweep(grasp, o, step_deg=cfg.step_deg, **kwargs) for o in graspgym.OBJECTIVES]
         for s in sweeps:
             s.to_csv(out / f"{prefix}{s.criterion}_sweep.csv")
-            title = "unit force at the centre" if not prefix else f"unit force applied at {cfg.offset}"
-            lines += [f"## {s.criterion}, {title}", "", "```", s.describe_arcs(), "```", ""]
+            lines += [f"## {s.criterion}, {titles[prefix]}", "", "```", s.describe_arcs(), "```", ""]
         for path in save_all(sweeps, out, prefix=prefix):
             print(path)
     (out / "arcs.md").write_text("\n".join(lines))

@@ -82,11 +82,23 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+def _plane(text: str) -> tuple[str, str]:
+    plane = tuple(v.strip() for v in text.split(","))
+    if len(plane) != 2 or plane[0] == plane[1] or not set(plane) <= {"fx", "fy", "mz"}:
+        raise argparse.ArgumentTypeError(f"plane {text!r} must be two of fx, fy, mz, like fx,mz")
+    return plane
+
+
 def _cmd_sweep(args) -> int:
     from .sweep import sweep
 
     s = sweep(
-        args.grasp, args.objective, step_deg=args.step_deg, magnitude=args.magnitude, moment=args.moment
+        args.grasp,
+        args.objective,
+        step_deg=args.step_deg,
+        magnitude=args.magnitude,
+        moment=args.moment,
+        plane=args.plane,
     )
     if args.out:
         s.to_csv(args.out)
@@ -108,10 +120,14 @@ def _cmd_figures(args) -> int:
     from .plots import save_all
     from .sweep import sweep
 
-    sweeps = [sweep(args.grasp, o, step_deg=args.step_deg, moment=args.moment) for o in args.objective]
+    sweeps = [
+        sweep(args.grasp, o, step_deg=args.step_deg, moment=args.moment, plane=args.plane)
+        for o in args.objective
+    ]
+    prefix = "" if args.plane == ("fx", "fy") else f"{args.plane[0]}_{args.plane[1]}_"
     for s in sweeps:
-        s.to_csv(f"{args.out}/{s.criterion}_sweep.csv")
-    for path in save_all(sweeps, args.out):
+        s.to_csv(f"{args.out}/{prefix}{s.criterion}_sweep.csv")
+    for path in save_all(sweeps, args.out, prefix=prefix):
         print(path)
     return 0
 
@@ -190,6 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--step-deg", type=float, default=1.0, help="angular step in degrees")
     s.add_argument("--magnitude", type=float, default=1.0, help="disturbance force magnitude")
     s.add_argument("--moment", type=float, default=0.0, help="constant disturbance moment")
+    s.add_argument(
+        "--plane", type=_plane, default=("fx", "fy"), help="wrench plane swept, e.g. fx,mz (torques)"
+    )
     s.add_argument("--out", help="CSV path (default: standard output)")
     s.add_argument("--arcs", action="store_true", help="also print the motion arcs to standard error")
     s.set_defaults(func=_cmd_sweep)
@@ -199,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--objective", type=_objective, nargs="+", default=list(OBJECTIVES))
     s.add_argument("--step-deg", type=float, default=0.5)
     s.add_argument("--moment", type=float, default=0.0)
+    s.add_argument(
+        "--plane", type=_plane, default=("fx", "fy"), help="wrench plane swept, e.g. fx,mz (torques)"
+    )
     s.add_argument("--out", required=True, help="output directory")
     s.set_defaults(func=_cmd_figures)
 

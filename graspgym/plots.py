@@ -56,10 +56,11 @@ def _pyplot():
     return plt
 
 
-def _theta_axis(ax):
+def _theta_axis(ax, plane=("fx", "fy")):
     ax.set_xlim(0, 360)
     ax.set_xticks(np.arange(0, 361, 45))
-    ax.set_xlabel("disturbance direction θ [deg]")
+    where = "" if tuple(plane) == ("fx", "fy") else f" in the ({plane[0]}, {plane[1]}) plane"
+    ax.set_xlabel(f"disturbance direction θ{where} [deg]")
     ax.grid(alpha=0.3)
 
 
@@ -108,7 +109,7 @@ def figure_forces(sweep: Sweep, overlay: Overlay | None = None):
         ax.plot(sweep.theta_deg, sweep.normal[:, i], color=color, lw=1.8, label=f"finger {i + 1} ({name})")
         if overlay is not None:
             _markers(ax, overlay.theta_deg, overlay.normal[:, i], color, f"{overlay.label}, finger {i + 1}")
-    _theta_axis(ax)
+    _theta_axis(ax, sweep.plane)
     ax.set_ylabel("normal force f_n [N per N of disturbance]")
     ax.set_ylim(bottom=0)
     ax.set_title(_title(sweep, "optimal normal forces"))
@@ -126,7 +127,7 @@ def figure_objective(sweep: Sweep, overlay: Overlay | None = None):
     ax.plot(sweep.theta_deg, sweep.norm, color="#1f77b4", lw=1.2, ls="--", label="force norm ||f_n||₂")
     if overlay is not None:
         _markers(ax, overlay.theta_deg, overlay.objective, "#222222", f"{overlay.label} objective")
-    _theta_axis(ax)
+    _theta_axis(ax, sweep.plane)
     ax.set_ylabel("value [N, or nats for entropy]")
     ax.set_ylim(bottom=0)
     ax.set_title(_title(sweep, "objective and force norm"))
@@ -146,7 +147,7 @@ def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
         if overlay is not None:
             _markers(ax, overlay.theta_deg, overlay.mu_ratio[:, i], color, f"{overlay.label}, {name}")
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
-    _theta_axis(ax)
+    _theta_axis(ax, sweep.plane)
     ax.set_ylim(0, 1.9)
     ax.set_yticks(np.arange(0, 1.01, 0.25))
     ax.set_ylabel("normalized friction μ_i / μ_s  (gap: f_n = 0)")
@@ -179,7 +180,7 @@ def figure_criteria(sweeps: list[Sweep]):
     axes[n + 1].set_ylabel("max μ_i/μ_s", fontsize=8)
     axes[n + 1].set_ylim(0, 1.05)
     for ax in axes:
-        _theta_axis(ax)
+        _theta_axis(ax, sweeps[0].plane)
         ax.legend(fontsize=7, loc="upper left")
     for ax in axes[:-1]:
         ax.set_xlabel("")
@@ -212,7 +213,7 @@ def figure_grasps(sweeps: list[Sweep]):
             ax.plot(s.theta_deg, y, color=color, lw=1.6, label=f"{s.grasp.name} ({s.grasp.n} fingers)")
     for ax, (label, _) in zip(axes, panels):
         ax.set_ylabel(label, fontsize=8)
-        _theta_axis(ax)
+        _theta_axis(ax, sweeps[0].plane)
         ax.legend(fontsize=7, loc="upper left")
     for ax in axes[:-1]:
         ax.set_xlabel("")

@@ -1,10 +1,13 @@
 """Sweeps of the optimal forces over the disturbance direction.
 
 A force sweep applies ``w(theta) = (F cos theta, F sin theta, M)`` at the
-centre for theta on a grid over [0, 360) degrees; a moment sweep applies
-``w(theta) = (F cos theta, F sin theta, 0)`` through a point ``r`` off the
-centre, i.e. the moment ``r x F`` varies with the direction. The result holds
-every array the paper's graphs need and writes them as CSV.
+centre for theta on a grid over [0, 360) degrees. With ``offset`` the force
+acts through a point ``r`` off the centre, so the moment ``r x F`` varies with
+the direction. With ``plane=("fx", "mz")`` (or ``("fy", "mz")``) the
+direction turns in a plane of wrench space that contains the pure moment:
+``w(theta) = F (cos theta e_fx + sin theta L e_mz)``, ``L = torque_scale``,
+so theta = 90 and 270 deg are pure torques. The result holds every array the
+paper's graphs need and writes them as CSV.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ class Sweep:
     criterion: str
     theta_deg: np.ndarray
     solution: BatchSolution = field(repr=False)
+    plane: tuple[str, str] = ("fx", "fy")
 
     @property
     def normal(self) -> np.ndarray:
@@ -131,6 +135,8 @@ def sweep(
     magnitude: float = 1.0,
     moment: float = 0.0,
     offset: tuple[float, float] | None = None,
+    plane: tuple[str, str] = ("fx", "fy"),
+    torque_scale: float = 1.0,
     f_ref: float = 1.0,
 ) -> Sweep:
     """Solve ``objective`` for every direction (see module docstring).
@@ -143,13 +149,22 @@ def sweep(
         raise ValueError("sweep() sweeps planar grasps; use sphere_sweep() for spatial ones")
     if not np.isfinite(magnitude) or magnitude <= 0:
         raise ValueError(f"magnitude must be a positive number, got {magnitude!r}")
+    axes = {"fx": 0, "fy": 1, "mz": 2}
+    plane = tuple(plane)
+    if len(plane) != 2 or plane[0] == plane[1] or not set(plane) <= set(axes):
+        raise ValueError(f"plane must name two different axes of fx, fy, mz, got {plane!r}")
+    if offset is not None and plane != ("fx", "fy"):
+        raise ValueError("offset applies to the force plane ('fx', 'fy') only")
+    if not np.isfinite(torque_scale) or torque_scale <= 0:
+        raise ValueError(f"torque_scale must be a positive number, got {torque_scale!r}")
     theta = directions(step_deg)
     t = np.radians(theta)
-    F = magnitude * np.column_stack([np.cos(t), np.sin(t)])
+    W = np.zeros((len(t), 3))
+    for axis, wave in zip(plane, (np.cos(t), np.sin(t))):
+        W[:, axes[axis]] = magnitude * wave * (torque_scale if axis == "mz" else 1.0)
     if offset is not None:
         r = np.asarray(offset, float)
-        M = r[0] * F[:, 1] - r[1] * F[:, 0]
-    else:
-        M = np.full(len(t), float(moment))
-    W = np.column_stack([F, M])
-    return Sweep(grasp, objective, theta, solve_forces_batch(grasp, W, objective, f_ref=f_ref))
+        W[:, 2] = r[0] * W[:, 1] - r[1] * W[:, 0]
+    elif "mz" not in plane:
+        W[:, 2] = float(moment)
+    return Sweep(grasp, objective, theta, solve_forces_batch(grasp, W, objective, f_ref=f_ref), plane)

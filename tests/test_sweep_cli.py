@@ -49,7 +49,10 @@ def test_solve_cli_json(capsys):
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["solve", "--grasp", "cube", "--wrench", "0,1,0"], "choose from paper"),
+        (
+            ["solve", "--grasp", "cube", "--wrench", "0,1,0"],
+            "unknown grasp 'cube'; choose from four_finger, paper",
+        ),
         (["solve", "--objective", "l1", "--wrench", "0,1,0"], "choose from norm, minimax, entropy"),
         (["solve", "--wrench", "0,a,1"], "malformed wrench"),
         (["solve", "--wrench", "1,0"], "shape (3,)"),
@@ -72,3 +75,23 @@ def test_figures_cli_writes_pngs(tmp_path):
         assert {f"{o}_forces.png", f"{o}_objective.png", f"{o}_friction.png"} <= names
     assert "criteria.png" in names
     assert (tmp_path / "norm_forces.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_torque_plane_sweep_passes_through_the_pure_moment():
+    s = sweep(presets.paper(), "norm", step_deg=90, plane=("fx", "mz"), magnitude=0.5, torque_scale=2.0)
+    np.testing.assert_allclose(
+        s.solution.wrench, [[0.5, 0, 0], [0, 0, 1.0], [-0.5, 0, 0], [0, 0, -1.0]], atol=1e-12
+    )
+    np.testing.assert_allclose(s.normal[1], gg.solve_forces(presets.paper(), (0, 0, 1.0)).normal, atol=1e-12)
+    with pytest.raises(ValueError, match="plane must name"):
+        sweep(presets.paper(), "norm", plane=("fx", "fx"))
+
+
+def test_figures_cli_torque_plane(tmp_path):
+    assert (
+        main(
+            ["figures", "--objective", "norm", "--plane", "fy,mz", "--step-deg", "5", "--out", str(tmp_path)]
+        )
+        == 0
+    )
+    assert (tmp_path / "fy_mz_norm_friction.png").exists() and (tmp_path / "fy_mz_norm_sweep.csv").exists()
