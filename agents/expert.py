@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspgym.envs.three_finger import SPIN_SCALE, VEL_SCALE
+from graspgym.envs.grasp_env import SPIN_SCALE, VEL_SCALE
 from graspgym.solver import ForceSolver
 
 __all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
@@ -62,7 +62,7 @@ class OptimalForceExpert(_Policy):
         if not 0 < safety <= 1:
             raise ValueError(f"safety must be in (0, 1], got {safety!r}")
         self.solver = ForceSolver(world.grasp.with_mu(u.design_mu * safety), u.objective)
-        inertia = world.mass * (world.width**2 + world.height**2) / 12.0
+        inertia = world.body.moment
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
         self.kp = np.array([world.mass * w2, world.mass * w2, inertia * w2])
         self.kd = np.array([world.mass * zw, world.mass * zw, inertia * zw])
@@ -78,7 +78,7 @@ class OptimalForceExpert(_Policy):
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
         if not sol.found:
-            return np.full(3, self.env.max_force)
+            return np.full(self.env.n, self.env.max_force)
         return np.clip(sol.normal, 0.0, self.env.max_force)
 
     def _act(self, obs):
@@ -87,7 +87,7 @@ class OptimalForceExpert(_Policy):
         if u.action_mode == "absolute":
             return u.force_to_action(f)
         base = self.solver.solve(obs[:3] * self._obs_to_wrench)  # the env's residual base, recomputed
-        base_f = np.clip(base.normal, 0.0, u.max_force) if base.found else np.zeros(3)
+        base_f = np.clip(base.normal, 0.0, u.max_force) if base.found else np.zeros(u.n)
         return np.clip((f - base_f) / (u.residual_scale * u.max_force), -1, 1).astype(np.float32)
 
 

@@ -105,11 +105,16 @@ def _moment_rows(r: np.ndarray, vectors: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Grasp:
-    """Contacts on one rigid object; wrenches are taken about ``center``."""
+    """Contacts on one rigid object; wrenches are taken about ``center``.
+
+    ``outline`` optionally holds the object's convex outline (planar: vertices
+    counter-clockwise), used to simulate and draw it.
+    """
 
     contacts: tuple[Contact, ...]
     center: np.ndarray | None = None
     name: str = "grasp"
+    outline: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         contacts = tuple(self.contacts)
@@ -126,6 +131,19 @@ class Grasp:
         center.setflags(write=False)
         object.__setattr__(self, "contacts", contacts)
         object.__setattr__(self, "center", center)
+        if self.outline is not None:
+            outline = np.asarray(self.outline, dtype=float)
+            if (
+                outline.ndim != 2
+                or outline.shape[1] != dim
+                or len(outline) < 3
+                or not np.all(np.isfinite(outline))
+            ):
+                raise ValueError(
+                    f"outline must be finite vertices of shape (V >= 3, {dim}), got {outline.shape}"
+                )
+            outline.setflags(write=False)
+            object.__setattr__(self, "outline", outline)
 
     @property
     def dim(self) -> int:
@@ -171,11 +189,31 @@ class Grasp:
             tuple(Contact(R @ c.position + t, R @ c.normal, c.mu) for c in self.contacts),
             R @ self.center + t,
             self.name,
+            None if self.outline is None else self.outline @ R.T + t,
         )
 
     def with_mu(self, mu: float) -> Grasp:
         """The same geometry with every friction coefficient set to ``mu``."""
-        return Grasp(tuple(Contact(c.position, c.normal, mu) for c in self.contacts), self.center, self.name)
+        return Grasp(
+            tuple(Contact(c.position, c.normal, mu) for c in self.contacts),
+            self.center,
+            self.name,
+            self.outline,
+        )
+
+    def renamed(self, name: str) -> Grasp:
+        return Grasp(self.contacts, self.center, name, self.outline)
+
+    def scaled(self, factor: float) -> Grasp:
+        """The same grasp with every length multiplied by ``factor``."""
+        if not np.isfinite(factor) or factor <= 0:
+            raise ValueError(f"factor must be a positive number, got {factor!r}")
+        return Grasp(
+            tuple(Contact(factor * c.position, c.normal, c.mu) for c in self.contacts),
+            factor * self.center,
+            self.name,
+            None if self.outline is None else factor * self.outline,
+        )
 
 
 def grasp_matrix(grasp: Grasp) -> np.ndarray:

@@ -46,7 +46,8 @@ def rectangle(width: float = 2.0, height: float = 2.0, mu: float = PAPER_MU) -> 
         Contact((hw, 0.0), (-1.0, 0.0), mu),
         Contact((0.0, hh), (0.0, -1.0), mu),
     )
-    return Grasp(contacts, name=f"rectangle_{width:g}x{height:g}")
+    outline = [(-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh)]
+    return Grasp(contacts, name=f"rectangle_{width:g}x{height:g}", outline=outline)
 
 
 def _polygon_vertices(vertices) -> np.ndarray:
@@ -100,7 +101,7 @@ def polygon(vertices, placements, mu: float = PAPER_MU, name: str = "polygon", c
         a, b = V[int(edge)], V[(int(edge) + 1) % len(V)]
         d = b - a
         contacts.append(Contact(a + float(t) * d, (-d[1], d[0]), float(mus[k])))
-    return Grasp(tuple(contacts), polygon_centroid(V) if center is None else center, name)
+    return Grasp(tuple(contacts), polygon_centroid(V) if center is None else center, name, V)
 
 
 _SQUARE = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]  # edges: 0 bottom, 1 right, 2 top, 3 left
@@ -119,8 +120,7 @@ def four_finger(mu: float = PAPER_MU) -> Grasp:
 
 def paper() -> Grasp:
     """The paper's three-fingered square grasp (PAPER.md section 3)."""
-    g = rectangle(2.0, 2.0, PAPER_MU)
-    return Grasp(g.contacts, g.center, "paper")
+    return rectangle(2.0, 2.0, PAPER_MU).renamed("paper")
 
 
 PRESETS: dict[str, Callable[[], Grasp]] = {

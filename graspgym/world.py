@@ -1,7 +1,9 @@
-"""The pymunk world: a rectangle held by three force-controlled fingers.
+"""The pymunk world: a convex object held by force-controlled fingers.
 
-Units are SI (m, kg, s, N). The object is a ``width`` x ``height`` box of
-``mass`` with its centre of mass at the origin. Each finger is a small disc
+Units are SI (m, kg, s, N). The object is the outline of a planar grasp
+(a preset name or a :class:`graspgym.Grasp` with an outline, in its own
+units, times ``scale`` metres per unit), a uniform plate of ``mass`` with its
+centre of mass at the origin; one finger stands at each contact. Each finger is a small disc
 on a groove joint along its contact normal, with infinite moment of inertia:
 it slides freely along the normal and is rigid tangentially and in rotation.
 At every physics substep finger ``i`` is pushed into the object by its
@@ -10,13 +12,13 @@ the finger and tensioned for the finger's nominal position, so the force is
 applied inside pymunk's step; it deviates by ``SPRING_STIFFNESS`` times the
 finger's travel from there, below 1e-4 N for a travel of 1 cm), and the
 disturbance wrench ``(fx, fy, mz)`` acts at the object's centre of mass.
-Contact friction is Coulomb friction with coefficient ``mu`` (pymunk multiplies the shapes'
-coefficients; the fingers carry 1).
+Contact friction is Coulomb friction with coefficient ``mu`` (pymunk
+multiplies the shapes' coefficients; the fingers carry 1).
 
-The layout is the paper's: fingers at the middles of the left (A), right (B)
-and top (C) sides. :attr:`GraspWorld.grasp` is the same geometry as a
-:class:`graspgym.Grasp` in the object frame, so the force solver works on
-exactly what is simulated.
+The default is the paper's layout at 4 cm per unit: an 8 cm square with
+fingers at the middles of its left (A), right (B) and top (C) sides.
+:attr:`GraspWorld.grasp` is the simulated geometry as a :class:`graspgym.Grasp`
+in the object frame, so the force solver works on exactly what is simulated.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as _cp  # direct calls in the substep loop (no Python bookkeeping needed)
 
+from . import presets
 from .grasp import Contact, Grasp
 
 __all__ = ["GraspWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS"]
@@ -54,8 +57,8 @@ class GraspWorld:
 
     def __init__(
         self,
-        width: float = 0.08,
-        height: float = 0.08,
+        grasp: str | Grasp = "paper",
+        scale: float = 0.04,
         mass: float = 0.5,
         mu: float = 0.4,
         gravity: float = 0.0,
@@ -63,8 +66,7 @@ class GraspWorld:
         substeps: int = DEFAULT_SUBSTEPS,
         iterations: int = 20,
     ):
-        self.width = _check_positive("width", width)
-        self.height = _check_positive("height", height)
+        self.scale = _check_positive("scale", scale)
         self.mass = _check_positive("mass", mass)
         self.mu = float(mu)
         if not math.isfinite(self.mu) or self.mu < 0:
@@ -75,13 +77,24 @@ class GraspWorld:
             raise ValueError(f"substeps must be >= 1, got {substeps!r}")
         self.substeps = int(substeps)
         self.iterations = int(iterations)
-        hw, hh = self.width / 2, self.height / 2
-        self.contact_points = np.array([[-hw, 0.0], [hw, 0.0], [0.0, hh]])
-        self.normals = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, -1.0]])
+        source = presets.get(grasp) if isinstance(grasp, str) else grasp
+        if not isinstance(source, Grasp) or source.dim != 2 or source.outline is None:
+            raise ValueError(f"grasp must be a preset name or a planar Grasp with an outline, got {grasp!r}")
+        centre = source.center
+        self.outline = (source.outline - centre) * self.scale
+        self.contact_points = np.array([(c.position - centre) * self.scale for c in source.contacts])
+        self.normals = np.array([c.normal for c in source.contacts])
         self.tangents = np.column_stack([-self.normals[:, 1], self.normals[:, 0]])
+        self.n = len(self.normals)
         self.grasp = Grasp(
-            tuple(Contact(p, n, self.mu) for p, n in zip(self.contact_points, self.normals)), name="world"
+            tuple(Contact(p, n, self.mu) for p, n in zip(self.contact_points, self.normals)),
+            name=source.name,
+            outline=self.outline,
         )
+        self.reach = float(np.linalg.norm(self.contact_points, axis=1).max())
+        """largest distance of a contact from the centre of mass [m]"""
+        cos = self.normals @ self.normals.T - 2 * np.eye(self.n)
+        self._normals_distinct = bool(cos.max() < math.cos(0.2))
         self._build()
         self.reset()
 
@@ -97,12 +110,13 @@ class GraspWorld:
         space.gravity = (0.0, -self.gravity)
         space.collision_slop = 1e-5
         space.collision_persistence = 3
-        body = pymunk.Body(self.mass, pymunk.moment_for_box(self.mass, (self.width, self.height)))
-        box = pymunk.Poly.create_box(body, (self.width, self.height))
+        vertices = [tuple(v) for v in self.outline.tolist()]
+        body = pymunk.Body(self.mass, pymunk.moment_for_poly(self.mass, vertices))
+        box = pymunk.Poly(body, vertices)
         box.friction = self.mu
         box.elasticity = 0.0
         fingers, discs = [], []
-        for _ in range(3):
+        for _ in range(self.n):
             f = pymunk.Body(FINGER_MASS, float("inf"))
             disc = pymunk.Circle(f, FINGER_RADIUS)
             disc.friction = 1.0
@@ -160,8 +174,8 @@ class GraspWorld:
             springs.append(spring)
         space.add(*self._shapes, *constraints)
         self._constraints, self._springs = constraints, springs
-        self.contact_normal = np.zeros(3)
-        self.contact_tangent = np.zeros(3)
+        self.contact_normal = np.zeros(self.n)
+        self.contact_tangent = np.zeros(self.n)
         self.pose_error = np.zeros(3)
         self.velocity = np.zeros(3)
         self.blew_up = False
@@ -199,18 +213,26 @@ class GraspWorld:
         """Contact forces on the object from its arbiters in the last substep,
         in each contact's frame (``f_n`` along the inward normal). Iterating
         from the object, the arbiter normal points from the object to the
-        finger, which identifies the finger (A: -x, B: +x, C: +y)."""
-        fn = [0.0, 0.0, 0.0]
-        ft = [0.0, 0.0, 0.0]
+        finger: the finger whose inward normal is most opposed to it is the one
+        touching (with two fingers on one side, the arbiter's shapes decide)."""
+        n = self.n
+        fn = [0.0] * n
+        ft = [0.0] * n
         angle = self.body.angle
         c, s = math.cos(angle), math.sin(angle)
         inv_dt = 1.0 / self.dt
         normals = self._normals
+        index = (
+            None if self._normals_distinct else {id(shape): i for i, shape in enumerate(self._finger_shapes)}
+        )
 
         def collect(arbiter):
-            mx, my = arbiter.normal
-            ox, oy = c * mx + s * my, -s * mx + c * my  # object frame
-            i = (0 if ox < 0 else 1) if abs(ox) > abs(oy) else 2
+            if index is None:
+                mx, my = arbiter.normal
+                ox, oy = c * mx + s * my, -s * mx + c * my  # object frame
+                i = max(range(n), key=lambda k: -(normals[k][0] * ox + normals[k][1] * oy))
+            else:
+                i = index[id(arbiter.shapes[1])]
             jx, jy = arbiter.total_impulse
             fx, fy = inv_dt * (c * jx + s * jy), inv_dt * (-s * jx + c * jy)
             nx, ny = normals[i]

@@ -215,3 +215,44 @@ def test_vector_envs_wrappers_and_pickling():
             break
     clone = pickle.loads(pickle.dumps(gym.make(ENV_ID)))
     assert clone.reset(seed=0)[0].shape == (18,)
+
+
+@pytest.mark.parametrize("grasp, n", [("two_finger", 2), ("four_finger", 4), ("paper", 3)])
+def test_polygon_grasp_env_follows_the_finger_count(grasp, n):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("graspgym/PolygonGrasp-v0", grasp=grasp)
+    assert env.action_space.shape == (n,) and env.observation_space.shape == (9 + 3 * n,)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert not [str(w.message) for w in caught]
+    expert = OptimalForceExpert(env)
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(200):
+            obs, _, term, trunc, info = env.step(expert.predict(obs)[0])
+            assert not term, (grasp, seed, info["pose_error"])
+            if trunc:
+                break
+    frame = gym.make("graspgym/PolygonGrasp-v0", grasp=grasp, render_mode="rgb_array")
+    frame.reset(seed=0)
+    assert frame.render().shape == (480, 480, 3)
+
+
+def test_any_convex_polygon_grasp_can_be_simulated():
+    from graspgym import presets
+
+    tri = presets.polygon(
+        [(-1.0, -0.8), (1.0, -0.8), (0.0, 1.2)], [(0, 0.5), (1, 0.5), (2, 0.5)], name="triangle"
+    )
+    env = gym.make("graspgym/PolygonGrasp-v0", grasp=tri)
+    expert = OptimalForceExpert(env)
+    obs, _ = env.reset(
+        seed=1, options={"disturbance": {"process": "constant", "theta": 4.0, "magnitude": 1.0}}
+    )
+    for _ in range(100):
+        obs, _, term, _, info = env.step(expert.predict(obs)[0])
+        assert not term
+    with pytest.raises(ValueError, match="outline"):
+        gym.make("graspgym/PolygonGrasp-v0", grasp=graspgym.Grasp((graspgym.Contact((0, 1), (0, -1)),) * 2))

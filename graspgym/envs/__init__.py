@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-ENV_IDS: tuple[str, ...] = ("graspgym/ThreeFinger-v0",)
+ENV_IDS: tuple[str, ...] = ("graspgym/ThreeFinger-v0", "graspgym/PolygonGrasp-v0")
+_DEFAULT_GRASP = {"graspgym/ThreeFinger-v0": "paper", "graspgym/PolygonGrasp-v0": "four_finger"}
 
 
 def register_envs() -> None:
     """Register every id in :data:`ENV_IDS` (idempotent)."""
     import gymnasium as gym
 
-    if "graspgym/ThreeFinger-v0" not in gym.registry:
-        gym.register(
-            id="graspgym/ThreeFinger-v0",
-            entry_point="graspgym.envs.three_finger:ThreeFingerEnv",
-            max_episode_steps=200,
-        )
+    for env_id in ENV_IDS:
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="graspgym.envs.grasp_env:GraspEnv",
+                max_episode_steps=200,
+                kwargs={"grasp": _DEFAULT_GRASP[env_id]},
+            )

@@ -54,13 +54,12 @@ class Renderer:
         pos = np.asarray(w.body.position)
         c, s = math.cos(w.body.angle), math.sin(w.body.angle)
         R = np.array([[c, -s], [s, c]])
-        hw, hh = w.width / 2, w.height / 2
-        corners = [pos + R @ np.array(p) for p in ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh))]
+        corners = [pos + R @ p for p in w.outline]
         draw.polygon([self._px(p) for p in corners], fill=(205, 215, 235), outline=(60, 70, 110))
         cone = 0.03
-        for i in range(3):
+        for i in range(w.n):
             cp = pos + R @ w.contact_points[i]
-            n, t = R @ w.normals[i], R @ w.tangents[i]
+            n = R @ w.normals[i]
             half = math.atan(w.mu)
             base = math.atan2(-n[1], -n[0])  # wedge opens outwards, around the force's line
             pts = [self._px(cp)] + [
@@ -75,7 +74,6 @@ class Renderer:
             self._arrow(
                 draw, cp - n * (FORCE_LENGTH * forces[i]), n * (FORCE_LENGTH * forces[i]), (30, 90, 200)
             )
-            del t
         self._arrow(draw, pos, np.asarray(wrench[:2]) * FORCE_LENGTH, (0, 0, 0), width=4)
         draw.text((8, 8), f"t = {w.time:5.2f} s   |F| = {math.hypot(*wrench[:2]):4.2f} N", fill=(0, 0, 0))
         return np.asarray(img, dtype=np.uint8)
@@ -88,7 +86,7 @@ class Renderer:
         if self._window is None:
             pygame.init()
             self._window = pygame.display.set_mode((SIZE, SIZE))
-            pygame.display.set_caption("graspgym ThreeFinger-v0")
+            pygame.display.set_caption(f"graspgym: {self.world.grasp.name}")
             self._clock = pygame.time.Clock()
         pygame.event.pump()
         self._window.blit(pygame.surfarray.make_surface(frame.swapaxes(0, 1)), (0, 0))

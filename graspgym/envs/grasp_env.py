@@ -1,20 +1,24 @@
-"""``graspgym/ThreeFinger-v0``: hold a box between three force-controlled
-fingers under random disturbances.
+"""``graspgym/ThreeFinger-v0`` and ``graspgym/PolygonGrasp-v0``: hold an
+object between force-controlled fingers under random disturbances.
 
-The world (:mod:`graspgym.world`) is the paper's grasp in SI units: a square
-held at the middles of its left (A), right (B) and top (C) sides, no gravity
-by default; a disturbance wrench (:mod:`graspgym.disturbances`) acts at the
-centre of mass. The agent commands the three normal forces; friction does the
-rest. The optimal-force solver gives the reference forces ``f*`` for the
+The world (:mod:`graspgym.world`) is a planar grasp in SI units: by default
+(ThreeFinger-v0) the paper's square held at the middles of its left (A),
+right (B) and top (C) sides; ``grasp`` takes any planar preset or
+:class:`graspgym.Grasp` with an outline (PolygonGrasp-v0 defaults to the
+four-fingered square), and the spaces follow its finger count ``n``. No
+gravity by default; a disturbance wrench (:mod:`graspgym.disturbances`) acts
+at the centre of mass. The agent commands the ``n`` normal forces; friction
+does the rest. The optimal-force solver gives the reference forces ``f*`` for the
 current disturbance at the design friction ``design_mu * safety``.
 
-Action: ``Box(-1, 1, (3,), float32)``. ``absolute`` mode: ``f = (a + 1) / 2 *
+Action: ``Box(-1, 1, (n,), float32)``. ``absolute`` mode: ``f = (a + 1) / 2 *
 max_force``. ``residual`` mode: ``f = f*(w_measured) + a * residual_scale *
 max_force``, clipped to ``[0, max_force]``. Out-of-range actions are clipped;
 NaN, infinite or wrongly shaped ones raise ``ValueError``.
 ``force_to_action`` / ``action_to_force`` convert.
 
-Observation: ``Box(-10, 10, (18,), float32)``, clipped to the bounds:
+Observation: ``Box(-10, 10, (9 + 3n,), float32)`` (18 for three fingers),
+clipped to the bounds:
 
 ====== ==================================================== =======================
 index  quantity                                             scale
@@ -23,12 +27,13 @@ index  quantity                                             scale
        it (Gaussian noise ``obs_noise`` times the scale)
 3-5    pose error (dx, dy, dphi) from the initial pose       pos_tol, pos_tol, ang_tol
 6-8    velocity (vx, vy, omega)                              0.1 m/s, 0.1 m/s, 2 rad/s
-9-11   measured normal contact forces                        max_force
-12-14  measured tangential contact forces                    max_force
-15-17  previous command, in action units                     1
+9..    measured normal contact forces (n)                    max_force
+       measured tangential contact forces (n)                max_force
+       previous command, in action units (n)                 1
 ====== ==================================================== =======================
 
-``F_max`` is the disturbance's largest force, ``L`` half the object width.
+``F_max`` is the disturbance's largest force, ``L`` the largest distance of a
+contact from the centre of mass.
 
 Reward, term by term (weights in ``reward_weights``):
 
@@ -57,8 +62,9 @@ the solver assumes, default ``mu``), ``safety`` (design friction factor: the
 solver uses ``design_mu * safety``), ``disturbance`` (process name, dict or
 Disturbance), ``max_force``, ``obs_noise``, ``sensor_delay`` (steps by which
 the wrench reading lags), ``reward_weights``, ``shaping``, ``gamma``, ``action_mode``,
-``residual_scale``, ``pos_tol``, ``ang_tol``, ``width``, ``height``, ``mass``,
-``gravity``, ``render_mode`` (``rgb_array`` or ``human``).
+``residual_scale``, ``pos_tol``, ``ang_tol``, ``grasp`` (preset name or
+Grasp), ``scale`` (metres per grasp unit), ``mass``, ``gravity``,
+``render_mode`` (``rgb_array`` or ``human``).
 """
 
 from __future__ import annotations
@@ -75,7 +81,7 @@ from ..objectives import OBJECTIVES, check_objective
 from ..solver import ForceSolver
 from ..world import GraspWorld
 
-__all__ = ["ThreeFingerEnv", "DEFAULT_REWARD_WEIGHTS"]
+__all__ = ["GraspEnv", "DEFAULT_REWARD_WEIGHTS"]
 
 
 def _clip(x, lo: float, hi: float) -> np.ndarray:
@@ -103,7 +109,7 @@ def _template_solver(grasp, objective: str, magnitudes) -> ForceSolver:
     return _TEMPLATES[key]
 
 
-class ThreeFingerEnv(gym.Env):
+class GraspEnv(gym.Env):
     """See the module docstring for the MDP."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
@@ -125,8 +131,8 @@ class ThreeFingerEnv(gym.Env):
         residual_scale: float = 0.25,
         pos_tol: float = 0.01,
         ang_tol: float = 0.15,
-        width: float = 0.08,
-        height: float = 0.08,
+        grasp="paper",
+        scale: float = 0.04,
         mass: float = 0.5,
         gravity: float = 0.0,
         render_mode: str | None = None,
@@ -164,34 +170,35 @@ class ThreeFingerEnv(gym.Env):
         self.action_mode, self.residual_scale = action_mode, float(residual_scale)
         self.pos_tol, self.ang_tol = float(pos_tol), float(ang_tol)
         self.render_mode = render_mode
-        self.world = GraspWorld(width=width, height=height, mass=mass, mu=mu, gravity=gravity)
+        self.world = GraspWorld(grasp, scale=scale, mass=mass, mu=mu, gravity=gravity)
+        n = self.n = self.world.n
         self.design_mu = self.mu if design_mu is None else float(design_mu)
         if not math.isfinite(self.design_mu) or self.design_mu < 0:
             raise ValueError(f"design_mu must be a finite number >= 0, got {design_mu!r}")
         self.design_grasp = self.world.grasp.with_mu(self.design_mu * self.safety)
         self.disturbance: Disturbance = make_disturbance(disturbance)
         f_max = self.disturbance.max_magnitude
-        self._wrench_scale = np.array([f_max, f_max, f_max * self.world.width / 2])
+        self._wrench_scale = np.array([f_max, f_max, f_max * self.world.reach])
         self._template = _template_solver(
             self.design_grasp, objective, (self.disturbance.lo, self.disturbance.hi)
         )
         self._solver = self._template.copy()
         self._kind = OBJECTIVES.index(objective)
-        self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (18,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (9 + 3 * n,), np.float32)
         self._obs_scale = np.concatenate(
             [
                 1 / self._wrench_scale,
                 [1 / pos_tol, 1 / pos_tol, 1 / ang_tol],
                 [1 / VEL_SCALE, 1 / VEL_SCALE, 1 / SPIN_SCALE],
-                np.full(6, 1 / self.max_force),
-                np.ones(3),
+                np.full(2 * n, 1 / self.max_force),
+                np.ones(n),
             ]
         )
         self._renderer = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
-        self._command = np.zeros(3)
+        self._command = np.zeros(n)
         self._optimal = None
         self._base = None
 
@@ -249,7 +256,7 @@ class ThreeFingerEnv(gym.Env):
         self._sense(first=True)
         self._optimal = self._solve(self._wrench)
         self._base = self._reference(self._measured)
-        self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(3)
+        self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(self.n)
         self._prev_action = self.force_to_action(self._command)
         self._potential = self._phi()
         self._steps = 0
@@ -279,8 +286,8 @@ class ThreeFingerEnv(gym.Env):
     # -- parts of step -----------------------------------------------------------------
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=float)
-        if a.shape != (3,):
-            raise ValueError(f"action must have shape (3,), got shape {a.shape}")
+        if a.shape != (self.n,):
+            raise ValueError(f"action must have shape ({self.n},), got shape {a.shape}")
         if not all_finite(a):
             raise ValueError(f"action must be finite, got {a.tolist()}")
         return a
@@ -309,14 +316,14 @@ class ThreeFingerEnv(gym.Env):
             sol = self._optimal
         else:
             sol = self._solve(measured)
-        return _clip(sol.normal, 0.0, self.max_force) if sol.found else np.zeros(3)
+        return _clip(sol.normal, 0.0, self.max_force) if sol.found else np.zeros(self.n)
 
     def _dropped(self) -> bool:
         dx, dy, dphi = self.world.pose_error.tolist()
         return self.world.blew_up or math.hypot(dx, dy) > self.pos_tol or abs(dphi) > self.ang_tol
 
     def _objective_ratio(self, forces) -> tuple[float, float]:
-        value = float(finish(np.asarray(forces, float), 3, self._kind, 1.0)[1])
+        value = float(finish(np.asarray(forces, float), self.n, self._kind, 1.0)[1])
         best = self._optimal.objective
         if not self._optimal.found:
             return value, float("nan")
@@ -356,9 +363,10 @@ class ThreeFingerEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         w = self.world
         raw = np.concatenate([self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent])
-        obs = np.empty(18, dtype=np.float32)
-        obs[:15] = _clip(raw * self._obs_scale[:15], -OBS_BOUND, OBS_BOUND)
-        obs[15:] = self._prev_action
+        k = 9 + 2 * self.n
+        obs = np.empty(k + self.n, dtype=np.float32)
+        obs[:k] = _clip(raw * self._obs_scale[:k], -OBS_BOUND, OBS_BOUND)
+        obs[k:] = self._prev_action
         return obs
 
     def _info(self, forces, terms: dict | None = None) -> dict:
