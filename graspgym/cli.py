@@ -117,9 +117,14 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_figures(args) -> int:
-    from .plots import save_all
-    from .sweep import sweep
+    from .plots import figure_sphere, save, save_all
+    from .sweep import sphere_sweep, sweep
 
+    if args.grasp.dim == 3:
+        for o in args.objective:
+            ss = sphere_sweep(args.grasp, o, step_deg=max(args.step_deg, 5.0))
+            print(save(figure_sphere(ss), f"{args.out}/{args.grasp.name}_{o}_sphere.png"))
+        return 0
     sweeps = [
         sweep(args.grasp, o, step_deg=args.step_deg, moment=args.moment, plane=args.plane)
         for o in args.objective

@@ -159,7 +159,8 @@ class EntropyActiveSet:
                 return x
             new = set(active) - set(negative.tolist())
             for row in violated.tolist():
-                new = {r for r in new if rows[r] != rows[row]}
+                if self.program.k == 1:  # a planar contact slips one way at a time
+                    new = {r for r in new if rows[r] != rows[row]}
                 new.add(row)
             active = frozenset(new)
             if active in seen:

@@ -25,6 +25,7 @@ __all__ = [
     "figure_friction",
     "figure_criteria",
     "figure_grasps",
+    "figure_sphere",
     "save_all",
 ]
 
@@ -219,6 +220,73 @@ def figure_grasps(sweeps: list[Sweep]):
         ax.set_xlabel("")
     axes[3].set_ylim(0, 1.05)
     axes[0].set_title(f"grasps compared — {sweeps[0].criterion} criterion (gaps: disturbance not resisted)")
+    fig.tight_layout()
+    return fig
+
+
+def figure_sphere(ss):
+    """Heat maps over (azimuth, elevation) of the force direction: every
+    finger's normal force, the objective, the largest friction ratio, and the
+    regions of equal limit pattern (the spatial motion arcs)."""
+    plt = _pyplot()
+    n = ss.grasp.n
+    panels = [
+        (f"f_n finger {i + 1} ({name}) [N]", ss.normal[:, :, i]) for i, name in enumerate(contact_names(n))
+    ]
+    panels += [
+        (f"objective ({ss.criterion})", ss.objective),
+        ("max μ_i/μ_s", np.minimum(ss.max_mu_ratio, 1.0)),
+    ]
+    cols = 3
+    rows = -(-(len(panels) + 1) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.9 * rows), squeeze=False)
+    extent = (0, 360, -90, 90)
+    for ax, (title, data) in zip(axes.flat, panels):
+        limits = {"vmin": 0.0, "vmax": 1.0} if title.startswith("max") else {}
+        im = ax.imshow(
+            np.where(np.isfinite(data), data, np.nan),
+            origin="lower",
+            extent=extent,
+            aspect="auto",
+            cmap="viridis",
+            interpolation="nearest",
+            **limits,
+        )
+        fig.colorbar(im, ax=ax, fraction=0.046)
+        ax.set_title(title, fontsize=9)
+    pats = ss.patterns
+    names, codes = np.unique(pats.astype(str), return_inverse=True)
+    ax = axes.flat[len(panels)]
+    ax.imshow(
+        codes.reshape(pats.shape),
+        origin="lower",
+        extent=extent,
+        aspect="auto",
+        cmap="tab20",
+        interpolation="nearest",
+        vmin=0,
+        vmax=19,
+    )
+    counts = np.bincount(codes.ravel(), minlength=len(names))
+    top = np.argsort(counts)[::-1][:6]
+    cmap = plt.get_cmap("tab20")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(k / 19)) for k in top]
+    ax.legend(
+        handles,
+        [names[k].replace("separate", "sep") for k in top],
+        fontsize=5.5,
+        loc="lower left",
+        framealpha=0.8,
+    )
+    ax.set_title("limit pattern regions (largest six)", fontsize=9)
+    for a in axes.flat[len(panels) + 1 :]:
+        a.axis("off")
+    for a in axes.flat[: len(panels) + 1]:
+        a.set_xticks(np.arange(0, 361, 90))
+        a.set_yticks(np.arange(-90, 91, 45))
+        a.set_xlabel("azimuth [deg]", fontsize=8)
+        a.set_ylabel("elevation [deg]", fontsize=8)
+    fig.suptitle(f"{ss.grasp.name}: unit force over the sphere — {ss.criterion} criterion")
     fig.tight_layout()
     return fig
 

@@ -19,6 +19,7 @@ import numpy as np
 from .grasp import Contact, Grasp
 
 __all__ = [
+    "cube_four",
     "PRESETS",
     "get",
     "paper",
@@ -118,6 +119,16 @@ def four_finger(mu: float = PAPER_MU) -> Grasp:
     return polygon(_SQUARE, [(3, 0.5), (1, 0.5), (2, 0.5), (0, 0.5)], mu, "four_finger")
 
 
+def cube_four(mu: float = PAPER_MU) -> Grasp:
+    """A cube of side 2 (centre at the origin) held at the centres of its four
+    vertical faces (-x, +x, -y, +y): the paper's four-fingered 3D grasp, whose
+    weight-like vertical loads only friction can carry."""
+    faces = [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 1.0, 0.0)]
+    contacts = tuple(Contact(f, tuple(-v for v in f), mu) for f in faces)
+    corners = [(x, y, z) for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)]
+    return Grasp(contacts, name="cube_four", outline=corners)
+
+
 def paper() -> Grasp:
     """The paper's three-fingered square grasp (PAPER.md section 3)."""
     return rectangle(2.0, 2.0, PAPER_MU).renamed("paper")
@@ -127,6 +138,7 @@ PRESETS: dict[str, Callable[[], Grasp]] = {
     "paper": paper,
     "two_finger": two_finger,
     "four_finger": four_finger,
+    "cube_four": cube_four,
 }
 
 

@@ -6,7 +6,11 @@ ones contact by contact (one each in the plane, two in space). Constraints::
     E x = b,   b = (-w, 0)          equilibrium G f = -w, and f_t,i = 0 where mu_i = 0
     C x >= 0                        planar cones  mu_i f_n,i -+ f_t,i >= 0 (mu_i > 0),
                                     and f_n,i >= 0 where mu_i = 0
-    ||f_t,i|| <= mu_i f_n,i         spatial cones (second-order, exact)
+    ||f_t,i|| <= mu_i f_n,i         spatial cones (second-order, exact), or with
+                                    ``cone_edges = k`` the inscribed pyramid
+                                    d_j . f_t,i <= mu_i cos(pi / k) f_n,i, d_j at
+                                    angles 2 pi j / k (an approximation: it
+                                    admits at least cos(pi / k) of the cone)
 """
 
 from __future__ import annotations
@@ -30,8 +34,12 @@ class ForceProgram:
     G_t: np.ndarray
 
     @classmethod
-    def of(cls, grasp: Grasp) -> ForceProgram:
+    def of(cls, grasp: Grasp, cone_edges: int | None = None) -> ForceProgram:
         n, k = grasp.n, grasp.n_tangent
+        if cone_edges is not None and (int(cone_edges) != cone_edges or cone_edges < 3):
+            raise ValueError(
+                f"cone_edges must be a whole number >= 3 (or None for exact cones), got {cone_edges!r}"
+            )
         G_n, G_t = grasp.normal_tangent_matrices()
         nx = n + n * k
         eq = [np.hstack([G_n, G_t])]
@@ -51,6 +59,13 @@ class ForceProgram:
                     row = np.zeros(nx)
                     row[i] = c.mu
                     row[tcols[0]] = sign
+                    rows.append(row)
+            elif cone_edges is not None:
+                shrink = c.mu * np.cos(np.pi / cone_edges)
+                for a in 2 * np.pi * np.arange(int(cone_edges)) / cone_edges:
+                    row = np.zeros(nx)
+                    row[i] = shrink
+                    row[tcols] = -np.array([np.cos(a), np.sin(a)])
                     rows.append(row)
             else:
                 soc.append(i)

@@ -24,7 +24,8 @@ solution maps, learned region by region and certified by their KKT conditions
 (:mod:`graspgym.regions`); entropy runs active-set Newton
 (:mod:`graspgym.entropy`). Clarabel's interior-point method
 (:mod:`graspgym.conic`) solves what these have not seen yet, and every spatial
-program (exact second-order cones).
+program (exact second-order cones, or with ``cone_edges`` their inscribed
+pyramids), to its tolerance of about 1e-9 rather than to rounding.
 """
 
 from __future__ import annotations
@@ -192,17 +193,20 @@ class ForceSolver:
     """The optimal-force solver of one grasp and criterion, with its learned
     regions (use :func:`solver_for` to share one per grasp)."""
 
-    def __init__(self, grasp: Grasp, objective: str = "norm", f_ref: float = 1.0):
+    def __init__(
+        self, grasp: Grasp, objective: str = "norm", f_ref: float = 1.0, cone_edges: int | None = None
+    ):
         if not isinstance(grasp, Grasp):
             raise ValueError(f"grasp must be a graspgym.Grasp, got {type(grasp).__name__}")
         self.grasp = grasp
         self.objective = check_objective(objective)
         self.f_ref = check_f_ref(f_ref)
         self._kind = OBJECTIVES.index(objective)
-        self.program = pr = ForceProgram.of(grasp)
+        self.program = pr = ForceProgram.of(grasp, cone_edges)
         n, m, me, nx = pr.n, pr.m, pr.E.shape[0], pr.nx
         self._tie = None
-        if not pr.linear:
+        self._fast = pr.linear and pr.k == 1  # the region and Newton paths serve planar programs
+        if not self._fast:
             return
         D_E = np.zeros((me, m))
         D_E[:m] = np.eye(m)
@@ -272,7 +276,7 @@ class ForceSolver:
 
     def _stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
         """Optimal ``x`` at ``p = -w`` (or ``None`` if infeasible) and the path taken."""
-        if not self.program.linear:
+        if not self._fast:
             return self._conic_stage1(p)
         return {"norm": self._norm, "minimax": self._minimax, "entropy": self._entropy_stage1}[
             self.objective
@@ -409,7 +413,7 @@ class ForceSolver:
         X = np.full((N, self.program.nx), np.nan)
         status = np.full(N, "optimal", dtype=object)
         P = -W
-        if self.program.linear and self.objective in ("norm", "minimax"):
+        if self._fast and self.objective in ("norm", "minimax"):
             if self.objective == "minimax" and len(self._duals):
                 scale = np.maximum(np.abs(P).max(axis=1), 1e-300)
                 levels = (self._duals @ P.T).max(axis=0) + _LEVEL_MARGIN * scale
@@ -418,7 +422,7 @@ class ForceSolver:
                 X, hit = self._qp.lookup_batch(P)
             else:
                 hit = np.zeros(N, dtype=bool)
-        elif self.program.linear:
+        elif self._fast:
             X, hit = self._entropy.solve_batch(P)
         else:
             hit = np.zeros(N, dtype=bool)
@@ -446,27 +450,34 @@ _SOLVERS: OrderedDict = OrderedDict()
 _MAX_SOLVERS = 64
 
 
-def solver_for(grasp: Grasp, objective: str = "norm", f_ref: float = 1.0) -> ForceSolver:
-    """The shared :class:`ForceSolver` of ``(grasp, objective, f_ref)``."""
+def solver_for(
+    grasp: Grasp, objective: str = "norm", f_ref: float = 1.0, cone_edges: int | None = None
+) -> ForceSolver:
+    """The shared :class:`ForceSolver` of ``(grasp, objective, f_ref, cone_edges)``."""
     check_objective(objective)
     if not isinstance(grasp, Grasp):
         raise ValueError(f"grasp must be a graspgym.Grasp, got {type(grasp).__name__}")
-    key = (grasp.key(), objective, float(f_ref))
+    key = (grasp.key(), objective, float(f_ref), cone_edges)
     solver = _SOLVERS.get(key)
     if solver is None:
-        solver = _SOLVERS[key] = ForceSolver(grasp, objective, f_ref)
+        solver = _SOLVERS[key] = ForceSolver(grasp, objective, f_ref, cone_edges)
         if len(_SOLVERS) > _MAX_SOLVERS:
             _SOLVERS.popitem(last=False)
     return solver
 
 
-def solve_forces(grasp: Grasp, wrench, objective: str = "norm", *, f_ref: float = 1.0) -> ForceSolution:
-    """Optimal contact forces of ``grasp`` under external ``wrench`` (module docstring)."""
-    return solver_for(grasp, objective, f_ref).solve(wrench)
+def solve_forces(
+    grasp: Grasp, wrench, objective: str = "norm", *, f_ref: float = 1.0, cone_edges: int | None = None
+) -> ForceSolution:
+    """Optimal contact forces of ``grasp`` under external ``wrench`` (module
+    docstring). ``cone_edges=k`` replaces spatial friction cones by their
+    inscribed k-sided pyramids (an explicit approximation, see
+    :mod:`graspgym.program`) and so takes the exact planar fast paths."""
+    return solver_for(grasp, objective, f_ref, cone_edges).solve(wrench)
 
 
 def solve_forces_batch(
-    grasp: Grasp, wrenches, objective: str = "norm", *, f_ref: float = 1.0
+    grasp: Grasp, wrenches, objective: str = "norm", *, f_ref: float = 1.0, cone_edges: int | None = None
 ) -> BatchSolution:
     """:func:`solve_forces` for an array of wrenches (N, m) in one call."""
-    return solver_for(grasp, objective, f_ref).solve_batch(wrenches)
+    return solver_for(grasp, objective, f_ref, cone_edges).solve_batch(wrenches)

@@ -23,7 +23,7 @@ from .objectives import check_objective
 from .quality import arcs, contact_names, impending_motion
 from .solver import BatchSolution, solve_forces_batch
 
-__all__ = ["Sweep", "sweep", "directions", "csv_header"]
+__all__ = ["Sweep", "SphereSweep", "sweep", "sphere_sweep", "directions", "csv_header"]
 
 
 def directions(step_deg: float = 1.0) -> np.ndarray:
@@ -168,3 +168,68 @@ def sweep(
     elif "mz" not in plane:
         W[:, 2] = float(moment)
     return Sweep(grasp, objective, theta, solve_forces_batch(grasp, W, objective, f_ref=f_ref), plane)
+
+
+@dataclass(frozen=True, eq=False)
+class SphereSweep:
+    """A spatial sweep: force directions over the sphere on an
+    (elevation, azimuth) grid; arrays shaped ``(E, A, ...)``."""
+
+    grasp: Grasp
+    criterion: str
+    azimuth_deg: np.ndarray
+    elevation_deg: np.ndarray
+    solution: BatchSolution = field(repr=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return len(self.elevation_deg), len(self.azimuth_deg)
+
+    def _grid(self, a: np.ndarray) -> np.ndarray:
+        return a.reshape(self.shape + a.shape[1:])
+
+    @property
+    def normal(self) -> np.ndarray:
+        return self._grid(self.solution.normal)
+
+    @property
+    def objective(self) -> np.ndarray:
+        return self._grid(self.solution.objective)
+
+    @property
+    def max_mu_ratio(self) -> np.ndarray:
+        r = self.solution.mu_ratio
+        with np.errstate(all="ignore"):
+            worst = np.nanmax(np.where(np.isnan(r), -np.inf, r), axis=1)
+        return self._grid(np.where(np.isfinite(worst), worst, np.nan))
+
+    @property
+    def patterns(self) -> np.ndarray:
+        return np.array(self.solution.patterns, dtype=object).reshape(self.shape)
+
+
+def sphere_sweep(
+    grasp: Grasp,
+    objective: str = "norm",
+    *,
+    step_deg: float = 10.0,
+    magnitude: float = 1.0,
+    f_ref: float = 1.0,
+    cone_edges: int | None = None,
+) -> SphereSweep:
+    """Solve ``objective`` for unit-force directions over the sphere:
+    azimuth ``0, step, ... < 360``, elevation ``-90 + step / 2 ... < 90``."""
+    check_objective(objective)
+    if grasp.dim != 3:
+        raise ValueError("sphere_sweep() sweeps spatial grasps; use sweep() for planar ones")
+    if not np.isfinite(magnitude) or magnitude <= 0:
+        raise ValueError(f"magnitude must be a positive number, got {magnitude!r}")
+    az = directions(step_deg)
+    el = np.arange(-90.0 + step_deg / 2, 90.0 - 1e-9, step_deg)
+    E, A = np.meshgrid(np.radians(el), np.radians(az), indexing="ij")
+    F = magnitude * np.stack([np.cos(E) * np.cos(A), np.cos(E) * np.sin(A), np.sin(E)], axis=-1).reshape(
+        -1, 3
+    )
+    W = np.hstack([F, np.zeros_like(F)])
+    sol = solve_forces_batch(grasp, W, objective, f_ref=f_ref, cone_edges=cone_edges)
+    return SphereSweep(grasp, objective, az, el, sol)

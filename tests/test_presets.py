@@ -62,3 +62,53 @@ def test_compare_cli(tmp_path, capsys):
     assert "Ferrari-Canny" in out and "four_finger" in out
     assert (tmp_path / "compare_norm.png").stat().st_size > 10000
     assert (tmp_path / "compare_norm.md").read_text().count("\n") == 5
+
+
+def test_cube_four_vertical_load_is_carried_by_friction_alone():
+    g = presets.cube_four()
+    assert g.dim == 3 and quality.force_closure(g)
+    sol = gg.solve_forces(g, (0.0, 0.0, -1.0, 0.0, 0.0, 0.0), "norm")
+    # by symmetry each finger carries a quarter through friction: mu f_n = 1/4
+    np.testing.assert_allclose(sol.normal, 0.25 / 0.4, rtol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(sol.tangential, axis=1), 0.25, rtol=1e-6)
+    assert sol.residual < 1e-9
+
+
+@pytest.mark.parametrize("objective", gg.OBJECTIVES)
+def test_planar_grasp_embedded_in_space_gives_the_planar_answer(objective):
+    planar = presets.paper()
+    spatial = gg.Grasp(tuple(gg.Contact((*c.position, 0.0), (*c.normal, 0.0), c.mu) for c in planar.contacts))
+    for deg in (0.0, 60.0, 135.0, 250.0):
+        t = np.radians(deg)
+        a = gg.solve_forces(planar, (np.cos(t), np.sin(t), 0.2), objective)
+        b = gg.solve_forces(spatial, (np.cos(t), np.sin(t), 0.0, 0.0, 0.0, 0.2), objective)
+        np.testing.assert_allclose(b.normal, a.normal, atol=2e-5)  # spatial path: interior point, ~1e-6
+
+
+def test_pyramid_cones_approach_the_exact_cone_from_inside():
+    g = presets.cube_four()
+    w = (0.3, -0.2, -1.0, 0.05, 0.02, 0.01)
+    exact = gg.solve_forces(g, w, "norm")
+    previous = np.inf
+    for k in (4, 8, 32):
+        approx = gg.solve_forces(g, w, "norm", cone_edges=k)
+        assert approx.objective >= exact.objective - 1e-7  # a smaller cone never needs less force
+        gap = approx.objective - exact.objective
+        assert gap < previous
+        previous = gap
+        assert np.all(np.linalg.norm(approx.tangential, axis=1) <= 0.4 * approx.normal + 1e-7)
+    with pytest.raises(ValueError, match="cone_edges"):
+        gg.solve_forces(g, w, "norm", cone_edges=2)
+
+
+def test_sphere_sweep_and_heat_maps(tmp_path):
+    from graspgym.plots import figure_sphere, save
+    from graspgym.sweep import sphere_sweep
+
+    ss = sphere_sweep(presets.cube_four(), "norm", step_deg=30)
+    assert ss.normal.shape == (6, 12, 4) and ss.objective.shape == (6, 12)
+    # down and up are symmetric for the cube's vertical faces
+    np.testing.assert_allclose(ss.objective[0], ss.objective[-1], rtol=1e-6)
+    assert save(figure_sphere(ss), tmp_path / "s.png").stat().st_size > 10000
+    with pytest.raises(ValueError, match="spatial"):
+        sphere_sweep(presets.paper())

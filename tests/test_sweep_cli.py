@@ -51,7 +51,7 @@ def test_solve_cli_json(capsys):
     [
         (
             ["solve", "--grasp", "cube", "--wrench", "0,1,0"],
-            "unknown grasp 'cube'; choose from four_finger, paper",
+            "unknown grasp 'cube'; choose from cube_four, four_finger, paper, two_finger",
         ),
         (["solve", "--objective", "l1", "--wrench", "0,1,0"], "choose from norm, minimax, entropy"),
         (["solve", "--wrench", "0,a,1"], "malformed wrench"),
