@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Contact", "Grasp", "grasp_matrix", "tangent_basis", "wrench_dim"]
+__all__ = ["CONTACT_MODELS", "Contact", "Grasp", "grasp_matrix", "tangent_basis", "wrench_dim"]
 
 
 def _vector(name: str, value, dims: tuple[int, ...] = (2, 3)) -> np.ndarray:
@@ -44,18 +44,27 @@ def tangent_basis(normal: np.ndarray) -> np.ndarray:
     return np.column_stack([t1, t2])
 
 
+CONTACT_MODELS: tuple[str, ...] = ("point", "frictionless", "soft")
+
+
 @dataclass(frozen=True, eq=False)
 class Contact:
-    """A point contact with Coulomb friction.
+    """A contact on the object.
 
     ``position`` and ``normal`` have 2 components (planar) or 3 (spatial); the
     normal points into the object and is normalized; ``mu`` is the static
-    friction coefficient (``mu = 0`` is a frictionless point contact).
+    friction coefficient. ``model`` is ``point`` (point contact with
+    friction), ``frictionless`` (``mu`` is then 0) or ``soft`` (a soft finger,
+    spatial only: a point contact with friction that also transmits a moment
+    ``m`` about its normal with ``|m| <= torsion * f_n``; ``torsion`` is a
+    length).
     """
 
     position: np.ndarray
     normal: np.ndarray
     mu: float = 0.5
+    model: str = "point"
+    torsion: float = 0.0
     tangents: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -72,6 +81,24 @@ class Contact:
         mu = float(self.mu)
         if not np.isfinite(mu) or mu < 0:
             raise ValueError(f"mu must be a finite number >= 0, got {self.mu!r}")
+        if self.model not in CONTACT_MODELS:
+            raise ValueError(f"unknown contact model {self.model!r}; choose from {', '.join(CONTACT_MODELS)}")
+        if self.model == "frictionless":
+            mu = 0.0
+        torsion = float(self.torsion)
+        if self.model == "soft":
+            if position.shape[0] != 3:
+                raise ValueError(
+                    "soft fingers need spatial contacts (their torsion axis, the normal, lies in the plane)"
+                )
+            if not np.isfinite(torsion) or torsion <= 0:
+                raise ValueError(
+                    f"a soft finger needs torsion > 0 (|m| <= torsion f_n), got {self.torsion!r}"
+                )
+        elif torsion != 0.0:
+            raise ValueError(
+                f"torsion applies to model='soft' only, got torsion={self.torsion!r} for {self.model!r}"
+            )
         normal = normal / length
         position.setflags(write=False)
         normal.setflags(write=False)
@@ -80,6 +107,7 @@ class Contact:
         object.__setattr__(self, "position", position)
         object.__setattr__(self, "normal", normal)
         object.__setattr__(self, "mu", mu)
+        object.__setattr__(self, "torsion", torsion)
         object.__setattr__(self, "tangents", tangents)
 
     @property
@@ -87,8 +115,12 @@ class Contact:
         """2 for a planar contact, 3 for a spatial one."""
         return int(self.position.shape[0])
 
+    @property
+    def soft(self) -> bool:
+        return self.model == "soft"
+
     def key(self) -> tuple:
-        return (*self.position.tolist(), *self.normal.tolist(), self.mu)
+        return (*self.position.tolist(), *self.normal.tolist(), self.mu, self.model, self.torsion)
 
 
 def wrench_dim(dim: int) -> int:
@@ -172,6 +204,17 @@ class Grasp:
         contact ordered ``(f_n, f_t...)``."""
         return grasp_matrix(self)
 
+    @property
+    def soft(self) -> np.ndarray:
+        """Indices of the soft-finger contacts."""
+        return np.array([i for i, c in enumerate(self.contacts) if c.soft], dtype=int)
+
+    def torsion_matrix(self) -> np.ndarray:
+        """``G_m`` (6 x n_soft): the wrench ``(0, n_i)`` of a unit moment about
+        each soft contact's normal; equilibrium is ``G f + G_m m = -w``."""
+        cols = [np.concatenate([np.zeros(3), self.contacts[i].normal]) for i in self.soft]
+        return np.array(cols).T if cols else np.zeros((wrench_dim(self.dim), 0))
+
     def normal_tangent_matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """``(G_n, G_t)``: the columns of ``G`` acting on the normal components
         (m x n) and on the tangential ones (m x n k, contact-major)."""
@@ -186,7 +229,7 @@ class Grasp:
         R = np.asarray(rotation, dtype=float)
         t = np.zeros(self.dim) if translation is None else np.asarray(translation, dtype=float)
         return Grasp(
-            tuple(Contact(R @ c.position + t, R @ c.normal, c.mu) for c in self.contacts),
+            tuple(Contact(R @ c.position + t, R @ c.normal, c.mu, c.model, c.torsion) for c in self.contacts),
             R @ self.center + t,
             self.name,
             None if self.outline is None else self.outline @ R.T + t,
@@ -209,7 +252,10 @@ class Grasp:
         if not np.isfinite(factor) or factor <= 0:
             raise ValueError(f"factor must be a positive number, got {factor!r}")
         return Grasp(
-            tuple(Contact(factor * c.position, c.normal, c.mu) for c in self.contacts),
+            tuple(
+                Contact(factor * c.position, c.normal, c.mu, c.model, factor * c.torsion)
+                for c in self.contacts
+            ),
             factor * self.center,
             self.name,
             None if self.outline is None else factor * self.outline,

@@ -1,9 +1,11 @@
 """The force-optimization program of a grasp, in one variable layout.
 
-Variables ``x = (f_n, f_t)``: the ``n`` normal components, then the tangential
-ones contact by contact (one each in the plane, two in space). Constraints::
+Variables ``x = (f_n, f_t, m)``: the ``n`` normal components, the tangential
+ones contact by contact (one each in the plane, two in space), then the
+torsional moments of the soft fingers. Constraints::
 
-    E x = b,   b = (-w, 0)          equilibrium G f = -w, and f_t,i = 0 where mu_i = 0
+    E x = b,   b = (-w, 0)          equilibrium G f + G_m m = -w, and f_t,i = 0 where mu_i = 0
+    torsion_i f_n,i -+ m_i >= 0     soft fingers (linear, exact)
     C x >= 0                        planar cones  mu_i f_n,i -+ f_t,i >= 0 (mu_i > 0),
                                     and f_n,i >= 0 where mu_i = 0
     ||f_t,i|| <= mu_i f_n,i         spatial cones (second-order, exact), or with
@@ -41,10 +43,17 @@ class ForceProgram:
                 f"cone_edges must be a whole number >= 3 (or None for exact cones), got {cone_edges!r}"
             )
         G_n, G_t = grasp.normal_tangent_matrices()
-        nx = n + n * k
-        eq = [np.hstack([G_n, G_t])]
+        soft = grasp.soft
+        nx = n + n * k + len(soft)
+        eq = [np.hstack([G_n, G_t, grasp.torsion_matrix()])]
         rows = []
         soc = []
+        for s, i in enumerate(soft):
+            for sign in (-1.0, 1.0):
+                row = np.zeros(nx)
+                row[i] = grasp.contacts[i].torsion
+                row[n + n * k + s] = sign
+                rows.append(row)
         for i, c in enumerate(grasp.contacts):
             tcols = n + i * k + np.arange(k)
             if c.mu == 0.0:
@@ -79,6 +88,10 @@ class ForceProgram:
     @property
     def k(self) -> int:
         return self.grasp.n_tangent
+
+    @property
+    def n_soft(self) -> int:
+        return self.nx - self.n - self.n * self.k
 
     @property
     def nx(self) -> int:

@@ -15,7 +15,8 @@ Scalar measures beside them: the input/output ratio ``f.f / F.F``, the
 minimum singular value and the volume (product of singular values) of ``G``,
 force closure, and the Ferrari-Canny epsilon: the radius of the largest ball
 about the origin inside the convex hull of the primitive wrenches (cone edges
-at unit normal force; exact in the plane, ``edges`` per cone in space).
+at unit normal force; exact in the plane, ``edges`` per cone in space; a soft
+finger adds its torsional limits ``+- torsion`` about the normal).
 """
 
 from __future__ import annotations
@@ -180,9 +181,12 @@ def primitive_wrenches(grasp: Grasp, edges: int = 8, torque_scale: float = 1.0) 
             dirs = [
                 c.normal + c.mu * (np.cos(a) * c.tangents[:, 0] + np.sin(a) * c.tangents[:, 1]) for a in ang
             ]
+        twists = [np.zeros(1 if grasp.dim == 2 else 3)]
+        if c.soft:  # a soft finger's torsional limits, +- torsion about its normal (spatial only)
+            twists = [-c.torsion * c.normal, c.torsion * c.normal]
         for f in dirs:
-            m = r[0] * f[1] - r[1] * f[0] if grasp.dim == 2 else np.cross(r, f)
-            out.append(np.concatenate([f, np.atleast_1d(m) / torque_scale]))
+            m = np.atleast_1d(r[0] * f[1] - r[1] * f[0] if grasp.dim == 2 else np.cross(r, f))
+            out += [np.concatenate([f, (m + tw) / torque_scale]) for tw in twists]
     return np.array(out)
 
 

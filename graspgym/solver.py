@@ -76,6 +76,7 @@ class ForceSolution:
     wrench: np.ndarray
     grasp: Grasp = field(repr=False)
     method: str = "region"
+    torsion: np.ndarray | None = None  # moments about the normals of the soft fingers (grasp.soft)
 
     @property
     def found(self) -> bool:
@@ -92,7 +93,10 @@ class ForceSolution:
     @cached_property
     def residual(self) -> float:
         f = np.column_stack([self.normal, self.tangential.reshape(self.grasp.n, -1)]).ravel()
-        return float(np.linalg.norm(self.grasp.grasp_matrix() @ f + self.wrench))
+        w = self.grasp.grasp_matrix() @ f + self.wrench
+        if self.torsion is not None and len(self.torsion):
+            w = w + self.grasp.torsion_matrix() @ self.torsion
+        return float(np.linalg.norm(w))
 
     @cached_property
     def mu_ratio(self) -> np.ndarray:
@@ -100,9 +104,27 @@ class ForceSolution:
         return friction_ratio(self.normal, self.tangential, self.grasp.mu, scale)
 
     @property
+    def torsion_ratio(self) -> np.ndarray:
+        """``|m| / (torsion f_n)`` of every soft finger (NaN where ``f_n = 0``)."""
+        if self.torsion is None:
+            return np.zeros(0)
+        soft = self.grasp.soft
+        gamma = np.array([self.grasp.contacts[i].torsion for i in soft])
+        fn = self.normal[soft]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.abs(self.torsion) / (gamma * fn)
+        return np.where(fn > 0, r, np.nan)
+
+    @property
     def states(self) -> np.ndarray:
-        """Limit state per contact: ``stick``, ``slip`` or ``separate``."""
-        return limit_states(self.normal, self.mu_ratio, max(float(np.abs(self.wrench).max()), 1e-300))
+        """Limit state per contact: ``stick``, ``slip`` (friction or, for a soft
+        finger, torsion at its limit) or ``separate``."""
+        ratio = self.mu_ratio.copy()
+        if self.torsion is not None and len(self.torsion):
+            soft = self.grasp.soft
+            with np.errstate(all="ignore"):
+                ratio[soft] = np.fmax(ratio[soft], self.torsion_ratio)
+        return limit_states(self.normal, ratio, max(float(np.abs(self.wrench).max()), 1e-300))
 
     @property
     def pattern(self) -> str:
@@ -127,6 +149,7 @@ class ForceSolution:
             "objective": float(self.objective) if np.isfinite(self.objective) else None,
             "norm": self.norm if self.found else None,
             "mu_ratio": clean(self.mu_ratio),
+            "torsion": clean(self.torsion) if self.torsion is not None else None,
             "pattern": self.pattern,
             "residual": self.residual if self.found else None,
             "method": self.method,
@@ -387,17 +410,19 @@ class ForceSolver:
         return np.concatenate([x[:n], ft])
 
     def _solution(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
-        n = self.program.n
+        n, k = self.program.n, self.program.k
         fn, value = finish(x, n, self._kind, self.f_ref)
-        ft = x[n:] if self.program.k == 1 else x[n:].reshape(n, self.program.k)
-        return ForceSolution("optimal", self.objective, fn, ft, value, w, self.grasp, method)
+        ft = x[n : n + n * k] if k == 1 else x[n : n + n * k].reshape(n, k)
+        torsion = x[n + n * k :] if self.program.n_soft else None
+        return ForceSolution("optimal", self.objective, fn, ft, value, w, self.grasp, method, torsion)
 
     def _infeasible(self, w: np.ndarray) -> ForceSolution:
         n, k = self.program.n, self.program.k
         nan = np.full(n, np.nan)
         ft = nan.copy() if k == 1 else np.full((n, k), np.nan)
+        torsion = np.full(self.program.n_soft, np.nan) if self.program.n_soft else None
         return ForceSolution(
-            "infeasible", self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point"
+            "infeasible", self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point", torsion
         )
 
     # -- batch -------------------------------------------------------------------
@@ -439,7 +464,7 @@ class ForceSolver:
             for i in np.flatnonzero(ok & ~thit):
                 X[i] = self._tie_break(P[i], X[i])
         fn = np.where(status[:, None] == "optimal", np.maximum(X[:, :n], 0.0), np.nan)
-        ft = X[:, n:] if k == 1 else X[:, n:].reshape(N, n, k)
+        ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
         value = np.where(
             status == "optimal", criterion_value(self.objective, np.nan_to_num(fn), self.f_ref), np.inf
         )

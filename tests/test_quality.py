@@ -108,3 +108,56 @@ def test_arcs_join_across_360():
     out = quality.arcs(theta, pats)
     assert [p for *_, p in out] == ["a", "b"]
     assert out[0][0] == pytest.approx(-65.0) and out[0][1] == pytest.approx(45.0)
+
+
+def pinch(model, torsion=0.0, mu=0.5):
+    kw = {"torsion": torsion} if model == "soft" else {}
+    return gg.Grasp(tuple(gg.Contact((s, 0.0, 0.0), (-s, 0.0, 0.0), mu, model, **kw) for s in (-1.0, 1.0)))
+
+
+def test_soft_fingers_resist_a_torque_about_the_pinch_axis():
+    """Two antipodal contacts on the x axis under a moment M about x: point
+    contacts cannot resist it; soft fingers share it, |m_i| <= gamma f_n,i, so
+    the norm optimum is f_n = M / (2 gamma) each with both at the torsion limit."""
+    M, gamma = 0.2, 0.1
+    w = (0.0, 0.0, 0.0, M, 0.0, 0.0)
+    assert gg.solve_forces(pinch("point"), w, "norm").status == "infeasible"
+    sol = gg.solve_forces(pinch("soft", gamma), w, "norm")
+    assert sol.status == "optimal" and sol.residual < 1e-8
+    np.testing.assert_allclose(sol.normal, M / (2 * gamma), rtol=1e-6)
+    np.testing.assert_allclose(np.abs(sol.torsion), M / 2, rtol=1e-6)
+    np.testing.assert_allclose(sol.torsion_ratio, 1.0, rtol=1e-6)
+    assert np.allclose(sol.tangential, 0.0, atol=1e-7)
+    G = np.hstack([sol.grasp.grasp_matrix(), sol.grasp.torsion_matrix()])
+    assert G.shape == (6, 8)
+
+
+def test_frictionless_contacts_push_only_along_their_normals():
+    g = gg.Grasp(
+        tuple(gg.Contact(c.position, c.normal, model="frictionless") for c in presets.paper().contacts)
+    )
+    assert all(c.mu == 0.0 for c in g.contacts)
+    up = gg.solve_forces(g, (0.0, 1.0, 0.0), "norm")  # pushed up: only the top finger resists
+    np.testing.assert_allclose(up.normal, [0.0, 0.0, 1.0], atol=1e-9)
+    np.testing.assert_allclose(up.tangential, 0.0, atol=1e-12)
+    assert gg.solve_forces(g, (0.0, -1.0, 0.0), "norm").status == "infeasible"  # nothing underneath
+    assert not quality.force_closure(g)
+
+
+def test_contact_model_validation():
+    with pytest.raises(ValueError, match="unknown contact model"):
+        gg.Contact((0, 0, 0), (1, 0, 0), 0.5, "sticky")
+    with pytest.raises(ValueError, match="spatial"):
+        gg.Contact((0, 0), (1, 0), 0.5, "soft", torsion=0.1)
+    with pytest.raises(ValueError, match="torsion > 0"):
+        gg.Contact((0, 0, 0), (1, 0, 0), 0.5, "soft")
+    with pytest.raises(ValueError, match="model='soft' only"):
+        gg.Contact((0, 0, 0), (1, 0, 0), 0.5, torsion=0.1)
+
+
+def test_soft_fingers_make_a_pinch_force_closure():
+    # two point contacts cannot resist a torque about their common axis; soft fingers can
+    assert not quality.force_closure(pinch("point"))
+    assert quality.force_closure(pinch("soft", 0.1))
+    sol = gg.solve_forces(pinch("soft", 0.1), (0.0, 0.0, 0.0, 0.2, 0.0, 0.0), "norm")
+    assert list(sol.states) == ["slip", "slip"]  # both at their torsion limit
