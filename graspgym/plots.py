@@ -96,6 +96,21 @@ def _markers(ax, x, y, color, label):
     ax.plot(x, y, "o", ms=3.5, mfc="none", color=color, label=label)
 
 
+def _per_contact(ax, sweep: Sweep, field: str, overlay, label):
+    """One curve per contact of ``sweep.<field>`` (and the overlay's markers)."""
+    for i, name in enumerate(contact_names(sweep.grasp.n)):
+        color = _COLORS[i % len(_COLORS)]
+        ax.plot(sweep.theta_deg, getattr(sweep, field)[:, i], color=color, lw=1.8, label=label(i, name))
+        if overlay is not None:
+            _markers(
+                ax,
+                overlay.theta_deg,
+                getattr(overlay, field)[:, i],
+                color,
+                f"{overlay.label}, {label(i, name)}",
+            )
+
+
 def _title(sweep: Sweep, what: str) -> str:
     return f"{sweep.grasp.name}: {what} — {sweep.criterion} criterion"
 
@@ -105,11 +120,7 @@ def figure_forces(sweep: Sweep, overlay: Overlay | None = None):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.2))
     _shade_arcs(ax, sweep, label=False)
-    for i, name in enumerate(contact_names(sweep.grasp.n)):
-        color = _COLORS[i % len(_COLORS)]
-        ax.plot(sweep.theta_deg, sweep.normal[:, i], color=color, lw=1.8, label=f"finger {i + 1} ({name})")
-        if overlay is not None:
-            _markers(ax, overlay.theta_deg, overlay.normal[:, i], color, f"{overlay.label}, finger {i + 1}")
+    _per_contact(ax, sweep, "normal", overlay, lambda i, name: f"finger {i + 1} ({name})")
     _theta_axis(ax, sweep.plane)
     ax.set_ylabel("normal force f_n [N per N of disturbance]")
     ax.set_ylim(bottom=0)
@@ -142,11 +153,7 @@ def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(9, 4.8))
     _shade_arcs(ax, sweep, label=True)
-    for i, name in enumerate(contact_names(sweep.grasp.n)):
-        color = _COLORS[i % len(_COLORS)]
-        ax.plot(sweep.theta_deg, sweep.mu_ratio[:, i], color=color, lw=1.8, label=f"contact {name}")
-        if overlay is not None:
-            _markers(ax, overlay.theta_deg, overlay.mu_ratio[:, i], color, f"{overlay.label}, {name}")
+    _per_contact(ax, sweep, "mu_ratio", overlay, lambda i, name: f"contact {name}")
     ax.axhline(1.0, color="k", lw=0.8, ls=":")
     _theta_axis(ax, sweep.plane)
     ax.set_ylim(0, 1.9)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import graspgym  # noqa: F401
-from agents.evaluate import evaluate, evaluate_specs
+from agents.evaluate import METRICS, evaluate, evaluate_specs
 from agents.evaluate import main as evaluate_main
 from agents.expert import ConstantSqueeze, OptimalForceExpert, RandomPolicy
 from agents.imitation import BCConfig, action_error, collect, fit
@@ -118,15 +118,7 @@ def test_tiny_end_to_end_training_save_load_evaluate(tmp_path, capsys):
     assert list((tmp_path / "runs").rglob("progress.csv"))
     assert evaluate_main(["--policy", str(out), "--episodes", "2", "--json", str(tmp_path / "r.json")]) == 0
     data = json.loads((tmp_path / "r.json").read_text())
-    assert {
-        "success_rate",
-        "mean_objective_ratio",
-        "mean_mu_ratio",
-        "max_mu_ratio",
-        "mean_pose_error",
-        "mean_force_norm",
-        "episodes",
-    } <= set(data)
+    assert set(METRICS) <= set(data)
     assert data["episodes"] == 2
 
 
