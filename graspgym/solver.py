@@ -228,7 +228,11 @@ class ForceSolver:
         self.program = pr = ForceProgram.of(grasp, cone_edges)
         n, m, me, nx = pr.n, pr.m, pr.E.shape[0], pr.nx
         self._tie = None
+        self._n, self._k, self._soft = pr.n, pr.k, pr.n_soft > 0
         self._fast = pr.linear and pr.k == 1  # the region and Newton paths serve planar programs
+        paths = {"norm": ForceSolver._norm, "minimax": ForceSolver._minimax}
+        # a plain function, so copies call it on themselves
+        self._fast_path = paths.get(objective, ForceSolver._entropy_stage1)
         if not self._fast:
             return
         D_E = np.zeros((me, m))
@@ -301,9 +305,7 @@ class ForceSolver:
         """Optimal ``x`` at ``p = -w`` (or ``None`` if infeasible) and the path taken."""
         if not self._fast:
             return self._conic_stage1(p)
-        return {"norm": self._norm, "minimax": self._minimax, "entropy": self._entropy_stage1}[
-            self.objective
-        ](p)
+        return self._fast_path(self, p)
 
     def _learn(self, cache: RegionCache, q: np.ndarray, res, multipliers, p) -> tuple[np.ndarray, str]:
         """The region-exact answer learned from an interior-point solution,
@@ -410,10 +412,13 @@ class ForceSolver:
         return np.concatenate([x[:n], ft])
 
     def _solution(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
-        n, k = self.program.n, self.program.k
+        n, k = self._n, self._k
         fn, value = finish(x, n, self._kind, self.f_ref)
-        ft = x[n : n + n * k] if k == 1 else x[n : n + n * k].reshape(n, k)
-        torsion = x[n + n * k :] if self.program.n_soft else None
+        if k == 1:
+            ft = x[n:]
+        else:
+            ft = x[n : n + n * k].reshape(n, k)
+        torsion = x[n + n * k :] if self._soft else None
         return ForceSolution("optimal", self.objective, fn, ft, value, w, self.grasp, method, torsion)
 
     def _infeasible(self, w: np.ndarray) -> ForceSolution:
