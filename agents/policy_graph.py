@@ -61,8 +61,10 @@ def policy_overlay(
                 mus.append(info["mu_ratio"])
         if forces:
             normal[k] = np.mean(forces, axis=0)
-            with np.errstate(all="ignore"):
-                ratio[k] = np.nanmean(np.array(mus), axis=0) * u.mu / u.design_grasp.mu
+            m = np.array(mus)
+            seen = np.isfinite(m).sum(axis=0)  # steps each contact was loaded
+            mean = np.where(seen > 0, np.nansum(m, axis=0) / np.maximum(seen, 1), np.nan)
+            ratio[k] = mean * u.mu / u.design_grasp.mu
     objective = np.array(
         [criterion_value(u.objective, f) if np.all(np.isfinite(f)) else np.nan for f in normal]
     )

@@ -147,3 +147,14 @@ def test_full_training_reaches_the_targets(tmp_path, objective):
     result = evaluate_specs([str(out)], objective, episodes=100, seed=0)[str(out)]
     assert result["success_rate"] >= 0.98 and result["mean_objective_ratio"] <= 1.15
     assert meta["train_wall_time_s"] < 15 * 60
+
+
+def test_demo_writes_the_report_and_its_figures(tmp_path):
+    from agents.demo import run_demo
+
+    report = run_demo(tmp_path, episodes=1, seed=0)
+    text = report.read_text()
+    names = ("paper/norm_friction.png", "policy/policy_norm_forces.png", "episode.gif", "episode_strip.png")
+    for name in names:
+        assert (tmp_path / name).exists() and name in text
+    assert "| shipped norm policy |" in text and "| expert |" in text
