@@ -58,11 +58,7 @@ def _wrench(text: str) -> np.ndarray:
 def _cmd_solve(args) -> int:
     from .solver import solve_forces
 
-    try:
-        sol = solve_forces(args.grasp, args.wrench, args.objective, f_ref=args.f_ref)
-    except ValueError as exc:
-        print(f"graspgym solve: error: {exc}", file=sys.stderr)
-        return 2
+    sol = solve_forces(args.grasp, args.wrench, args.objective, f_ref=args.f_ref)
     if args.json:
         print(json.dumps(sol.as_dict(), indent=2))
         return 0
@@ -92,6 +88,10 @@ def _plane(text: str) -> tuple[str, str]:
 def _cmd_sweep(args) -> int:
     from .sweep import sweep
 
+    if args.grasp.dim != 2:
+        raise ValueError(
+            f"{args.grasp.name} is spatial; sweep planar grasps, or draw it with graspgym figures"
+        )
     s = sweep(
         args.grasp,
         args.objective,
@@ -154,6 +154,9 @@ def _cmd_compare(args) -> int:
     from .plots import figure_grasps, save
     from .sweep import sweep
 
+    spatial = [g.name for g in args.grasp if g.dim != 2]
+    if spatial:
+        raise ValueError(f"compare overlays planar grasps; {', '.join(spatial)} is spatial")
     sweeps = [sweep(g, args.objective, step_deg=args.step_deg, moment=args.moment) for g in args.grasp]
     lines = [
         "| grasp | fingers | min singular value | volume | Ferrari-Canny epsilon | force closure "
@@ -256,7 +259,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # bad input found past parsing (e.g. a wrench of the wrong size)
+        print(f"graspgym {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -95,3 +95,17 @@ def test_figures_cli_torque_plane(tmp_path):
         == 0
     )
     assert (tmp_path / "fy_mz_norm_friction.png").exists() and (tmp_path / "fy_mz_norm_sweep.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["sweep", "--grasp", "cube_four"], "is spatial"),
+        (["compare", "--grasp", "cube_four", "--grasp", "paper"], "is spatial"),
+        (["solve", "--grasp", "cube_four", "--wrench", "0,0,-1"], "shape (6,)"),
+    ],
+)
+def test_cli_spatial_misuse_is_a_one_line_error(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1
