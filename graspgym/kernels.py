@@ -91,7 +91,10 @@ def with_level(Y, p, margin):
         for i in range(p.shape[0]):
             v += Y[j, i] * p[i]
         best = max(best, v)
-    q[p.shape[0]] = best + margin * _scale(p)
+    size = 0.0
+    for v in p:
+        size = max(size, abs(v))
+    q[p.shape[0]] = best + margin * size
     return q
 
 

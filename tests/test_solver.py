@@ -180,3 +180,19 @@ def test_bad_objective_and_f_ref():
 def test_f_ref_scales_entropy():
     sol = gg.solve_forces(presets.paper(), 2.0 * unit(90), "entropy", f_ref=2.0)
     np.testing.assert_allclose(sol.normal, 2.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("objective", ["norm", "minimax"])
+def test_norm_and_minimax_are_positively_homogeneous(objective):
+    w = np.array([0.3, -0.8, 0.1])
+    base = gg.solve_forces(presets.paper(), w, objective)
+    for lam in (1e-6, 1e-2, 1e3, 1e6):
+        scaled = gg.solve_forces(presets.paper(), lam * w, objective)
+        np.testing.assert_allclose(scaled.normal / lam, base.normal, rtol=1e-12, atol=1e-14)
+    zero = gg.solve_forces(presets.paper(), np.zeros(3), objective)
+    assert zero.found and np.all(zero.normal == 0.0)
+
+
+def test_entropy_without_load_keeps_every_finger_pressing():
+    sol = gg.solve_forces(presets.paper(), np.zeros(3), "entropy")
+    assert sol.found and sol.normal.min() > 0.5 and sol.residual < 1e-12
