@@ -41,6 +41,7 @@ from .entropy import EntropyActiveSet
 from .grasp import Grasp
 from .kernels import all_finite, finish, with_level
 from .objectives import OBJECTIVES, check_f_ref, check_objective, criterion_value
+from .polish import polish_spatial
 from .program import ForceProgram
 from .quality import friction_ratio, limit_states, pattern
 from .regions import RegionCache
@@ -387,11 +388,17 @@ class ForceSolver:
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
         if res.infeasible or not res.ok:
             return None, "interior-point"
-        if self.objective == "minimax":
+        objective, level = self.objective, None
+        if objective == "minimax":
             scale = max(float(np.abs(p).max()), 1e-300)
-            res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * scale)
+            objective, level = "norm", res.t + 1e-9 * scale
+            res2 = solve_conic(pr, b, "norm", level=level)
             if res2.ok:
                 res = res2
+        if pr.soc:
+            x = polish_spatial(pr, res.x, b, objective, self.f_ref, level)
+            if x is not None:
+                return x, "polished"
         return self._polish(res.x, p), "interior-point"
 
     def _polish(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -112,3 +112,38 @@ def test_sphere_sweep_and_heat_maps(tmp_path):
     assert save(figure_sphere(ss), tmp_path / "s.png").stat().st_size > 10000
     with pytest.raises(ValueError, match="spatial"):
         sphere_sweep(presets.paper())
+
+
+def test_spatial_solutions_against_the_reference_and_the_polish_certificate():
+    """Random spatial grasps, exact second-order cones: the verdict matches the
+    cvxpy reference; polished answers meet equilibrium and cones to rounding;
+    normal forces agree to the spatial path's current accuracy (2e-5)."""
+    from .reference import reference_forces
+
+    rng = np.random.default_rng(4)
+    polished = 0
+    for _ in range(25):
+        contacts = []
+        for _ in range(int(rng.integers(3, 6))):
+            p = rng.uniform(-1, 1, 3)
+            contacts.append(
+                gg.Contact(p, -p / np.linalg.norm(p) + 0.5 * rng.normal(size=3), rng.uniform(0.2, 1.0))
+            )
+        grasp = gg.Grasp(tuple(contacts))
+        w = rng.normal(size=6) * [1, 1, 1, 0.3, 0.3, 0.3]
+        for objective in ("norm", "entropy"):
+            sol = gg.solve_forces(grasp, w, objective)
+            status, fn = reference_forces(grasp, w, objective)
+            assert sol.status == status
+            if status != "optimal":
+                continue
+            scale = max(1.0, np.abs(fn).max())
+            np.testing.assert_allclose(sol.normal, fn, atol=2e-5 * scale)
+            ft = np.linalg.norm(sol.tangential, axis=1)
+            if sol.method == "polished":
+                polished += 1
+                assert sol.residual < 1e-12 * scale
+                assert np.all(ft <= grasp.mu * sol.normal + 1e-12 * scale)
+            else:
+                assert sol.residual < 1e-7 * scale and np.all(ft <= grasp.mu * sol.normal + 1e-7 * scale)
+    assert polished > 10
