@@ -84,6 +84,16 @@ def test_bad_actions_raise_and_leave_the_state_alone(bad):
     assert np.array_equal(env.unwrapped.world.pose_error, before[0]) and env.unwrapped._steps == before[1]
 
 
+def test_is_success_marks_the_last_step():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    _, _, term, _, info = env.step(np.array([1.0, -1.0, -1.0], np.float32))  # shove it sideways
+    while not term:
+        assert info["is_success"] is True
+        _, _, term, _, info = env.step(np.array([1.0, -1.0, -1.0], np.float32))
+    assert info["is_success"] is False
+
+
 def test_out_of_range_actions_are_clipped():
     env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
@@ -136,7 +146,7 @@ def test_optimal_force_controller_holds_every_episode(process, objective):
             assert not term, (seed, info["pose_error"])
             if trunc:
                 break
-        assert trunc and info["is_success"] if "is_success" in info else trunc
+        assert trunc and info["is_success"] is True
 
 
 @pytest.mark.parametrize("deg", np.arange(0.0, 360.0, 15.0))

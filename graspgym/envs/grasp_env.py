@@ -55,7 +55,8 @@ info: ``optimal_normal_forces``, ``normal_forces`` (commanded), ``objective``,
 ``optimal_objective``, ``objective_ratio``, ``mu_ratio`` (measured
 ``|f_t| / (mu f_n)``, NaN where separated), ``pose_error``, ``pattern``
 (measured limit states), ``disturbance``, ``blew_up``,
-``reward_terms``; ``is_success`` on the last step of an episode.
+``reward_terms``; ``is_success`` (held so far, so on the last step of an
+episode: held to the time limit, or dropped), as SB3's evaluation reads it.
 
 Arguments: ``objective``, ``mu`` (world friction), ``design_mu`` (the friction
 the solver assumes, default ``mu``), ``safety`` (design friction factor: the
@@ -279,6 +280,7 @@ class GraspEnv(gym.Env):
         reward, terms = self._reward(forces, dropped)
         self._steps += 1
         info = self._info(forces, terms)
+        info["is_success"] = not dropped  # held so far: on the episode's last step, its outcome
         if self.render_mode == "human":
             self.render()
         return self._observation(), reward, dropped, False, info
