@@ -58,7 +58,7 @@ def polish_spatial(
     for i in pr.soc:
         t = x[n + i * k : n + (i + 1) * k]
         mu = pr.grasp.contacts[i].mu
-        if x[i] <= act:
+        if x[i] <= act and objective != "entropy":  # entropy never separates a contact
             vertex.append(i)
             for col in (i, *(n + i * k + np.arange(k))):
                 row = np.zeros(nx)
