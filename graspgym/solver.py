@@ -395,7 +395,7 @@ class ForceSolver:
             res2 = solve_conic(pr, b, "norm", level=level)
             if res2.ok:
                 res = res2
-        if pr.soc:
+        if pr.soc and self.objective != "minimax":  # the relaxed tie-break level does not certify
             x = polish_spatial(pr, res.x, b, objective, self.f_ref, level)
             if x is not None:
                 return x, "polished"
