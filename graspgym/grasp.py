@@ -236,30 +236,13 @@ class Grasp:
         )
 
     def with_mu(self, mu: float) -> Grasp:
-        """The same geometry with every friction coefficient set to ``mu``."""
-        return Grasp(
-            tuple(Contact(c.position, c.normal, mu) for c in self.contacts),
-            self.center,
-            self.name,
-            self.outline,
-        )
+        """The same geometry with every friction coefficient set to ``mu``
+        (frictionless contacts stay frictionless)."""
+        contacts = tuple(Contact(c.position, c.normal, mu, c.model, c.torsion) for c in self.contacts)
+        return Grasp(contacts, self.center, self.name, self.outline)
 
     def renamed(self, name: str) -> Grasp:
         return Grasp(self.contacts, self.center, name, self.outline)
-
-    def scaled(self, factor: float) -> Grasp:
-        """The same grasp with every length multiplied by ``factor``."""
-        if not np.isfinite(factor) or factor <= 0:
-            raise ValueError(f"factor must be a positive number, got {factor!r}")
-        return Grasp(
-            tuple(
-                Contact(factor * c.position, c.normal, c.mu, c.model, factor * c.torsion)
-                for c in self.contacts
-            ),
-            factor * self.center,
-            self.name,
-            None if self.outline is None else factor * self.outline,
-        )
 
 
 def grasp_matrix(grasp: Grasp) -> np.ndarray:

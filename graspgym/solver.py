@@ -509,7 +509,7 @@ def solve_forces(
     """Optimal contact forces of ``grasp`` under external ``wrench`` (module
     docstring). ``cone_edges=k`` replaces spatial friction cones by their
     inscribed k-sided pyramids (an explicit approximation, see
-    :mod:`graspgym.program`) and so takes the exact planar fast paths."""
+    :mod:`graspgym.program`)."""
     return solver_for(grasp, objective, f_ref, cone_edges).solve(wrench)
 
 

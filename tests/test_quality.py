@@ -161,3 +161,11 @@ def test_soft_fingers_make_a_pinch_force_closure():
     assert quality.force_closure(pinch("soft", 0.1))
     sol = gg.solve_forces(pinch("soft", 0.1), (0.0, 0.0, 0.0, 0.2, 0.0, 0.0), "norm")
     assert list(sol.states) == ["slip", "slip"]  # both at their torsion limit
+
+
+def test_with_mu_keeps_the_contact_models():
+    g = pinch("soft", 0.1).with_mu(0.3)
+    assert [c.model for c in g.contacts] == ["soft", "soft"] and all(c.torsion == 0.1 for c in g.contacts)
+    assert all(c.mu == 0.3 for c in g.contacts)
+    f = gg.Grasp((gg.Contact((0.0, 1.0), (0.0, -1.0), model="frictionless"),)).with_mu(0.5)
+    assert f.contacts[0].mu == 0.0
