@@ -58,6 +58,28 @@ __all__ = [
 _LEVEL_MARGIN = 1e-10  # relative slack added to the minimax level (dual bound) for stage 2
 
 
+def _torsion_ratio(grasp: Grasp, normal: np.ndarray, torsion: np.ndarray | None) -> np.ndarray:
+    """``|m| / (torsion f_n)`` of the soft fingers over the last axis (NaN where ``f_n = 0``)."""
+    if torsion is None:
+        return np.zeros(normal.shape[:-1] + (0,))
+    soft = grasp.soft
+    gamma = np.array([grasp.contacts[i].torsion for i in soft])
+    fn = normal[..., soft]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.abs(torsion) / (gamma * fn)
+    return np.where(fn > 0, r, np.nan)
+
+
+def _states(grasp: Grasp, normal, mu_ratio, torsion, scale) -> np.ndarray:
+    """Limit states; a soft finger slips when friction or torsion is at its limit."""
+    ratio = mu_ratio
+    if torsion is not None and torsion.shape[-1]:
+        ratio = mu_ratio.copy()
+        with np.errstate(all="ignore"):
+            ratio[..., grasp.soft] = np.fmax(ratio[..., grasp.soft], _torsion_ratio(grasp, normal, torsion))
+    return limit_states(normal, ratio, scale)
+
+
 @dataclass(frozen=True, eq=False)
 class ForceSolution:
     """One optimal-force solution.
@@ -107,25 +129,14 @@ class ForceSolution:
     @property
     def torsion_ratio(self) -> np.ndarray:
         """``|m| / (torsion f_n)`` of every soft finger (NaN where ``f_n = 0``)."""
-        if self.torsion is None:
-            return np.zeros(0)
-        soft = self.grasp.soft
-        gamma = np.array([self.grasp.contacts[i].torsion for i in soft])
-        fn = self.normal[soft]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            r = np.abs(self.torsion) / (gamma * fn)
-        return np.where(fn > 0, r, np.nan)
+        return _torsion_ratio(self.grasp, self.normal, self.torsion)
 
     @property
     def states(self) -> np.ndarray:
         """Limit state per contact: ``stick``, ``slip`` (friction or, for a soft
         finger, torsion at its limit) or ``separate``."""
-        ratio = self.mu_ratio.copy()
-        if self.torsion is not None and len(self.torsion):
-            soft = self.grasp.soft
-            with np.errstate(all="ignore"):
-                ratio[soft] = np.fmax(ratio[soft], self.torsion_ratio)
-        return limit_states(self.normal, ratio, max(float(np.abs(self.wrench).max()), 1e-300))
+        scale = max(float(np.abs(self.wrench).max()), 1e-300)
+        return _states(self.grasp, self.normal, self.mu_ratio, self.torsion, scale)
 
     @property
     def pattern(self) -> str:
@@ -160,7 +171,8 @@ class ForceSolution:
 @dataclass(frozen=True, eq=False)
 class BatchSolution:
     """Solutions for N wrenches: ``status`` (N,), ``normal`` (N, n),
-    ``tangential`` (N, n[, 2]), ``objective`` (N,), ``wrench`` (N, m)."""
+    ``tangential`` (N, n[, 2]), ``objective`` (N,), ``wrench`` (N, m),
+    ``torsion`` (N, n_soft) for grasps with soft fingers."""
 
     status: np.ndarray
     criterion: str
@@ -169,6 +181,7 @@ class BatchSolution:
     objective: np.ndarray
     wrench: np.ndarray
     grasp: Grasp = field(repr=False)
+    torsion: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.status)
@@ -182,6 +195,7 @@ class BatchSolution:
             float(self.objective[i]),
             self.wrench[i],
             self.grasp,
+            torsion=None if self.torsion is None else self.torsion[i],
         )
 
     @property
@@ -197,7 +211,10 @@ class BatchSolution:
     def residual(self) -> np.ndarray:
         G_n, G_t = self.grasp.normal_tangent_matrices()
         t = self.tangential.reshape(len(self), -1)
-        return np.linalg.norm(self.normal @ G_n.T + t @ G_t.T + self.wrench, axis=1)
+        w = self.normal @ G_n.T + t @ G_t.T + self.wrench
+        if self.torsion is not None:
+            w = w + self.torsion @ self.grasp.torsion_matrix().T
+        return np.linalg.norm(w, axis=1)
 
     @property
     def norm(self) -> np.ndarray:
@@ -206,7 +223,8 @@ class BatchSolution:
     @property
     def states(self) -> np.ndarray:
         """(N, n) limit states."""
-        return limit_states(self.normal, self.mu_ratio, np.maximum(np.abs(self.wrench).max(axis=1), 1e-300))
+        scale = np.maximum(np.abs(self.wrench).max(axis=1), 1e-300)
+        return _states(self.grasp, self.normal, self.mu_ratio, self.torsion, scale)
 
     @property
     def patterns(self) -> list[str]:
@@ -480,7 +498,8 @@ class ForceSolver:
         value = np.where(
             status == "optimal", criterion_value(self.objective, np.nan_to_num(fn), self.f_ref), np.inf
         )
-        return BatchSolution(status.astype(str), self.objective, fn, ft, value, W, self.grasp)
+        torsion = X[:, n + n * k :] if self._soft else None
+        return BatchSolution(status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion)
 
 
 _SOLVERS: OrderedDict = OrderedDict()

@@ -169,3 +169,14 @@ def test_with_mu_keeps_the_contact_models():
     assert all(c.mu == 0.3 for c in g.contacts)
     f = gg.Grasp((gg.Contact((0.0, 1.0), (0.0, -1.0), model="frictionless"),)).with_mu(0.5)
     assert f.contacts[0].mu == 0.0
+
+
+def test_batch_carries_the_soft_fingers_torsion():
+    g = pinch("soft", 0.1)
+    W = np.array([[0.0, 0.0, 0.0, 0.2, 0.0, 0.0], [0.0, 0.3, -0.5, 0.1, 0.0, 0.0]])
+    batch = gg.solve_forces_batch(g, W, "norm")
+    for i, w in enumerate(W):
+        single = gg.solve_forces(g, w, "norm")
+        np.testing.assert_allclose(batch.torsion[i], single.torsion, atol=1e-12)
+        assert batch.residual[i] < 1e-8 and batch[i].residual < 1e-8
+        assert list(batch.states[i]) == list(single.states)
