@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspgym.envs.grasp_env import SPIN_SCALE, VEL_SCALE
 from graspgym.solver import ForceSolver
 
 __all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
@@ -66,15 +65,10 @@ class OptimalForceExpert(_Policy):
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
         self.kp = np.array([world.mass * w2, world.mass * w2, inertia * w2])
         self.kd = np.array([world.mass * zw, world.mass * zw, inertia * zw])
-        self._obs_to_wrench = u._wrench_scale
-        self._obs_to_pose = np.array([u.pos_tol, u.pos_tol, u.ang_tol])
-        self._obs_to_vel = np.array([VEL_SCALE, VEL_SCALE, SPIN_SCALE])
 
     def forces(self, obs: np.ndarray) -> np.ndarray:
         """Commanded normal forces [N] for one observation."""
-        w = obs[:3] * self._obs_to_wrench
-        e = obs[3:6] * self._obs_to_pose
-        v = obs[6:9] * self._obs_to_vel
+        w, e, v = self.env.decode_observation(obs)
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
         if not sol.found:
@@ -86,7 +80,7 @@ class OptimalForceExpert(_Policy):
         f = self.forces(obs)
         if u.action_mode == "absolute":
             return u.force_to_action(f)
-        base = self.solver.solve(obs[:3] * self._obs_to_wrench)  # the env's residual base, recomputed
+        base = self.solver.solve(u.decode_observation(obs)[0])  # the env's residual base, recomputed
         base_f = np.clip(base.normal, 0.0, u.max_force) if base.found else np.zeros(u.n)
         return np.clip((f - base_f) / (u.residual_scale * u.max_force), -1, 1).astype(np.float32)
 

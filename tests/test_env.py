@@ -266,3 +266,15 @@ def test_any_convex_polygon_grasp_can_be_simulated():
         assert not term
     with pytest.raises(ValueError, match="outline"):
         gym.make("graspgym/PolygonGrasp-v0", grasp=graspgym.Grasp((graspgym.Contact((0, 1), (0, -1)),) * 2))
+
+
+def test_decode_observation_inverts_the_scaling():
+    env = gym.make(ENV_ID, obs_noise=0.0)
+    u = env.unwrapped
+    obs, info = env.reset(seed=2)
+    for _ in range(5):  # near the optimum, so the object moves a little
+        obs, _, _, _, info = env.step(u.force_to_action(1.05 * info["optimal_normal_forces"]))
+    wrench, pose, vel = u.decode_observation(obs)
+    np.testing.assert_allclose(wrench, u._measured, rtol=1e-6)
+    np.testing.assert_allclose(pose, u.world.pose_error, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(vel, u.world.velocity, rtol=1e-5, atol=1e-9)

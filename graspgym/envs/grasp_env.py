@@ -196,6 +196,9 @@ class GraspEnv(gym.Env):
                 np.ones(n),
             ]
         )
+        self._unscale = np.concatenate(
+            [self._wrench_scale, [pos_tol, pos_tol, ang_tol], [VEL_SCALE, VEL_SCALE, SPIN_SCALE]]
+        )
         self._renderer = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
@@ -219,6 +222,12 @@ class GraspEnv(gym.Env):
         else:
             a = (f - self._base) / (self.residual_scale * self.max_force)
         return _clip(a, -1.0, 1.0).astype(np.float32)
+
+    def decode_observation(self, observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(wrench, pose_error, velocity)`` in SI units from an observation
+        (the inverse of its scaling; clipped entries stay clipped)."""
+        physical = np.asarray(observation, dtype=np.float64)[..., :9] * self._unscale
+        return physical[..., :3], physical[..., 3:6], physical[..., 6:9]
 
     # -- the MDP -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
