@@ -89,7 +89,7 @@ def save_policy_graphs(
     )
     grasp = env.unwrapped.design_grasp
     reference = sweep(
-        grasp.__class__(grasp.contacts, grasp.center, "ThreeFinger-v0 (design friction)"),
+        grasp.renamed(f"{grasp.name} (design friction)"),
         objective,
         step_deg=1.0,
         magnitude=magnitude,

@@ -53,7 +53,12 @@ def _check_positive(name, value):
 
 
 class GraspWorld:
-    """The simulated grasp (see module docstring)."""
+    """The simulated grasp (see module docstring).
+
+    After every :meth:`step`: ``pose_error`` ``(dx, dy, dphi)`` from the initial
+    pose [m, m, rad], ``velocity`` ``(vx, vy, omega)``, ``contact_normal`` and
+    ``contact_tangent`` (measured, per finger [N]) and ``blew_up``.
+    """
 
     def __init__(
         self,
@@ -126,6 +131,8 @@ class GraspWorld:
         space.add(body, *fingers)
         self.space, self.body, self._box = space, body, box
         self.fingers, self._finger_shapes = fingers, discs
+        # fingers sharing a side cannot be told apart by the contact normal: map their shapes
+        self._finger_index = None if self._normals_distinct else {id(s): i for i, s in enumerate(discs)}
         self._shapes = [box, *discs]
         self._constraints: list = []
         self._springs: list = []
@@ -222,9 +229,7 @@ class GraspWorld:
         c, s = math.cos(angle), math.sin(angle)
         inv_dt = 1.0 / self.dt
         normals = self._normals
-        index = (
-            None if self._normals_distinct else {id(shape): i for i, shape in enumerate(self._finger_shapes)}
-        )
+        index = self._finger_index
 
         def collect(arbiter):
             if index is None:
@@ -242,10 +247,3 @@ class GraspWorld:
         self.body.each_arbiter(collect)
         self.contact_normal = np.array(fn)
         self.contact_tangent = np.array(ft)
-
-    # -- state ---------------------------------------------------------------------------
-    # pose_error: (dx, dy, dphi) of the object from its initial pose [m, m, rad]
-    # velocity:   (vx, vy, omega) [m/s, m/s, rad/s]; both updated by step()
-
-    def finger_positions(self) -> np.ndarray:
-        return np.array([tuple(f.position) for f in self.fingers])

@@ -278,3 +278,19 @@ def test_decode_observation_inverts_the_scaling():
     np.testing.assert_allclose(wrench, u._measured, rtol=1e-6)
     np.testing.assert_allclose(pose, u.world.pose_error, rtol=1e-5, atol=1e-9)
     np.testing.assert_allclose(vel, u.world.velocity, rtol=1e-5, atol=1e-9)
+
+
+def test_fingers_on_one_side_are_measured_apart():
+    from graspgym import presets, solve_forces
+
+    # two fingers under the bottom edge, one on top: their normals coincide
+    g = presets.polygon(
+        [(-1, -1), (1, -1), (1, 1), (-1, 1)], [(0, 0.25), (0, 0.75), (2, 0.5), (3, 0.5)], name="pair"
+    )
+    world = GraspWorld(g, mu=0.4)
+    assert world._finger_index is not None
+    w = np.array([0.7, 0.4, 0.0])
+    sol = solve_forces(world.grasp.with_mu(0.3), w, "entropy")
+    for _ in range(20):
+        world.step(sol.normal, w)
+    np.testing.assert_allclose(world.contact_normal, sol.normal, atol=2e-3)
