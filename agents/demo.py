@@ -66,9 +66,7 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
     stages.set_postfix_str("paper graphs")
     grasp = presets.paper()
     sweeps = [sweep(grasp, o, step_deg=0.5) for o in graspgym.OBJECTIVES]
-    for s in sweeps:
-        s.to_csv(out / "paper" / f"{s.criterion}_sweep.csv")
-    paper_pngs = save_all(sweeps, out / "paper")
+    paper_pngs = save_all(sweeps, out / "paper", csv=True)
     arcs = {s.criterion: s.describe_arcs() for s in sweeps}
     stages.update()
 

@@ -50,9 +50,8 @@ def main() -> None:
     for prefix, kwargs in cases:
         sweeps = [sweep(grasp, o, step_deg=cfg.step_deg, **kwargs) for o in graspgym.OBJECTIVES]
         for s in sweeps:
-            s.to_csv(out / f"{prefix}{s.criterion}_sweep.csv")
             lines += [f"## {s.criterion}, {titles[prefix]}", "", "```", s.describe_arcs(), "```", ""]
-        for path in save_all(sweeps, out, prefix=prefix):
+        for path in save_all(sweeps, out, prefix=prefix, csv=True):
             print(path)
     (out / "arcs.md").write_text("\n".join(lines))
     print(out / "arcs.md")

@@ -130,9 +130,7 @@ def _cmd_figures(args) -> int:
         for o in args.objective
     ]
     prefix = "" if args.plane == ("fx", "fy") else f"{args.plane[0]}_{args.plane[1]}_"
-    for s in sweeps:
-        s.to_csv(f"{args.out}/{prefix}{s.criterion}_sweep.csv")
-    for path in save_all(sweeps, args.out, prefix=prefix):
+    for path in save_all(sweeps, args.out, prefix=prefix, csv=True):
         print(path)
     return 0
 

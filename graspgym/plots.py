@@ -306,12 +306,15 @@ def save(fig, path) -> Path:
     return path
 
 
-def save_all(sweeps: list[Sweep], out_dir, prefix: str = "") -> list[Path]:
-    """Write ``{criterion}_forces/objective/friction.png`` per sweep and
-    ``criteria.png``; return the paths."""
+def save_all(sweeps: list[Sweep], out_dir, prefix: str = "", csv: bool = False) -> list[Path]:
+    """Write ``{prefix}{criterion}_forces/objective/friction.png`` per sweep
+    (with ``csv``, its ``{prefix}{criterion}_sweep.csv`` too) and
+    ``{prefix}criteria.png``; return the figures' paths."""
     out = Path(out_dir)
     paths = []
     for s in sweeps:
+        if csv:
+            s.to_csv(out / f"{prefix}{s.criterion}_sweep.csv")
         for name, make in (
             ("forces", figure_forces),
             ("objective", figure_objective),
