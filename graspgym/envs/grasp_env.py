@@ -271,7 +271,7 @@ class GraspEnv(gym.Env):
         self._potential = self._phi()
         self._steps = 0
         obs = self._observation()
-        info = self._info(self._command)
+        info = self._info(self._command, self._objective_ratio(self._command))
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -286,9 +286,10 @@ class GraspEnv(gym.Env):
         self._optimal = self._solve(self._wrench)
         self._base = self._reference(self._measured)
         dropped = self._dropped()
-        reward, terms = self._reward(forces, dropped)
+        quality = self._objective_ratio(forces)  # (value, ratio), for the reward and the info
+        reward, terms = self._reward(quality[1], dropped)
         self._steps += 1
-        info = self._info(forces, terms)
+        info = self._info(forces, quality, terms)
         info["is_success"] = not dropped  # held so far: on the episode's last step, its outcome
         if self.render_mode == "human":
             self.render()
@@ -348,10 +349,9 @@ class GraspEnv(gym.Env):
         d = self._command - self._optimal.normal
         return -math.sqrt(float(d @ d)) / self.max_force
 
-    def _reward(self, forces, dropped: bool) -> tuple[float, dict]:
+    def _reward(self, ratio: float, dropped: bool) -> tuple[float, dict]:
         w = self.reward_weights
         dx, dy, dphi = self.world.pose_error.tolist()
-        _, ratio = self._objective_ratio(forces)
         terms = {
             "hold": 0.0 if dropped else w["hold"],
             "pose": -w["pose"] * (math.hypot(dx, dy) / self.pos_tol + abs(dphi) / self.ang_tol),
@@ -380,8 +380,8 @@ class GraspEnv(gym.Env):
         obs[k:] = self._prev_action
         return obs
 
-    def _info(self, forces, terms: dict | None = None) -> dict:
-        value, ratio = self._objective_ratio(forces)
+    def _info(self, forces, quality: tuple[float, float], terms: dict | None = None) -> dict:
+        value, ratio = quality
         mu_ratio = self._measured_ratio()
         states = [
             "separate" if n <= SEPARATION_FORCE else ("slip" if r >= SLIP_RATIO else "stick")
