@@ -45,6 +45,7 @@ from .polish import polish_spatial
 from .program import ForceProgram
 from .quality import friction_ratio, limit_states, pattern
 from .regions import RegionCache
+from .spatial import SpatialPath
 
 __all__ = [
     "ForceSolution",
@@ -253,6 +254,7 @@ class ForceSolver:
         # a plain function, so copies call it on themselves
         self._fast_path = paths.get(objective, ForceSolver._entropy_stage1)
         if not self._fast:
+            self._spatial = SpatialPath(pr, objective, self.f_ref)
             return
         D_E = np.zeros((me, m))
         D_E[:m] = np.eye(m)
@@ -403,6 +405,9 @@ class ForceSolver:
     def _conic_stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
         pr = self.program
         b = pr.rhs(-p)
+        x, method = self._spatial.solve(b)
+        if x is not None:
+            return x, method
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
         if res.infeasible or not res.ok:
             return None, "interior-point"
@@ -414,7 +419,7 @@ class ForceSolver:
             if res2.ok:
                 res = res2
         if pr.soc and self.objective != "minimax":  # the relaxed tie-break level does not certify
-            x = polish_spatial(pr, res.x, b, objective, self.f_ref, level)
+            x = polish_spatial(pr, res.x, b, objective, self.f_ref)
             if x is not None:
                 return x, "polished"
         return self._polish(res.x, p), "interior-point"

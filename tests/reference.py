@@ -1,7 +1,8 @@
 """Independent reference solutions, written from PAPER.md section 2 directly:
 cvxpy models of the grasp matrix, the cones and the criteria (nothing shared
-with graspgym's solver but the Grasp), and for entropy a refinement of the
-cvxpy answer by SciPy's SLSQP on the smooth program."""
+with graspgym's solver but the Grasp); norm and entropy answers refined by
+SciPy's SLSQP on the smooth program, the spatial minimax tie-break solved on
+the LP's optimal face (see ``_minimax_face``)."""
 
 from __future__ import annotations
 
@@ -23,8 +24,11 @@ def _solve(prob):
     return prob.status
 
 
-def _refine_entropy(grasp, wrench, fn0, ft0, f_ref):
-    """SLSQP from the cvxpy point on x = (f_n, f_t): equality G f = -w, cones."""
+def _refine(grasp, wrench, fn0, ft0, objective, f_ref, face=None, level=None):
+    """SLSQP from the cvxpy point on x = (f_n, f_t): equality G f = -w, cones
+    (those not on ``face = (F, curved, g)``, linear rows ``F x = g``), ``f_n <= level``; kept
+    when it is feasible to 1e-12 (on a curved cone, a point infeasible by eps
+    can sit sqrt(eps) away from the optimum)."""
     G = grasp.grasp_matrix()
     n, k = grasp.n, grasp.dim - 1
     order = np.array([[i * (k + 1)] + [i * (k + 1) + 1 + j for j in range(k)] for i in range(n)])
@@ -33,19 +37,30 @@ def _refine_entropy(grasp, wrench, fn0, ft0, f_ref):
     mu = grasp.mu
 
     def obj(x):
+        if objective == "norm":
+            return 0.5 * float(x[:n] @ x[:n])
         u = np.maximum(x[:n] / f_ref, 1e-300)
         return float(np.sum(u * np.log(u) - u + 1))
 
     def grad(x):
         g = np.zeros_like(x)
-        g[:n] = np.log(np.maximum(x[:n] / f_ref, 1e-300)) / f_ref
+        g[:n] = x[:n] if objective == "norm" else np.log(np.maximum(x[:n] / f_ref, 1e-300)) / f_ref
         return g
+
+    curved = np.ones(n, bool) if face is None else face[1]
 
     def cones(x):
         ft = x[n:].reshape(n, k)
         if k == 1:  # exactly linear in the plane
             return np.concatenate([mu * x[:n] - ft[:, 0], mu * x[:n] + ft[:, 0]])
-        return mu * x[:n] - np.sqrt(np.sum(ft**2, axis=1) + 1e-30)
+        return (mu * x[:n] - np.sqrt(np.sum(ft**2, axis=1) + 1e-30))[curved]
+
+    def eq(x):
+        r = Gx @ x + wrench
+        return r if face is None else np.concatenate([r, face[0] @ x - face[2]])
+
+    def ineq(x):
+        return cones(x) if level is None else np.concatenate([cones(x), level - x[:n]])
 
     x0 = np.concatenate([fn0, np.asarray(ft0).ravel()])
     res = minimize(
@@ -55,12 +70,62 @@ def _refine_entropy(grasp, wrench, fn0, ft0, f_ref):
         method="SLSQP",
         tol=1e-15,
         options=dict(maxiter=500, ftol=1e-15),
-        constraints=[dict(type="eq", fun=lambda x: Gx @ x + wrench), dict(type="ineq", fun=cones)],
-        bounds=[(1e-12, None)] * n + [(None, None)] * (n * k),
+        constraints=[dict(type="eq", fun=eq), dict(type="ineq", fun=ineq)],
+        bounds=[(1e-12 if objective == "entropy" else 0.0, None)] * n + [(None, None)] * (n * k),
     )
     x = res.x
-    ok = np.abs(Gx @ x + wrench).max() < 1e-11 and cones(x).min() > -1e-11 and obj(x) <= obj(x0) + 1e-14
+    # the interior-point start may be infeasible by ~1e-10, and so a little below the optimum
+    near = obj(x) <= obj(x0) + 1e-8 * max(1.0, abs(obj(x0)))
+    ok = np.abs(eq(x)).max() < 1e-12 and ineq(x).min(initial=0.0) > -1e-12 and near
     return x[:n] if ok else fn0
+
+
+def _minimax_face(grasp, wrench, cons, cones, lev, fn, ft, t):
+    """The tie-break on the LP's optimal face: a cone with a nonzero
+    multiplier z holds only forces orthogonal to it, the ray
+    f_t = mu f_n d with d = -z_t / |z_t| (z on its surface) or f = 0 (z inside).
+    Relaxing the level then moves the answer by O(relaxation), where the plain
+    relaxation f_n <= t + eps would move it by O(sqrt(eps))."""
+    n = grasp.n
+    face, keep, rows = [], [], []
+    curved = np.ones(n, bool)
+    for i, c in enumerate(cones):
+        z0, zt = float(np.ravel(c.dual_value[0])[0]), np.ravel(c.dual_value[1])
+        if z0 <= 1e-7:
+            keep.append(c)
+            continue
+        curved[i] = False
+        r = np.zeros((2, 3 * n))
+        r[:, n + 2 * i : n + 2 * i + 2] = np.eye(2)
+        if np.linalg.norm(zt) < z0 * (1 - 1e-6):
+            face += [fn[i] == 0, ft[i] == 0]
+            r0 = np.zeros((1, 3 * n))
+            r0[0, i] = 1.0
+            rows += [r0, r]
+        else:
+            d = -zt / np.linalg.norm(zt)
+            face += [ft[i] == grasp.mu[i] * fn[i] * d, fn[i] >= 0]
+            r[:, i] = -grasp.mu[i] * d
+            rows.append(r)
+    at = np.flatnonzero(np.ravel(lev.dual_value) > 1e-7)  # forces with a level multiplier sit at t*
+    t_star = float(t.value)
+    r = np.zeros((len(at), 3 * n))
+    r[np.arange(len(at)), at] = 1.0
+    rows.append(r)
+    level = t_star * (1 + 1e-10) + 1e-10
+    first = np.asarray(fn.value).copy()
+    face += [fn[i] == t_star for i in at]
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + keep + face + [fn <= level])
+    try:
+        status = _solve(prob)
+    except cp.error.SolverError:
+        status = "infeasible"
+    if status != "optimal":  # no room on the face (one point, which the LP found), or rounding closed it
+        return first
+    F = np.vstack(rows)
+    g = np.zeros(len(F))
+    g[len(F) - len(at) :] = t_star
+    return _refine(grasp, wrench, fn.value, ft.value, "norm", 1.0, (F, curved, g), level)
 
 
 def reference_forces(grasp, wrench, objective, f_ref=1.0):
@@ -77,24 +142,26 @@ def reference_forces(grasp, wrench, objective, f_ref=1.0):
             cols.append(ft[i, j])
     f = cp.hstack(cols)
     cons = [G @ f == -wrench, fn >= 0]
-    for i, c in enumerate(grasp.contacts):
-        cons.append(cp.norm(ft[i], 2) <= c.mu * fn[i])
+    cones = [cp.SOC(c.mu * fn[i], ft[i]) for i, c in enumerate(grasp.contacts)]
     if objective == "norm":
-        prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons)
+        prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + cones)
     elif objective == "entropy":
         u = fn / f_ref
-        prob = cp.Problem(cp.Minimize(cp.sum(-cp.entr(u) - u + 1)), cons)
+        prob = cp.Problem(cp.Minimize(cp.sum(-cp.entr(u) - u + 1)), cons + cones)
     else:
         t = cp.Variable()
-        lp = cp.Problem(cp.Minimize(t), cons + [fn <= t])
-        if _solve(lp) not in ("optimal", "optimal_inaccurate"):
-            return "infeasible", None
-        level = t.value + 1e-10 * max(1.0, abs(t.value))
-        prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + [fn <= level])
+        lev = fn <= t
+        prob = cp.Problem(cp.Minimize(t), cons + cones + [lev])
     status = _solve(prob)
     if status in ("infeasible", "infeasible_inaccurate"):
         return "infeasible", None
     assert status in ("optimal", "optimal_inaccurate"), status
-    if objective == "entropy":
-        return "optimal", _refine_entropy(grasp, wrench, fn.value, ft.value, f_ref)
+    if objective != "minimax":
+        return "optimal", _refine(grasp, wrench, fn.value, ft.value, objective, f_ref)
+    if objective == "minimax" and d == 3:
+        return "optimal", _minimax_face(grasp, wrench, cons, cones, lev, fn, ft, t)
+    if objective == "minimax":  # planar: the face is polyhedral, a relaxed level moves the answer by O(eps)
+        level = t.value + 1e-10 * max(1.0, abs(t.value))
+        prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + cones + [fn <= level])
+        _solve(prob)
     return "optimal", np.asarray(fn.value)

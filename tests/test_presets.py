@@ -82,7 +82,7 @@ def test_planar_grasp_embedded_in_space_gives_the_planar_answer(objective):
         t = np.radians(deg)
         a = gg.solve_forces(planar, (np.cos(t), np.sin(t), 0.2), objective)
         b = gg.solve_forces(spatial, (np.cos(t), np.sin(t), 0.0, 0.0, 0.0, 0.2), objective)
-        np.testing.assert_allclose(b.normal, a.normal, atol=2e-5)  # spatial path: interior point, ~1e-6
+        np.testing.assert_allclose(b.normal, a.normal, atol=1e-9)
 
 
 def test_pyramid_cones_approach_the_exact_cone_from_inside():
@@ -114,36 +114,38 @@ def test_sphere_sweep_and_heat_maps(tmp_path):
         sphere_sweep(presets.paper())
 
 
-def test_spatial_solutions_against_the_reference_and_the_polish_certificate():
-    """Random spatial grasps, exact second-order cones: the verdict matches the
-    cvxpy reference; polished answers meet equilibrium and cones to rounding;
-    normal forces agree to the spatial path's current accuracy (2e-5)."""
+def _random_spatial_grasp(rng):
+    contacts = []
+    for _ in range(int(rng.integers(3, 6))):
+        p = rng.uniform(-1, 1, 3)
+        contacts.append(gg.Contact(p, -p / np.linalg.norm(p) + 0.5 * rng.normal(size=3), rng.uniform(0.2, 1.0)))
+    return gg.Grasp(tuple(contacts))
+
+
+@pytest.mark.parametrize("objective", gg.OBJECTIVES)
+def test_spatial_solutions_agree_with_the_cvxpy_reference(objective):
+    """Random spatial grasps (3-5 contacts, random geometry, friction and
+    wrench), exact second-order cones: the verdict matches the cvxpy
+    reference, normal forces agree within 1e-6, and every returned solution
+    is in equilibrium and inside its cones; nearly all are certified to rounding."""
     from .reference import reference_forces
 
     rng = np.random.default_rng(4)
-    polished = 0
-    for _ in range(25):
-        contacts = []
-        for _ in range(int(rng.integers(3, 6))):
-            p = rng.uniform(-1, 1, 3)
-            contacts.append(
-                gg.Contact(p, -p / np.linalg.norm(p) + 0.5 * rng.normal(size=3), rng.uniform(0.2, 1.0))
-            )
-        grasp = gg.Grasp(tuple(contacts))
+    feasible = polished = 0
+    for _ in range(40):
+        grasp = _random_spatial_grasp(rng)
         w = rng.normal(size=6) * [1, 1, 1, 0.3, 0.3, 0.3]
-        for objective in ("norm", "entropy"):
-            sol = gg.solve_forces(grasp, w, objective)
-            status, fn = reference_forces(grasp, w, objective)
-            assert sol.status == status
-            if status != "optimal":
-                continue
-            scale = max(1.0, np.abs(fn).max())
-            np.testing.assert_allclose(sol.normal, fn, atol=2e-5 * scale)
-            ft = np.linalg.norm(sol.tangential, axis=1)
-            if sol.method == "polished":
-                polished += 1
-                assert sol.residual < 1e-12 * scale
-                assert np.all(ft <= grasp.mu * sol.normal + 1e-12 * scale)
-            else:
-                assert sol.residual < 1e-7 * scale and np.all(ft <= grasp.mu * sol.normal + 1e-7 * scale)
-    assert polished > 10
+        sol = gg.solve_forces(grasp, w, objective)
+        status, fn = reference_forces(grasp, w, objective)
+        assert sol.status == status
+        if status != "optimal":
+            continue
+        feasible += 1
+        scale = max(1.0, np.abs(fn).max())
+        np.testing.assert_allclose(sol.normal, fn, atol=1e-6 * scale)
+        ft = np.linalg.norm(sol.tangential, axis=1)
+        tol = (1e-12 if sol.method == "polished" else 1e-9) * scale
+        assert sol.residual < tol
+        assert np.all(ft <= grasp.mu * sol.normal + 1e-10 * scale)
+        polished += sol.method == "polished"
+    assert feasible >= 12 and polished >= feasible - 2
