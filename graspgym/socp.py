@@ -74,7 +74,6 @@ def _lu_solve(M, piv, r, x):
         x[i] /= M[i, i]
 
 
-
 @njit(cache=True, error_model="numpy")
 def _soc_step(u0, u1, u2, d0, d1, d2):
     """Largest ``a`` with ``u + a d`` in the closed cone (``u`` interior)."""
@@ -256,8 +255,8 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
             nt[i, 0], nt[i, 1], nt[i, 2], nt[i, 3] = eta, w0, w1, w2
             lam[o], lam[o + 1], lam[o + 2] = _w(eta, w0, w1, w2, z[o], z[o + 1], z[o + 2], False)
             for a in range(3):
-                sa = mu[i] if a == 0 else 1.0
-                u0, u1, u2 = _w(eta, w0, w1, w2, sa if a == 0 else 0.0, sa if a == 1 else 0.0, sa if a == 2 else 0.0, True)
+                e0, e1, e2 = (mu[i], 0.0, 0.0) if a == 0 else ((0.0, 1.0, 0.0) if a == 1 else (0.0, 0.0, 1.0))
+                u0, u1, u2 = _w(eta, w0, w1, w2, e0, e1, e2, True)
                 u0, u1, u2 = _w(eta, w0, w1, w2, u0, u1, u2, True)
                 K[soc[i, 0], soc[i, a]] += mu[i] * u0
                 K[soc[i, 1], soc[i, a]] += u1

@@ -118,7 +118,8 @@ def _random_spatial_grasp(rng):
     contacts = []
     for _ in range(int(rng.integers(3, 6))):
         p = rng.uniform(-1, 1, 3)
-        contacts.append(gg.Contact(p, -p / np.linalg.norm(p) + 0.5 * rng.normal(size=3), rng.uniform(0.2, 1.0)))
+        normal = -p / np.linalg.norm(p) + 0.5 * rng.normal(size=3)
+        contacts.append(gg.Contact(p, normal, rng.uniform(0.2, 1.0)))
     return gg.Grasp(tuple(contacts))
 
 
