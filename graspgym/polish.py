@@ -23,16 +23,27 @@ import numpy as np
 from numba import njit
 
 from .program import ForceProgram
-from .socp import _lu, _lu_solve
+from .socp import CONVERGED, _lu, _lu_solve, ipm
 
-__all__ = ["polish", "polish_spatial", "cone_columns", "ActiveSet"]
+__all__ = [
+    "solve_polished",
+    "classify",
+    "polish_active",
+    "polish_spatial",
+    "cone_columns",
+    "INTERIOR",
+    "SURFACE",
+    "SEPARATED",
+]
 
 _REG = 1e-14  # relative regularization of the Newton matrix
 _TOL = 1e-9  # relative tolerance of the certificate's signs
 
 
 @njit(cache=True, error_model="numpy")
-def _kkt_newton(kind, nq, f_ref, c, M, r, sign_rows, vert, vert_mu, bnd, bnd_mu, C, soc, soc_mu, x0, scale):
+def _kkt_newton(
+    kind, nq, f_ref, c, M, r, sign_rows, vert, vert_mu, bnd, bnd_mu, C, h, soc, soc_mu, x0, scale
+):
     nx, na, nb = x0.shape[0], M.shape[0], bnd.shape[0]
     nc = na + nb
     nk = nx + nc
@@ -134,7 +145,7 @@ def _kkt_newton(kind, nq, f_ref, c, M, r, sign_rows, vert, vert_mu, bnd, bnd_mu,
             return False, x
     feas = -1e-12 * scale
     for k in range(C.shape[0]):
-        v = 0.0
+        v = -h[k]
         for j in range(nx):
             v += C[k, j] * x[j]
         if v < feas:
@@ -146,84 +157,93 @@ def _kkt_newton(kind, nq, f_ref, c, M, r, sign_rows, vert, vert_mu, bnd, bnd_mu,
     return True, x
 
 
-class ActiveSet:
-    """Which constraints a solution holds with equality: linear rows of ``C``
-    (``rows``), extra rows ``extra`` (``A x = r``, each with a sign flag: an
-    inequality held tight needs a nonnegative multiplier), separated contacts
-    ``vertex`` and contacts on their cone's surface ``boundary``."""
-
-    def __init__(self, rows=(), vertex=(), boundary=(), extra=None):
-        self.rows = list(rows)
-        self.vertex = list(vertex)
-        self.boundary = list(boundary)
-        self.extra = extra  # (A, r, signed) or None
-
-    @classmethod
-    def from_slacks(cls, program: ForceProgram, x: np.ndarray, objective: str, active: float) -> ActiveSet:
-        """Read the active set off a point: slack below ``active`` means tight."""
-        pr = program
-        n, k = pr.n, pr.k
-        rows = np.flatnonzero(pr.C @ x <= active).tolist()
-        vertex, boundary = [], []
-        for i in pr.soc:
-            t = x[n + i * k : n + (i + 1) * k]
-            mu = pr.grasp.contacts[i].mu
-            if x[i] <= active and objective != "entropy":  # entropy never separates a contact
-                vertex.append(i)
-            elif mu * x[i] - np.linalg.norm(t) <= active * (1 + mu):
-                boundary.append(i)
-        return cls(rows, vertex, boundary)
+INTERIOR, SURFACE, SEPARATED = 0, 1, 2
 
 
-def polish(
-    E, b, C, soc, soc_mu, x, active: ActiveSet, *, kind=0, nq=0, f_ref=1.0, c=None
-) -> np.ndarray | None:
-    """Polish ``x`` for ``phi + c'x`` (``kind`` and ``nq`` as in
-    :func:`graspgym.socp.ipm`) subject to ``E x = b``, ``C x >= 0`` and the
-    cones ``soc`` (rows ``(a, b, c)`` of columns, coefficients ``soc_mu``),
-    on ``active`` (contacts named by their normal column ``a``); ``None``
-    if not certified."""
-    nx = len(x)
-    scale = max(float(np.abs(x).max(initial=0.0)), float(np.abs(b).max(initial=0.0)), 1e-300)
-    blocks, rhs = [E, C[active.rows]], [b, np.zeros(len(active.rows))]
-    sign = list(range(len(E), len(E) + len(active.rows)))
-    if active.extra is not None:
-        A, r, signed = active.extra
-        o = sum(len(bl) for bl in blocks)
-        sign += [o + j for j in np.flatnonzero(signed)]
-        blocks.append(A)
-        rhs.append(r)
-    o = sum(len(bl) for bl in blocks)
-    by_normal = {int(row[0]): (row, m) for row, m in zip(soc, soc_mu)}
-    vert = np.zeros((len(active.vertex), 3), np.int64)
-    for s, i in enumerate(active.vertex):
-        V = np.zeros((3, nx))
-        V[np.arange(3), by_normal[i][0]] = 1.0
-        blocks.append(V)
-        rhs.append(np.zeros(3))
-        vert[s] = o + 3 * s + np.arange(3)
-    pick = lambda idx: (  # noqa: E731
-        np.array([by_normal[i][0] for i in idx], np.int64).reshape(-1, 3),
-        np.array([by_normal[i][1] for i in idx], float),
+@njit(cache=True, error_model="numpy")
+def classify(x, z, C, h, soc, mu, separates):
+    """The active set of an interior-point solution: a row is tight when its
+    multiplier exceeds its slack; a cone is ``SEPARATED`` when its slack's
+    larger eigenvalue is below its multiplier's smaller one, on its
+    ``SURFACE`` when its smaller one is below the multiplier's larger."""
+    ml, ns = C.shape[0], soc.shape[0]
+    tight = np.zeros(ml, np.bool_)
+    for k in range(ml):
+        v = -h[k]
+        for j in range(x.shape[0]):
+            v += C[k, j] * x[j]
+        tight[k] = z[k] > v
+    state = np.zeros(ns, np.int64)
+    for i in range(ns):
+        a, b1, b2 = soc[i, 0], soc[i, 1], soc[i, 2]
+        r = np.sqrt(x[b1] * x[b1] + x[b2] * x[b2])
+        s_lo, s_hi = mu[i] * x[a] - r, mu[i] * x[a] + r
+        o = ml + 3 * i
+        rz = np.sqrt(z[o + 1] * z[o + 1] + z[o + 2] * z[o + 2])
+        z_lo, z_hi = z[o] - rz, z[o] + rz
+        if separates and s_hi < z_lo:
+            state[i] = SEPARATED
+        elif s_lo < z_hi:
+            state[i] = SURFACE
+    return tight, state
+
+
+@njit(cache=True, error_model="numpy")
+def polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
+    """:func:`_kkt_newton` on the active set ``(tight, state)``: ``A x = b``,
+    tight rows ``C_k x = h_k`` (signed), separated cones ``x = 0``, surfaces."""
+    nx, me = x.shape[0], A.shape[0]
+    scale = max(np.abs(x).max(), np.abs(b).max() if me else 0.0, 1e-300)
+    nt, nv, nb = tight.sum(), (state == SEPARATED).sum(), (state == SURFACE).sum()
+    M = np.zeros((me + nt + 3 * nv, nx))
+    r = np.zeros(me + nt + 3 * nv)
+    M[:me] = A
+    r[:me] = b
+    sign = np.empty(nt, np.int64)
+    o = me
+    for k in range(C.shape[0]):
+        if tight[k]:
+            M[o] = C[k]
+            r[o] = h[k]
+            sign[o - me] = o
+            o += 1
+    vert = np.empty((nv, 3), np.int64)
+    vert_mu, bnd, bnd_mu = np.empty(nv), np.empty((nb, 3), np.int64), np.empty(nb)
+    free, free_mu = np.empty((soc.shape[0] - nv - nb, 3), np.int64), np.empty(soc.shape[0] - nv - nb)
+    iv = ib = jf = 0
+    for i in range(soc.shape[0]):
+        if state[i] == SEPARATED:
+            for q in range(3):
+                M[o + q, soc[i, q]] = 1.0
+                vert[iv, q] = o + q
+            vert_mu[iv] = mu[i]
+            o += 3
+            iv += 1
+        elif state[i] == SURFACE:
+            bnd[ib] = soc[i]
+            bnd_mu[ib] = mu[i]
+            ib += 1
+        else:
+            free[jf] = soc[i]
+            free_mu[jf] = mu[i]
+            jf += 1
+    return _kkt_newton(
+        kind, nq, f_ref, c, M, r, sign, vert, vert_mu, bnd, bnd_mu, C, h, free, free_mu, x, scale
     )
-    inactive = [i for i in by_normal if i not in active.vertex and i not in active.boundary]
-    ok, y = _kkt_newton(
-        kind,
-        nq,
-        float(f_ref),
-        np.zeros(nx) if c is None else np.asarray(c, float),
-        np.vstack(blocks),
-        np.concatenate(rhs),
-        np.array(sign, np.int64),
-        vert,
-        pick(active.vertex)[1],
-        *pick(active.boundary),
-        np.ascontiguousarray(C),
-        *pick(inactive),
-        np.asarray(x, float),
-        scale,
-    )
-    return y if ok else None
+
+
+@njit(cache=True, error_model="numpy")
+def solve_polished(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, separates, tol, max_iter):
+    """:func:`graspgym.socp.ipm`, then :func:`polish_active` on its active set.
+
+    Returns ``(converged, certified, x, z, tight, state)``: ``x`` polished
+    when ``certified``, else the interior-point answer."""
+    st, x, y, z, it = ipm(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, tol, max_iter)
+    tight, state = classify(x, z, C, h, soc, mu, separates)
+    if st != CONVERGED:
+        return False, False, x, z, tight, state
+    ok, xp = polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state)
+    return True, ok, xp if ok else x, z, tight, state
 
 
 def cone_columns(program: ForceProgram) -> tuple[np.ndarray, np.ndarray]:
@@ -235,19 +255,25 @@ def cone_columns(program: ForceProgram) -> tuple[np.ndarray, np.ndarray]:
 
 
 def polish_spatial(
-    program: ForceProgram,
-    x: np.ndarray,
-    b: np.ndarray,
-    objective: str,
-    f_ref: float = 1.0,
-    active: ActiveSet | None = None,
+    program: ForceProgram, x: np.ndarray, b: np.ndarray, objective: str, f_ref: float = 1.0
 ) -> np.ndarray | None:
-    """The polished solution of ``objective`` (``norm`` or ``entropy``) on
-    ``active`` (read off ``x`` when not given), or ``None`` if not certified."""
+    """Polish another solver's answer ``x`` of ``objective`` (``norm`` or
+    ``entropy``) on the active set read off its slacks (below ``1e-6`` of
+    the data's scale is tight); ``None`` if not certified."""
     pr = program
-    if active is None:
-        scale = max(float(np.abs(x).max(initial=0.0)), float(np.abs(b).max(initial=0.0)), 1e-300)
-        active = ActiveSet.from_slacks(pr, x, objective, 1e-6 * scale)
+    n = pr.n
     soc, mu = cone_columns(pr)
+    act = 1e-6 * max(float(np.abs(x).max(initial=0.0)), float(np.abs(b).max(initial=0.0)), 1e-300)
+    tight = pr.C @ x <= act
+    state = np.zeros(len(soc), np.int64)
+    for j, (a, b1, b2) in enumerate(soc):
+        if x[a] <= act and objective != "entropy":  # entropy never separates a contact
+            state[j] = SEPARATED
+        elif mu[j] * x[a] - np.hypot(x[b1], x[b2]) <= act * (1 + mu[j]):
+            state[j] = SURFACE
     kind = 0 if objective == "norm" else 1
-    return polish(pr.E, b, pr.C, soc, mu, x, active, kind=kind, nq=pr.n, f_ref=f_ref)
+    zero = np.zeros(len(pr.C))
+    ok, y = polish_active(
+        kind, n, float(f_ref), np.zeros(pr.nx), pr.E, b, pr.C, zero, soc, mu, x, tight, state
+    )
+    return y if ok else None
