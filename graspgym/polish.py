@@ -246,6 +246,33 @@ def solve_polished(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, separates, tol, 
     return True, ok, xp if ok else x, z, tight, state
 
 
+@njit(cache=True, error_model="numpy")
+def rank(A, tol):
+    """Numerical rank by Gaussian elimination with complete pivoting
+    (pivots below ``tol`` times the largest entry count as zero)."""
+    M = A.copy()
+    m, n = M.shape
+    big = np.abs(M).max() if m and n else 0.0
+    r = 0
+    for r in range(min(m, n)):
+        p, q, best = r, r, 0.0
+        for i in range(r, m):
+            for j in range(r, n):
+                if abs(M[i, j]) > best:
+                    p, q, best = i, j, abs(M[i, j])
+        if best <= tol * big:
+            return r
+        for j in range(n):
+            M[r, j], M[p, j] = M[p, j], M[r, j]
+        for i in range(m):
+            M[i, r], M[i, q] = M[i, q], M[i, r]
+        for i in range(r + 1, m):
+            f = M[i, r] / M[r, r]
+            for j in range(r, n):
+                M[i, j] -= f * M[r, j]
+    return min(m, n)
+
+
 def cone_columns(program: ForceProgram) -> tuple[np.ndarray, np.ndarray]:
     """``(soc, mu)``: the columns ``(f_n, f_t1, f_t2)`` and friction of every second-order cone."""
     pr = program

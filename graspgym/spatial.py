@@ -22,8 +22,9 @@ goes back to the caller, which asks Clarabel.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from .polish import SEPARATED, SURFACE, cone_columns, solve_polished
+from .polish import SEPARATED, SURFACE, cone_columns, rank, solve_polished
 from .program import ForceProgram
 
 __all__ = ["SpatialPath"]
@@ -32,6 +33,46 @@ _TOL = 1e-10  # interior-point tolerance (normalized program); the polish takes 
 _MAX_ITER = 60
 _MARGIN = 1e-8  # minimax level slack of the tie-break (normalized) over an uncertified t*
 _MARGIN_EXACT = 1e-12  # ... over a certified t*
+
+
+@njit(cache=True, error_model="numpy")
+def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
+    """The minimax optimal face as ``[E; F] x = [b; g]``: the ray of every
+    cone with a nonzero multiplier (through the certified point when
+    ``exact``, else orthogonal to the multiplier), ``f_i = 0`` for separated
+    cones, ``f_n,i = t*`` at level. Returns ``(A2, g, on_face, is_point)``."""
+    me, nx = E.shape[0], E.shape[1]
+    nf = 0
+    for j in range(soc.shape[0]):
+        nf += 3 if state[j] == SEPARATED else (2 if state[j] == SURFACE else 0)
+    nf += at_level.shape[0]
+    A2 = np.zeros((me + nf, nx))
+    A2[:me] = E
+    g = np.zeros(nf)
+    on_face = np.zeros(soc.shape[0], np.bool_)
+    o = me
+    for j in range(soc.shape[0]):
+        a, b1, b2 = soc[j, 0], soc[j, 1], soc[j, 2]
+        if state[j] == SEPARATED:
+            A2[o, a], A2[o + 1, b1], A2[o + 2, b2] = 1.0, 1.0, 1.0
+            o += 3
+        elif state[j] == SURFACE:
+            if exact:
+                d1, d2 = x1[b1], x1[b2]
+            else:
+                d1, d2 = -z1[m1 + 3 * j + 1], -z1[m1 + 3 * j + 2]
+            r = np.sqrt(d1 * d1 + d2 * d2)
+            A2[o, b1], A2[o, a] = 1.0, -mu[j] * d1 / r
+            A2[o + 1, b2], A2[o + 1, a] = 1.0, -mu[j] * d2 / r
+            o += 2
+        else:
+            continue
+        on_face[j] = True
+    for i in at_level:
+        A2[o, i] = 1.0
+        g[o - me] = x1[nx]
+        o += 1
+    return A2, g, on_face, rank(A2, 1e-9) == nx
 
 
 class SpatialPath:
@@ -87,36 +128,14 @@ class SpatialPath:
         if not done:
             return None, "interior-point"
         method = "polished" if exact else "interior-point"
-        # the optimal face as equations F x = g
-        m1 = len(self._C1)
-        F, nonneg, on_face = [], [], np.zeros(len(self._soc), bool)
-        for j, (a, b1, b2) in enumerate(self._soc):
-            if state1[j] == SEPARATED:
-                rows = np.zeros((3, nx))
-                rows[np.arange(3), [a, b1, b2]] = 1.0
-            elif state1[j] == SURFACE:
-                if exact:  # the ray through the certified point
-                    d = x1[[b1, b2]] / np.hypot(x1[b1], x1[b2])
-                else:  # the ray orthogonal to the multiplier
-                    zt = z1[m1 + 3 * j + 1 : m1 + 3 * j + 3]
-                    d = -zt / np.hypot(*zt)
-                rows = np.zeros((2, nx))
-                rows[0, b1], rows[1, b2] = 1.0, 1.0
-                rows[:, a] = -self._mu[j] * d
-                nonneg.append(np.eye(1, nx, a))
-            else:
-                continue
-            on_face[j] = True
-            F.append(rows)
         at_level = np.flatnonzero(tight1[nC:])
-        t_star = x1[nx]
-        F.append(np.eye(n, nx)[at_level])
-        F = np.vstack(F)
-        g = np.zeros(len(F))
-        g[len(F) - len(at_level) :] = t_star
-        A2 = np.vstack([pr.E, F])
-        if np.linalg.matrix_rank(A2) == nx:  # the face is one point: stage 1 found it
+        A2, g, on_face, point = _face(
+            pr.E, x1, z1, len(self._C1), state1, at_level, self._soc, self._mu, exact
+        )
+        if point:  # the face is one point: stage 1 found it
             return x1[:nx] * scale, method
+        t_star = x1[nx]
+        nonneg = [np.eye(1, nx, a) for a, st in zip(self._soc[:, 0], state1) if st == SURFACE]
         level = t_star + (_MARGIN_EXACT if exact else _MARGIN)
         C2 = np.vstack([pr.C, *nonneg, self._level])
         h2 = np.concatenate([np.zeros(len(C2) - n), np.full(n, -level)])
