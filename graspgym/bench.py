@@ -5,7 +5,10 @@ unit force directions (after a warm-up on other directions), against
 cvxpy's parametrized path for the same programs (built once, a
 ``Parameter`` for the wrench, re-solved with Clarabel; minimax as LP then
 tie-break QP), measured in the same run; then a 3600-direction sweep of all
-three criteria through the batched path. cvxpy is needed only here.
+three criteria through the batched path; then the four-fingered spatial
+grasp ``cube_four`` with exact second-order cones, for random wrenches (a
+unit force in a uniform direction and a moment with N(0, 0.1^2) components),
+against cvxpy's path for the same cone programs. cvxpy is needed only here.
 """
 
 from __future__ import annotations
@@ -29,11 +32,15 @@ def cvxpy_path(grasp, objective):
     except ImportError as exc:
         raise ImportError("the benchmark's reference needs cvxpy: pip install 'graspgym[test]'") from exc
     G = grasp.grasp_matrix()
-    n = grasp.n
-    f = cp.Variable(2 * n)
-    w = cp.Parameter(3)
-    fn, ft = f[0::2], f[1::2]
-    cons = [G @ f == -w, fn >= 0, cp.abs(ft) <= cp.multiply(grasp.mu, fn)]
+    n, d = grasp.n, grasp.dim
+    f = cp.Variable(d * n)
+    w = cp.Parameter(G.shape[0])
+    fn = f[0::d]
+    cons = [G @ f == -w, fn >= 0]
+    if d == 2:
+        cons.append(cp.abs(f[1::2]) <= cp.multiply(grasp.mu, fn))
+    else:
+        cons += [cp.SOC(c.mu * fn[i], f[d * i + 1 : d * i + d]) for i, c in enumerate(grasp.contacts)]
     if objective == "norm":
         probs = [cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons)]
     elif objective == "entropy":
@@ -67,26 +74,20 @@ def _per_call(fn, wrenches) -> float:
     return (time.perf_counter() - t0) / len(wrenches)
 
 
-def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 150, seed: int = 0) -> int:
-    rng = np.random.default_rng(seed)
-    grasp = presets.paper()
-
-    def unit_forces(k):
-        t = rng.uniform(0, 2 * np.pi, k)
-        return np.column_stack([np.cos(t), np.sin(t), np.zeros(k)])
-
+def _table(grasp, wrenches, calls, reference_calls, warm) -> dict:
+    """Per-call times of the three criteria on ``grasp`` beside cvxpy's path."""
     results = {}
     print(f"{'criterion':<10}{'graspgym [us]':>15}{'cvxpy [us]':>13}{'speed-up':>10}{'first call [ms]':>17}")
     for objective in OBJECTIVES:
         solver = ForceSolver(grasp, objective)
         t0 = time.perf_counter()
-        solver.solve(unit_forces(1)[0])
+        solver.solve(wrenches(1)[0])
         first = time.perf_counter() - t0
-        solver.warm_up(unit_forces(500))
-        ours = _per_call(solver.solve, unit_forces(calls))
+        solver.warm_up(wrenches(warm))
+        ours = _per_call(solver.solve, wrenches(calls))
         ref = cvxpy_path(grasp, objective)
-        ref(unit_forces(1)[0])  # compile
-        theirs = _per_call(ref, unit_forces(reference_calls))
+        ref(wrenches(1)[0])  # compile
+        theirs = _per_call(ref, wrenches(reference_calls))
         results[objective] = {
             "us_per_call": ours * 1e6,
             "cvxpy_us_per_call": theirs * 1e6,
@@ -95,6 +96,18 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
         }
         row = f"{objective:<10}{ours * 1e6:>15.1f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x"
         print(f"{row}{first * 1e3:>17.1f}")
+    return results
+
+
+def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 150, seed: int = 0) -> int:
+    rng = np.random.default_rng(seed)
+    grasp = presets.paper()
+
+    def unit_forces(k):
+        t = rng.uniform(0, 2 * np.pi, k)
+        return np.column_stack([np.cos(t), np.sin(t), np.zeros(k)])
+
+    results = {"planar": _table(grasp, unit_forces, calls, reference_calls, warm=500)}
     theta = np.radians(np.arange(3600) / 10.0)
     W = np.column_stack([np.cos(theta), np.sin(theta), np.zeros_like(theta)])
     solvers = {o: ForceSolver(grasp, o) for o in OBJECTIVES}
@@ -109,6 +122,15 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
     results["sweep_3600_all_criteria_s"] = {"cold": cold, "warm": warm}
     print(
         f"3600-direction sweep, all three criteria: {warm:.3f} s (first time, learning regions: {cold:.3f} s)"
+    )
+
+    def spatial_wrenches(k):
+        f = rng.normal(size=(k, 3))
+        return np.hstack([f / np.linalg.norm(f, axis=1, keepdims=True), rng.normal(0.0, 0.1, (k, 3))])
+
+    print("\ncube_four (4 spatial contacts, exact second-order cones):")
+    results["spatial_cube_four"] = _table(
+        presets.cube_four(), spatial_wrenches, max(calls // 4, 100), reference_calls, warm=0
     )
     if json_out:
         with open(json_out, "w") as fh:

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .program import ForceProgram
-from .socp import CONVERGED, _lu, _lu_solve, ipm
+from .socp import CONVERGED, STALLED, _lu, _lu_solve, ipm
 
 __all__ = [
     "solve_polished",
@@ -236,14 +236,15 @@ def polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
 def solve_polished(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, separates, tol, max_iter):
     """:func:`graspgym.socp.ipm`, then :func:`polish_active` on its active set.
 
-    Returns ``(converged, certified, x, z, tight, state)``: ``x`` polished
-    when ``certified``, else the interior-point answer."""
+    Returns ``(done, certified, x, z, tight, state)``: ``x`` polished when
+    ``certified``, else the interior-point answer (``done`` when it converged)."""
     st, x, y, z, it = ipm(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, tol, max_iter)
     tight, state = classify(x, z, C, h, soc, mu, separates)
-    if st != CONVERGED:
+    if st == STALLED:
         return False, False, x, z, tight, state
     ok, xp = polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state)
-    return True, ok, xp if ok else x, z, tight, state
+    # an early stop counts only when certified
+    return ok or st == CONVERGED, ok, xp if ok else x, z, tight, state
 
 
 @njit(cache=True, error_model="numpy")

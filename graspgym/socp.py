@@ -23,9 +23,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["ipm", "CONVERGED", "STALLED"]
+__all__ = ["ipm", "CONVERGED", "NEAR", "STALLED"]
 
-CONVERGED, STALLED = 0, 1
+CONVERGED, STALLED, NEAR = 0, 1, 2
+_NEAR = 1e-7  # residuals and gap of a usable iterate where the method breaks down
 _REG = 1e-13
 
 
@@ -185,8 +186,10 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
     Returns ``(status, x, y, z, iterations)``: ``y`` the multipliers of
     ``A x = b``, ``z`` those of the linear rows then three per cone, with
     ``grad phi + c = A'y + G'z``. ``status`` is ``CONVERGED`` when the
-    equality and dual residuals and the gap ``s'z`` are below ``tol``
-    (relative to the data), else ``STALLED``.
+    equality residual and the gap ``s'z`` are below ``tol`` and the dual
+    residual below ``1000 tol`` (relative to the data; the polish takes the
+    rest), ``NEAR`` when rounding stops the method within ``1e-7`` of that,
+    else ``STALLED``.
     """
     nx, me, ml, ns = x0.shape[0], A.shape[0], Gl.shape[0], soc.shape[0]
     m, deg, nk = ml + 3 * ns, ml + ns, x0.shape[0] + A.shape[0]
@@ -208,7 +211,7 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
     rd, hd, rp = np.empty(nx), np.empty(nx), np.empty(me)
     rhs, sol, fix, res = np.empty(nk), np.empty(nk), np.empty(nk), np.empty(nk)
     zero_h = np.zeros(ml)
-    status, it = STALLED, 0
+    status, it, near = STALLED, 0, False
     for it in range(max_iter):
         # residuals: rd = grad phi + c - A'y - G'z, rp = A x - b
         for j in range(nx):
@@ -234,9 +237,11 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
             gap += s[r] * z[r]
         pres = np.abs(rp).max() if me else 0.0
         dres = np.abs(rd).max() if nx else 0.0
-        if pres <= tol * bscale and dres <= tol * max(1.0, np.abs(z).max()) and gap <= tol * deg:
+        zscale = max(1.0, np.abs(z).max())
+        if pres <= tol * bscale and dres <= 1e3 * tol * zscale and gap <= tol * deg:
             status = CONVERGED
             break
+        near = pres <= _NEAR * bscale and dres <= _NEAR * zscale and gap <= _NEAR * deg
         mu_gap = gap / deg
         # the reduced matrix [[H + G' W^-2 G, A'], [A, 0]]
         K[:, :] = 0.0
@@ -265,6 +270,8 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
             for j in range(nx):
                 K[nx + r, j] = A[r, j]
                 K[j, nx + r] = A[r, j]
+        if not np.isfinite(lam).all():
+            return NEAR if near else STALLED, x, y, z, it
         Kf[:, :] = K
         for j in range(nk):  # static regularization: repeated equations stay solvable
             Kf[j, j] += _REG if j < nx else -_REG
@@ -327,8 +334,13 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
                 sigma = (max(gap_a, 0.0) / gap) ** 3 if gap > 0.0 else 0.0
             else:
                 a = min(1.0, 0.99 * alpha)
-                if not a > 1e-12:
-                    return STALLED, x, y, z, it
+                ok = a > 1e-12
+                for j in range(nx):
+                    ok = ok and np.isfinite(sol[j])
+                for r in range(m):
+                    ok = ok and np.isfinite(dz[r])
+                if not ok:  # rounding has won: keep the last iterate if it is close
+                    return NEAR if near else STALLED, x, y, z, it
                 for j in range(nx):
                     x[j] += a * sol[j]
                 for r in range(me):
