@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from .program import ForceProgram
-from .socp import CONVERGED, STALLED, _lu, _lu_solve, ipm
+from .socp import CONVERGED, STALLED, _lu, _lu_solve, ipm, objective_derivatives
 
 __all__ = [
     "solve_polished",
@@ -58,17 +58,8 @@ def _kkt_newton(
     reg = _REG * max(scale, 1.0)
     done = False
     for it in range(25):
-        for j in range(nx):
-            grad[j], hd[j] = c[j], 0.0
-        for j in range(nq):
-            if kind == 0:
-                grad[j] += x[j]
-                hd[j] = 1.0
-            else:
-                if not x[j] > 0.0:
-                    return False, x
-                grad[j] += np.log(x[j] / f_ref) / f_ref
-                hd[j] = 1.0 / (x[j] * f_ref)
+        if not objective_derivatives(kind, nq, f_ref, c, x, grad, hd):
+            return False, x
         J[:na] = M
         for i in range(nb):
             a, b1, b2 = bnd[i, 0], bnd[i, 1], bnd[i, 2]

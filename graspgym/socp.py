@@ -137,6 +137,24 @@ def _jordan_div(l0, l1, l2, r0, r1, r2):
 
 
 @njit(cache=True, error_model="numpy")
+def objective_derivatives(kind, nq, f_ref, c, x, grad, hd):
+    """``grad = grad phi(x) + c`` and ``hd`` the Hessian's diagonal, in place;
+    False where the entropy's ``x_j > 0`` fails."""
+    for j in range(x.shape[0]):
+        grad[j], hd[j] = c[j], 0.0
+    for j in range(nq):
+        if kind == 0:
+            grad[j] += x[j]
+            hd[j] = 1.0
+        elif x[j] > 0.0:
+            grad[j] += np.log(x[j] / f_ref) / f_ref
+            hd[j] = 1.0 / (x[j] * f_ref)
+        else:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def _slacks(x, Gl, hl, soc, mu, s):
     """``s = G x - h``: the linear rows, then ``(mu x_a, x_b, x_c)`` per cone."""
     ml = Gl.shape[0]
@@ -214,15 +232,7 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
     status, it, near = STALLED, 0, False
     for it in range(max_iter):
         # residuals: rd = grad phi + c - A'y - G'z, rp = A x - b
-        for j in range(nx):
-            rd[j], hd[j] = c[j], 0.0
-        for j in range(nq):
-            if kind == 0:
-                rd[j] += x[j]
-                hd[j] = 1.0
-            else:
-                rd[j] += np.log(x[j] / f_ref) / f_ref
-                hd[j] = 1.0 / (x[j] * f_ref)
+        objective_derivatives(kind, nq, f_ref, c, x, rd, hd)  # x[:nq] > 0 inside the cones
         for r in range(me):
             v = -b[r]
             for j in range(nx):

@@ -16,16 +16,19 @@ with ``J`` one of (see :mod:`graspgym.objectives`)
 * ``entropy``: ``sum_i u_i log u_i - u_i + 1``, ``u = f_n / f_ref``
 
 Where ``f_n`` does not fix ``f_t`` (more tangential unknowns than equilibrium
-equations), the tangential forces are the smallest in L2 norm among those
-that balance the optimal ``f_n`` inside the cones.
+equations), planar tangential forces are the smallest in L2 norm among those
+that balance the optimal ``f_n`` inside the cones; spatial ones are those the
+polish reaches from the interior point's answer (deterministic, not minimal).
 
 Planar programs take fast exact paths: norm and minimax have piecewise-linear
 solution maps, learned region by region and certified by their KKT conditions
 (:mod:`graspgym.regions`); entropy runs active-set Newton
-(:mod:`graspgym.entropy`). Clarabel's interior-point method
-(:mod:`graspgym.conic`) solves what these have not seen yet, and every spatial
-program (exact second-order cones, or with ``cone_edges`` their inscribed
-pyramids), to its tolerance of about 1e-9 rather than to rounding.
+(:mod:`graspgym.entropy`). Spatial programs (exact second-order cones, or with
+``cone_edges`` their inscribed pyramids) run a compiled interior point and a
+certified Newton polish (:mod:`graspgym.spatial`), exact to rounding when
+certified. Clarabel's interior-point method (:mod:`graspgym.conic`) solves
+what these have not seen yet or could not finish (infeasible programs among
+them), to its tolerance of about 1e-9.
 """
 
 from __future__ import annotations

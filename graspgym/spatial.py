@@ -137,8 +137,9 @@ class SpatialPath:
         t_star = x1[nx]
         nonneg = [np.eye(1, nx, a) for a, st in zip(self._soc[:, 0], state1) if st == SURFACE]
         level = t_star + (_MARGIN_EXACT if exact else _MARGIN)
-        C2 = np.vstack([pr.C, *nonneg, self._level])
-        h2 = np.concatenate([np.zeros(len(C2) - n), np.full(n, -level)])
+        below = np.setdiff1d(np.arange(n), at_level)  # the others stay at or below the level
+        C2 = np.vstack([pr.C, *nonneg, self._level[below]])
+        h2 = np.concatenate([np.zeros(len(C2) - len(below)), np.full(len(below), -level)])
         keep = ~on_face
         done, exact2, x2, *_ = solve_polished(
             0, n, 1.0, self._c, A2, np.concatenate([bn, g]), C2, h2, self._soc[keep], self._mu[keep],

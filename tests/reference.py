@@ -47,7 +47,18 @@ def _refine(grasp, wrench, fn0, ft0, objective, f_ref, face=None, level=None):
         g[:n] = x[:n] if objective == "norm" else np.log(np.maximum(x[:n] / f_ref, 1e-300)) / f_ref
         return g
 
-    curved = np.ones(n, bool) if face is None else face[1]
+    curved = np.ones(n, bool) if face is None else face[1].copy()
+    # a contact the cvxpy answer all but separates is held at f = 0: SLSQP
+    # stalls on the cone's apex (the refinement is rejected if that was wrong)
+    apart = [i for i in range(n) if k == 2 and curved[i] and fn0[i] < 1e-7 * max(1.0, np.abs(fn0).max())]
+    if apart and objective == "norm":
+        rows = np.zeros((3 * len(apart), n + n * k))
+        for s, i in enumerate(apart):
+            rows[3 * s, i] = 1.0
+            rows[3 * s + 1 : 3 * s + 3, n + 2 * i : n + 2 * i + 2] = np.eye(2)
+        curved[apart] = False
+        F0, g0 = (face[0], face[2]) if face is not None else (np.zeros((0, n + n * k)), np.zeros(0))
+        face = (np.vstack([F0, rows]), curved, np.concatenate([g0, np.zeros(len(rows))]))
 
     def cones(x):
         ft = x[n:].reshape(n, k)
@@ -69,7 +80,7 @@ def _refine(grasp, wrench, fn0, ft0, objective, f_ref, face=None, level=None):
         jac=grad,
         method="SLSQP",
         tol=1e-15,
-        options=dict(maxiter=500, ftol=1e-15),
+        options=dict(maxiter=3000, ftol=1e-15),
         constraints=[dict(type="eq", fun=eq), dict(type="ineq", fun=ineq)],
         bounds=[(1e-12 if objective == "entropy" else 0.0, None)] * n + [(None, None)] * (n * k),
     )
@@ -83,11 +94,14 @@ def _refine(grasp, wrench, fn0, ft0, objective, f_ref, face=None, level=None):
 def _minimax_face(grasp, wrench, cons, cones, lev, fn, ft, t):
     """The tie-break on the LP's optimal face: a cone with a nonzero
     multiplier z holds only forces orthogonal to it, the ray
-    f_t = mu f_n d with d = -z_t / |z_t| (z on its surface) or f = 0 (z inside).
-    Relaxing the level then moves the answer by O(relaxation), where the plain
-    relaxation f_n <= t + eps would move it by O(sqrt(eps))."""
+    f_t = mu f_n d with d = -z_t / |z_t| (z on its surface) or f = 0 (z
+    inside), and a force with a level multiplier sits at t*. These face
+    equations are linear, so holding them to 1e-9 moves the answer by
+    O(1e-9), where the plain relaxation f_n <= t + eps would move it by
+    O(sqrt(eps)) along the curved cones."""
     n = grasp.n
-    face, keep, rows = [], [], []
+    first_fn = np.asarray(fn.value).copy()
+    keep, rows = [], []
     curved = np.ones(n, bool)
     for i, c in enumerate(cones):
         z0, zt = float(np.ravel(c.dual_value[0])[0]), np.ravel(c.dual_value[1])
@@ -97,34 +111,24 @@ def _minimax_face(grasp, wrench, cons, cones, lev, fn, ft, t):
         curved[i] = False
         r = np.zeros((2, 3 * n))
         r[:, n + 2 * i : n + 2 * i + 2] = np.eye(2)
-        if np.linalg.norm(zt) < z0 * (1 - 1e-6):
-            face += [fn[i] == 0, ft[i] == 0]
-            r0 = np.zeros((1, 3 * n))
-            r0[0, i] = 1.0
-            rows += [r0, r]
-        else:
-            d = -zt / np.linalg.norm(zt)
-            face += [ft[i] == grasp.mu[i] * fn[i] * d, fn[i] >= 0]
-            r[:, i] = -grasp.mu[i] * d
+        if np.linalg.norm(zt) < z0 * (1 - 1e-6):  # f_i = 0
+            rows += [np.eye(1, 3 * n, i), r]
+        else:  # f_t,i = mu f_n,i d
+            r[:, i] = grasp.mu[i] * zt / np.linalg.norm(zt)
             rows.append(r)
-    at = np.flatnonzero(np.ravel(lev.dual_value) > 1e-7)  # forces with a level multiplier sit at t*
+    at = np.flatnonzero(np.ravel(lev.dual_value) > 1e-7)
     t_star = float(t.value)
-    r = np.zeros((len(at), 3 * n))
-    r[np.arange(len(at)), at] = 1.0
-    rows.append(r)
-    level = t_star * (1 + 1e-10) + 1e-10
-    first = np.asarray(fn.value).copy()
-    face += [fn[i] == t_star for i in at]
-    prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + keep + face + [fn <= level])
-    try:
-        status = _solve(prob)
-    except cp.error.SolverError:
-        status = "infeasible"
-    if status != "optimal":  # no room on the face (one point, which the LP found), or rounding closed it
-        return first
+    rows.append(np.eye(n, 3 * n)[at])
     F = np.vstack(rows)
     g = np.zeros(len(F))
     g[len(F) - len(at) :] = t_star
+    x = cp.hstack([fn] + [ft[i, j] for i in range(n) for j in range(2)])
+    level = t_star * (1 + 1e-10) + 1e-10
+    tol = 1e-9 * max(1.0, t_star)
+    face = [cp.abs(F @ x - g) <= tol]
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + keep + face + [fn <= level])
+    if _solve(prob) not in ("optimal", "optimal_inaccurate"):
+        return np.asarray(first_fn)
     return _refine(grasp, wrench, fn.value, ft.value, "norm", 1.0, (F, curved, g), level)
 
 
