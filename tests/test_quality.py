@@ -122,12 +122,13 @@ def test_soft_fingers_resist_a_torque_about_the_pinch_axis():
     M, gamma = 0.2, 0.1
     w = (0.0, 0.0, 0.0, M, 0.0, 0.0)
     assert gg.solve_forces(pinch("point"), w, "norm").status == "infeasible"
-    sol = gg.solve_forces(pinch("soft", gamma), w, "norm")
-    assert sol.status == "optimal" and sol.residual < 1e-8
-    np.testing.assert_allclose(sol.normal, M / (2 * gamma), rtol=1e-6)
-    np.testing.assert_allclose(np.abs(sol.torsion), M / 2, rtol=1e-6)
-    np.testing.assert_allclose(sol.torsion_ratio, 1.0, rtol=1e-6)
-    assert np.allclose(sol.tangential, 0.0, atol=1e-7)
+    for objective in gg.OBJECTIVES:  # one answer, exact to rounding, for every criterion
+        sol = gg.solve_forces(pinch("soft", gamma), w, objective)
+        assert sol.status == "optimal" and sol.method == "polished" and sol.residual < 1e-15
+        np.testing.assert_allclose(sol.normal, M / (2 * gamma), rtol=1e-14)
+        np.testing.assert_allclose(np.abs(sol.torsion), M / 2, rtol=1e-14)
+        np.testing.assert_allclose(sol.torsion_ratio, 1.0, rtol=1e-14)
+        assert np.allclose(sol.tangential, 0.0, atol=1e-15)
     G = np.hstack([sol.grasp.grasp_matrix(), sol.grasp.torsion_matrix()])
     assert G.shape == (6, 8)
 
