@@ -38,6 +38,7 @@ __all__ = [
 
 _REG = 1e-14  # relative regularization of the Newton matrix
 _TOL = 1e-9  # relative tolerance of the certificate's signs
+_ROUND = 1e-14  # relative KKT residual taken as rounding level
 
 
 @njit(cache=True, error_model="numpy")
@@ -91,10 +92,16 @@ def _kkt_newton(
             for k in range(nc):
                 v -= J[k, j] * nu[k]
             F[j] = v
-        worst = 0.0
-        for k in range(nk):
-            worst = max(worst, abs(F[k]))
-        if worst <= 4e-16 * max(scale, 1.0) * (nx + 1):
+        # rounding level: stationarity relative to the multipliers' size, the equations to the data's
+        big = max(scale, 1.0)
+        for k in range(nc):
+            big = max(big, abs(nu[k]))
+        worst_g, worst_c = 0.0, 0.0
+        for j in range(nx):
+            worst_g = max(worst_g, abs(F[j]))
+        for k in range(nx, nk):
+            worst_c = max(worst_c, abs(F[k]))
+        if worst_g <= _ROUND * big and worst_c <= _ROUND * max(scale, 1.0):
             done = True
             break
         K[:, :] = 0.0
