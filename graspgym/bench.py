@@ -7,8 +7,9 @@ cvxpy's parametrized path for the same programs (built once, a
 tie-break QP), measured in the same run; then a 3600-direction sweep of all
 three criteria through the batched path; then the four-fingered spatial
 grasp ``cube_four`` with exact second-order cones, for random wrenches (a
-unit force in a uniform direction and a moment with N(0, 0.1^2) components),
-against cvxpy's path for the same cone programs. cvxpy is needed only here.
+unit force in a uniform direction and a moment with N(0, 0.1^2) components;
+100 calls first, so every compiled kernel is loaded), against cvxpy's path
+for the same cone programs. cvxpy is needed only here.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
 
     print("\ncube_four (4 spatial contacts, exact second-order cones):")
     results["spatial_cube_four"] = _table(
-        presets.cube_four(), spatial_wrenches, max(calls // 4, 100), reference_calls, warm=0
+        presets.cube_four(), spatial_wrenches, max(calls // 4, 100), reference_calls, warm=100
     )
     if json_out:
         with open(json_out, "w") as fh:

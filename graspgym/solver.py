@@ -406,11 +406,11 @@ class ForceSolver:
             self._duals = np.vstack([self._duals, y])
 
     def _conic_stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
-        pr = self.program
-        b = pr.rhs(-p)
-        x, method = self._spatial.solve(b)
+        x, method = self._spatial.solve(p)
         if x is not None:
             return x, method
+        pr = self.program
+        b = pr.rhs(-p)
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
         if res.infeasible or not res.ok:
             return None, "interior-point"

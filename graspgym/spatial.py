@@ -75,6 +75,41 @@ def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
     return A2, g, on_face, rank(A2, 1e-9) == nx
 
 
+@njit(cache=True, error_model="numpy")
+def _normalized(p, me):
+    """``(b / scale, scale)`` for ``b = (p, 0)``, ``scale = max |p|`` (1 for ``p = 0``)."""
+    b = np.zeros(me)
+    scale = 0.0
+    for i in range(p.shape[0]):
+        b[i] = p[i]
+        scale = max(scale, abs(p[i]))
+    scale = scale if scale > 0.0 else 1.0
+    return b / scale, scale
+
+
+@njit(cache=True, error_model="numpy")
+def _smooth(kind, n, f_ref, c, E, p, C, h, soc, mu, x0):
+    """Norm (``kind = 0``) or entropy (1) at ``p = -w``: ``(done, certified, x)``."""
+    bn, scale = _normalized(p, E.shape[0])
+    done, exact, x, _, _, _ = solve_polished(
+        kind, n, f_ref / scale, c, E, bn, C, h, soc, mu, x0, kind == 0, _TOL, _MAX_ITER
+    )
+    return done, exact, x * scale
+
+
+@njit(cache=True, error_model="numpy")
+def _minimax_stage1(E1, p, C1, h1, c1, soc, mu, x01, E, nC):
+    """Stage 1 of minimax and its optimal face, on the normalized program:
+    ``(done, certified, x1, b, scale, A2, g, on_face, state, at_level, point)``."""
+    bn, scale = _normalized(p, E1.shape[0])
+    done, exact, x1, z1, tight, state = solve_polished(
+        0, 0, 1.0, c1, E1, bn, C1, h1, soc, mu, x01, True, _TOL, _MAX_ITER
+    )
+    at_level = np.flatnonzero(tight[nC:])
+    A2, g, on_face, point = _face(E, x1, z1, C1.shape[0], state, at_level, soc, mu, exact)
+    return done, exact, x1, bn, scale, A2, g, on_face, state, at_level, point
+
+
 class SpatialPath:
     """The compiled path of one spatial program and criterion."""
 
@@ -98,40 +133,31 @@ class SpatialPath:
             self._x01 = np.append(self._x0, 2.0)
             self._level = -np.eye(n, nx)
 
-    def solve(self, b: np.ndarray) -> tuple[np.ndarray | None, str]:
-        """``(x, method)``: ``method`` is ``polished`` or ``interior-point``;
-        ``x`` is ``None`` when this path did not finish."""
+    def solve(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """``(x, method)`` at ``p = -w``: ``method`` is ``polished`` or
+        ``interior-point``; ``x`` is ``None`` when this path did not finish."""
         pr = self.program
-        scale = float(np.abs(b).max())
-        if scale == 0.0 and self.objective != "entropy":
+        if self.objective != "entropy" and not p.any():
             return np.zeros(pr.nx), "polished"  # no load: no force
-        scale = scale if scale > 0 else 1.0
-        bn = b / scale
         if self.objective == "minimax":
-            return self._minimax(bn, scale)
-        entropy = self.objective == "entropy"
-        done, exact, x, *_ = solve_polished(
-            int(entropy), pr.n, self.f_ref / scale, self._c, pr.E, bn, self._C, self._zc,
-            self._soc, self._mu, self._x0, not entropy, _TOL, _MAX_ITER,
-        )  # fmt: skip
+            return self._minimax(p)
+        kind = int(self.objective == "entropy")
+        done, exact, x = _smooth(
+            kind, pr.n, self.f_ref, self._c, pr.E, p, self._C, self._zc, self._soc, self._mu, self._x0
+        )
         if not done:
             return None, "interior-point"
-        return x * scale, "polished" if exact else "interior-point"
+        return x, "polished" if exact else "interior-point"
 
-    def _minimax(self, bn: np.ndarray, scale: float):
+    def _minimax(self, p: np.ndarray):
         pr = self.program
         n, nx, nC = pr.n, pr.nx, len(pr.C)
-        done, exact, x1, z1, tight1, state1 = solve_polished(
-            0, 0, 1.0, self._c1, self._E1, bn, self._C1, self._h1, self._soc, self._mu,
-            self._x01, True, _TOL, _MAX_ITER,
-        )  # fmt: skip
+        done, exact, x1, bn, scale, A2, g, on_face, state1, at_level, point = _minimax_stage1(
+            self._E1, p, self._C1, self._h1, self._c1, self._soc, self._mu, self._x01, pr.E, nC
+        )
         if not done:
             return None, "interior-point"
         method = "polished" if exact else "interior-point"
-        at_level = np.flatnonzero(tight1[nC:])
-        A2, g, on_face, point = _face(
-            pr.E, x1, z1, len(self._C1), state1, at_level, self._soc, self._mu, exact
-        )
         if point:  # the face is one point: stage 1 found it
             return x1[:nx] * scale, method
         t_star = x1[nx]
