@@ -39,6 +39,7 @@ __all__ = [
 _REG = 1e-14  # relative regularization of the Newton matrix
 _TOL = 1e-9  # relative tolerance of the certificate's signs
 _ROUND = 1e-14  # relative KKT residual taken as rounding level
+_RELEASES = 6  # constraints with negative multipliers released before giving up
 
 
 @njit(cache=True, error_model="numpy")
@@ -60,13 +61,13 @@ def _kkt_newton(
     done = False
     for it in range(25):
         if not objective_derivatives(kind, nq, f_ref, c, x, grad, hd):
-            return False, x
+            return False, x, -1
         J[:na] = M
         for i in range(nb):
             a, b1, b2 = bnd[i, 0], bnd[i, 1], bnd[i, 2]
             nt = np.sqrt(x[b1] * x[b1] + x[b2] * x[b2])
             if not nt > 1e-14 * scale:
-                return False, x
+                return False, x, -1
             J[na + i, :] = 0.0
             J[na + i, a], J[na + i, b1], J[na + i, b2] = bnd_mu[i], -x[b1] / nt, -x[b2] / nt
             F[nx + na + i] = bnd_mu[i] * x[a] - nt
@@ -122,37 +123,43 @@ def _kkt_newton(
                 K[nx + k, j] = J[k, j]
             K[nx + k, nx + k] = reg
         if not _lu(K, piv):
-            return False, x
+            return False, x, -1
         _lu_solve(K, piv, -F, step)
         for j in range(nx):
             x[j] += step[j]
         for k in range(nc):
             nu[k] += step[nx + k]
     if not done:
-        return False, x
+        return False, x, -1
     tol = _TOL * max(scale, 1.0)
+    drop, worst = -1, -tol  # the most negative multiplier of a tight row or surface
     for k in sign_rows:
-        if nu[k] < -tol:
-            return False, x
+        if nu[k] < worst:
+            drop, worst = k, nu[k]
     for i in range(nb):
-        if nu[na + i] < -tol or x[bnd[i, 0]] < 0.0:
-            return False, x
+        if nu[na + i] < worst:
+            drop, worst = -2 - i, nu[na + i]
+    if drop != -1:
+        return False, x, drop
+    for i in range(nb):
+        if x[bnd[i, 0]] < 0.0:
+            return False, x, -1
     for i in range(vert.shape[0]):
         en, e1, e2 = nu[vert[i, 0]], nu[vert[i, 1]], nu[vert[i, 2]]
         if vert_mu[i] * np.sqrt(e1 * e1 + e2 * e2) > en + tol:
-            return False, x
+            return False, x, -1
     feas = -1e-12 * scale
     for k in range(C.shape[0]):
         v = -h[k]
         for j in range(nx):
             v += C[k, j] * x[j]
         if v < feas:
-            return False, x
+            return False, x, -1
     for i in range(soc.shape[0]):
         a, b1, b2 = soc[i, 0], soc[i, 1], soc[i, 2]
         if soc_mu[i] * x[a] - np.sqrt(x[b1] * x[b1] + x[b2] * x[b2]) < feas:
-            return False, x
-    return True, x
+            return False, x, -1
+    return True, x, -1
 
 
 INTERIOR, SURFACE, SEPARATED = 0, 1, 2
@@ -165,12 +172,12 @@ def classify(x, z, C, h, soc, mu, separates):
     larger eigenvalue is below its multiplier's smaller one, on its
     ``SURFACE`` when its smaller one is below the multiplier's larger."""
     ml, ns = C.shape[0], soc.shape[0]
-    tight = np.zeros(ml, np.bool_)
+    tight = np.zeros(ml, np.int64)  # 0/1: numba cannot reliably return cached bool arrays
     for k in range(ml):
         v = -h[k]
         for j in range(x.shape[0]):
             v += C[k, j] * x[j]
-        tight[k] = z[k] > v
+        tight[k] = 1 if z[k] > v else 0
     state = np.zeros(ns, np.int64)
     for i in range(ns):
         a, b1, b2 = soc[i, 0], soc[i, 1], soc[i, 2]
@@ -189,12 +196,32 @@ def classify(x, z, C, h, soc, mu, separates):
 @njit(cache=True, error_model="numpy")
 def polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
     """:func:`_kkt_newton` on the active set ``(tight, state)``: ``A x = b``,
-    tight rows ``C_k x = h_k`` (signed), separated cones ``x = 0``, surfaces."""
+    tight rows ``C_k x = h_k`` (signed), separated cones ``x = 0``, surfaces.
+    A tight row or surface whose multiplier comes out negative is released
+    and Newton runs again (degenerate sets repeat a constraint: another
+    choice of multipliers may be nonnegative), up to ``_RELEASES`` times."""
+    tight, state = tight.copy(), state.copy()
+    for _ in range(_RELEASES + 1):
+        ok, y, drop, rows, surf = _newton_on(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state)
+        if ok or drop == -1:
+            return ok, y
+        if drop >= 0:
+            tight[rows[drop]] = 0
+        else:
+            state[surf[-2 - drop]] = INTERIOR
+    return False, x
+
+
+@njit(cache=True, error_model="numpy")
+def _newton_on(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
+    """Build and solve one active set; also returns which ``C`` row each
+    matrix row is (``rows``, -1 for others) and which cone each surface is."""
     nx, me = x.shape[0], A.shape[0]
     scale = max(np.abs(x).max(), np.abs(b).max() if me else 0.0, 1e-300)
     nt, nv, nb = tight.sum(), (state == SEPARATED).sum(), (state == SURFACE).sum()
     M = np.zeros((me + nt + 3 * nv, nx))
     r = np.zeros(me + nt + 3 * nv)
+    rows = np.full(me + nt + 3 * nv, -1, np.int64)
     M[:me] = A
     r[:me] = b
     sign = np.empty(nt, np.int64)
@@ -203,10 +230,12 @@ def polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
         if tight[k]:
             M[o] = C[k]
             r[o] = h[k]
+            rows[o] = k
             sign[o - me] = o
             o += 1
     vert = np.empty((nv, 3), np.int64)
     vert_mu, bnd, bnd_mu = np.empty(nv), np.empty((nb, 3), np.int64), np.empty(nb)
+    surf = np.empty(nb, np.int64)
     free, free_mu = np.empty((soc.shape[0] - nv - nb, 3), np.int64), np.empty(soc.shape[0] - nv - nb)
     iv = ib = jf = 0
     for i in range(soc.shape[0]):
@@ -220,14 +249,16 @@ def polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
         elif state[i] == SURFACE:
             bnd[ib] = soc[i]
             bnd_mu[ib] = mu[i]
+            surf[ib] = i
             ib += 1
         else:
             free[jf] = soc[i]
             free_mu[jf] = mu[i]
             jf += 1
-    return _kkt_newton(
+    ok, y, drop = _kkt_newton(
         kind, nq, f_ref, c, M, r, sign, vert, vert_mu, bnd, bnd_mu, C, h, free, free_mu, x, scale
     )
+    return ok, y, drop, rows, surf
 
 
 @njit(cache=True, error_model="numpy")
@@ -290,7 +321,7 @@ def polish_spatial(
     n = pr.n
     soc, mu = cone_columns(pr)
     act = 1e-6 * max(float(np.abs(x).max(initial=0.0)), float(np.abs(b).max(initial=0.0)), 1e-300)
-    tight = pr.C @ x <= act
+    tight = (pr.C @ x <= act).astype(np.int64)
     state = np.zeros(len(soc), np.int64)
     for j, (a, b1, b2) in enumerate(soc):
         if x[a] <= act and objective != "entropy":  # entropy never separates a contact

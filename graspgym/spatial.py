@@ -49,7 +49,7 @@ def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
     A2 = np.zeros((me + nf, nx))
     A2[:me] = E
     g = np.zeros(nf)
-    on_face = np.zeros(soc.shape[0], np.bool_)
+    on_face = np.zeros(soc.shape[0], np.int64)  # 0/1, as polish.classify's rows
     o = me
     for j in range(soc.shape[0]):
         a, b1, b2 = soc[j, 0], soc[j, 1], soc[j, 2]
@@ -67,7 +67,7 @@ def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
             o += 2
         else:
             continue
-        on_face[j] = True
+        on_face[j] = 1
     for i in at_level:
         A2[o, i] = 1.0
         g[o - me] = x1[nx]
@@ -166,7 +166,7 @@ class SpatialPath:
         below = np.setdiff1d(np.arange(n), at_level)  # the others stay at or below the level
         C2 = np.vstack([pr.C, *nonneg, self._level[below]])
         h2 = np.concatenate([np.zeros(len(C2) - len(below)), np.full(len(below), -level)])
-        keep = ~on_face
+        keep = on_face == 0
         done, exact2, x2, *_ = solve_polished(
             0, n, 1.0, self._c, A2, np.concatenate([bn, g]), C2, h2, self._soc[keep], self._mu[keep],
             self._x0 * 0.5 * level, True, _TOL, _MAX_ITER,

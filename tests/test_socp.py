@@ -118,3 +118,38 @@ def test_the_interior_point_path_and_clarabel_agree_on_the_cube(objective):
         if objective != "minimax":  # Clarabel's minimax f_n is not unique
             np.testing.assert_allclose(sol.normal, res.x[: sol.grasp.n], atol=1e-5)
         assert sol.objective <= gg.objectives.criterion_value(objective, res.x[:4]) + 1e-8
+
+
+@pytest.mark.parametrize("cone_edges", [None, 6])
+def test_mixed_contact_models_match_clarabel(cone_edges):
+    """Point, soft and frictionless contacts mixed at random, exact cones or
+    their pyramids: the compiled path gives Clarabel's verdict, never a worse
+    objective, and balances the wrench; exact cones certify every answer."""
+    from graspgym.conic import solve_conic
+
+    rng = np.random.default_rng(8)
+    feasible = certified = 0
+    for _ in range(30):
+        contacts = []
+        for _ in range(int(rng.integers(3, 6))):
+            p = rng.uniform(-1, 1, 3)
+            model = rng.choice(["point", "soft", "frictionless"], p=[0.5, 0.3, 0.2])
+            kw = {"torsion": rng.uniform(0.05, 0.3)} if model == "soft" else {}
+            normal = -p / np.linalg.norm(p) + 0.5 * rng.normal(size=3)
+            contacts.append(gg.Contact(p, normal, rng.uniform(0.2, 1.0), str(model), **kw))
+        grasp = gg.Grasp(tuple(contacts))
+        w = rng.normal(size=6) * [1, 1, 1, 0.3, 0.3, 0.3]
+        for objective in gg.OBJECTIVES:
+            solver = gg.ForceSolver(grasp, objective, cone_edges=cone_edges)
+            sol = solver.solve(w)
+            res = solve_conic(solver.program, solver.program.rhs(w), objective)
+            assert sol.found == (res.ok and not res.infeasible)
+            if not sol.found:
+                continue
+            feasible += 1
+            certified += sol.method == "polished"
+            theirs = gg.objectives.criterion_value(objective, res.x[: grasp.n])
+            assert sol.objective <= theirs + 1e-7 * max(1.0, abs(theirs))
+            assert sol.residual < 1e-9 * max(1.0, np.abs(w).max())
+    assert feasible >= 20
+    assert certified == feasible if cone_edges is None else certified >= feasible // 2
