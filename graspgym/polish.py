@@ -12,7 +12,10 @@ solved by Newton's method from the interior-point point (compiled; the
 matrix ``[[H + d I, -J'], [J, d I]]`` with a tiny ``d`` stays invertible when
 ``f_t`` is not unique or active rows repeat an equation). The result is kept
 only if it is certified: the multipliers of active rows and surfaces are
-``>= 0``, a separated contact's multiplier lies in the dual cone
+``>= 0`` (where the least-squares multipliers are not, nonnegative ones of
+the same point are sought by Lawson-Hanson; failing that, the most negative
+constraint is released and Newton runs again), a separated contact's
+multiplier lies in the dual cone
 (``mu ||eta_t|| <= eta_n``), every other constraint holds and the residual is
 at rounding level; otherwise the caller keeps the interior-point answer.
 """
@@ -43,9 +46,82 @@ _RELEASES = 6  # constraints with negative multipliers released before giving up
 
 
 @njit(cache=True, error_model="numpy")
+def _ls(J, grad, passive, reg, out):
+    """Least squares ``J_P' s = grad`` over the rows ``P`` of ``J`` marked
+    passive (regularized normal equations); the others set to 0."""
+    idx = np.flatnonzero(passive)
+    m = idx.shape[0]
+    G = np.empty((m, m))
+    rhs = np.empty(m)
+    for p in range(m):
+        for q in range(m):
+            v = 0.0
+            for j in range(J.shape[1]):
+                v += J[idx[p], j] * J[idx[q], j]
+            G[p, q] = v
+        G[p, p] += reg * reg
+        v = 0.0
+        for j in range(J.shape[1]):
+            v += J[idx[p], j] * grad[j]
+        rhs[p] = v
+    out[:] = 0.0
+    if m:
+        piv = np.empty(m, np.int64)
+        sol = np.empty(m)
+        if not _lu(G, piv):
+            return
+        _lu_solve(G, piv, rhs, sol)
+        for p in range(m):
+            out[idx[p]] = sol[p]
+
+
+@njit(cache=True, error_model="numpy")
+def _signed_multipliers(J, grad, signed, reg):
+    """Multipliers with ``J' nu = grad`` in least squares and ``nu_k >= 0``
+    where ``signed`` (Lawson-Hanson, the unsigned rows always free): a
+    degenerate active set has many multiplier vectors, and the plain least
+    squares one may have negative entries where a nonnegative one exists."""
+    nc = J.shape[0]
+    passive = signed == 0
+    nu, s = np.zeros(nc), np.zeros(nc)
+    _ls(J, grad, passive, reg, nu)
+    for _ in range(3 * nc + 3):
+        res = grad - J.T @ nu
+        w = J @ res
+        j, best = -1, 1e-15 * max(1.0, np.abs(grad).max())
+        for k in range(nc):
+            if signed[k] and not passive[k] and w[k] > best:
+                j, best = k, w[k]
+        if j < 0:
+            break
+        passive[j] = True
+        for _ in range(nc + 1):
+            _ls(J, grad, passive, reg, s)
+            alpha, hit = 1.0, False
+            for k in range(nc):
+                if signed[k] and passive[k] and s[k] <= 0.0:
+                    hit = True
+                    d = nu[k] - s[k]
+                    alpha = min(alpha, nu[k] / d if d > 0.0 else 0.0)
+            if not hit:
+                nu[:] = s
+                break
+            for k in range(nc):
+                nu[k] += alpha * (s[k] - nu[k])
+                if signed[k] and passive[k] and nu[k] <= 0.0:
+                    passive[k] = False
+                    nu[k] = 0.0
+    return nu
+
+
+@njit(cache=True, error_model="numpy")
 def _kkt_newton(
     kind, nq, f_ref, c, M, r, sign_rows, vert, vert_mu, bnd, bnd_mu, C, h, soc, soc_mu, x0, scale
 ):
+    """Newton on ``M x = r`` and the surfaces ``bnd`` from ``x0``, then the
+    certificate. Returns ``(certified, x, drop)``: ``drop`` names the row of
+    ``M`` (or ``-2 - i`` for surface ``i``) with the most negative multiplier
+    when that is what failed, else -1."""
     nx, na, nb = x0.shape[0], M.shape[0], bnd.shape[0]
     nc = na + nb
     nk = nx + nc
@@ -132,6 +208,14 @@ def _kkt_newton(
     if not done:
         return False, x, -1
     tol = _TOL * max(scale, 1.0)
+    signed = np.zeros(nc, np.int64)
+    for k in sign_rows:
+        signed[k] = 1
+    signed[na:] = 1
+    if (nu * signed).min() < -tol:  # look for nonnegative multipliers of the same point
+        alt = _signed_multipliers(J, grad, signed, reg)
+        if np.abs(grad - J.T @ alt).max() <= 100 * _ROUND * max(big, np.abs(alt).max()):
+            nu = alt
     drop, worst = -1, -tol  # the most negative multiplier of a tight row or surface
     for k in sign_rows:
         if nu[k] < worst:

@@ -124,7 +124,7 @@ def test_the_interior_point_path_and_clarabel_agree_on_the_cube(objective):
 def test_mixed_contact_models_match_clarabel(cone_edges):
     """Point, soft and frictionless contacts mixed at random, exact cones or
     their pyramids: the compiled path gives Clarabel's verdict, never a worse
-    objective, and balances the wrench; exact cones certify every answer."""
+    objective, balances the wrench, and certifies every answer."""
     from graspgym.conic import solve_conic
 
     rng = np.random.default_rng(8)
@@ -152,4 +152,4 @@ def test_mixed_contact_models_match_clarabel(cone_edges):
             assert sol.objective <= theirs + 1e-7 * max(1.0, abs(theirs))
             assert sol.residual < 1e-9 * max(1.0, np.abs(w).max())
     assert feasible >= 20
-    assert certified == feasible if cone_edges is None else certified >= feasible // 2
+    assert certified == feasible
