@@ -152,18 +152,8 @@ def _kkt_newton(
             for j in range(nx):
                 v += M[k, j] * x[j]
             F[nx + k] = v
-        if it == 0:  # multipliers: least squares J' nu = grad (regularized normal equations)
-            G = np.empty((nc, nc))
-            for p in range(nc):
-                for q in range(nc):
-                    v = 0.0
-                    for j in range(nx):
-                        v += J[p, j] * J[q, j]
-                    G[p, q] = v
-                G[p, p] += reg * reg
-            rhs = J @ grad
-            if nc and _lu(G, piv[:nc]):
-                _lu_solve(G, piv[:nc], rhs, nu)
+        if it == 0:  # multipliers of the start: least squares J' nu = grad
+            _ls(J, grad, np.ones(nc, np.bool_), reg, nu)
         for j in range(nx):
             v = grad[j]
             for k in range(nc):
