@@ -328,7 +328,7 @@ class ForceSolver:
     def _stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
         """Optimal ``x`` at ``p = -w`` (or ``None`` if infeasible) and the path taken."""
         if not self._fast:
-            return self._conic_stage1(p)
+            return self._spatial_stage1(p)
         return self._fast_path(self, p)
 
     def _learn(self, cache: RegionCache, q: np.ndarray, res, multipliers, p) -> tuple[np.ndarray, str]:
@@ -405,7 +405,8 @@ class ForceSolver:
         if not len(self._duals) or np.abs(self._duals - y).max(axis=1).min() > 1e-9:
             self._duals = np.vstack([self._duals, y])
 
-    def _conic_stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
+    def _spatial_stage1(self, p: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """The compiled spatial path; Clarabel (then the polish) where it does not finish."""
         x, method = self._spatial.solve(p)
         if x is not None:
             return x, method
@@ -414,15 +415,13 @@ class ForceSolver:
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
         if res.infeasible or not res.ok:
             return None, "interior-point"
-        objective, level = self.objective, None
-        if objective == "minimax":
+        if self.objective == "minimax":  # tie-break on a relaxed level: not certified
             scale = max(float(np.abs(p).max()), 1e-300)
-            objective, level = "norm", res.t + 1e-9 * scale
-            res2 = solve_conic(pr, b, "norm", level=level)
+            res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * scale)
             if res2.ok:
                 res = res2
-        if pr.soc and self.objective != "minimax":  # the relaxed tie-break level does not certify
-            x = polish_spatial(pr, res.x, b, objective, self.f_ref)
+        elif pr.soc:
+            x = polish_spatial(pr, res.x, b, self.objective, self.f_ref)
             if x is not None:
                 return x, "polished"
         return self._polish(res.x, p), "interior-point"
