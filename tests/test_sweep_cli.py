@@ -109,3 +109,17 @@ def test_cli_spatial_misuse_is_a_one_line_error(argv, needle, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1
+
+
+def test_bench_runs_and_reports_both_grasps(tmp_path, capsys):
+    import json
+
+    from graspgym.bench import main as bench_main
+
+    out = tmp_path / "bench.json"
+    assert bench_main(calls=20, json_out=str(out), reference_calls=2) == 0
+    data = json.loads(out.read_text())
+    for part in ("planar", "spatial_cube_four"):
+        assert set(data[part]) == {"norm", "minimax", "entropy"}
+        assert all(v["us_per_call"] > 0 and v["speedup"] > 0 for v in data[part].values())
+    assert "cube_four" in capsys.readouterr().out
