@@ -133,7 +133,7 @@ def test_spatial_solutions_agree_with_the_cvxpy_reference(objective):
 
     rng = np.random.default_rng(4)
     feasible = polished = 0
-    for _ in range(40):
+    for _ in range(60):
         grasp = _random_spatial_grasp(rng)
         w = rng.normal(size=6) * [1, 1, 1, 0.3, 0.3, 0.3]
         sol = gg.solve_forces(grasp, w, objective)
@@ -149,4 +149,4 @@ def test_spatial_solutions_agree_with_the_cvxpy_reference(objective):
         assert sol.residual < tol
         assert np.all(ft <= grasp.mu * sol.normal + 1e-10 * scale)
         polished += sol.method == "polished"
-    assert feasible >= 12 and polished >= feasible - 2
+    assert feasible >= 20 and polished >= feasible - 2
