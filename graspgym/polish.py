@@ -192,7 +192,10 @@ def _kkt_newton(
             return False, x, -1
         _lu_solve(K, piv, -F, step)
         for j in range(nx):
-            x[j] += step[j]
+            if kind == 1 and j < nq:  # Newton in log f: the same step, taken multiplicatively
+                x[j] *= np.exp(min(max(step[j] / x[j], -30.0), 30.0))
+            else:
+                x[j] += step[j]
         for k in range(nc):
             nu[k] += step[nx + k]
     if not done:
@@ -343,8 +346,9 @@ def solve_polished(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, separates, tol, 
     ``certified``, else the interior-point answer (``done`` when it converged)."""
     st, x, y, z, it = ipm(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, tol, max_iter)
     tight, state = classify(x, z, C, h, soc, mu, separates)
-    if st == STALLED:
+    if st == STALLED and kind == 0:
         return False, False, x, z, tight, state
+    # entropy stalls where a force vanishes (Hessian 1/f_n): the polish may still certify
     ok, xp = polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state)
     # an early stop counts only when certified
     return ok or st == CONVERGED, ok, xp if ok else x, z, tight, state
