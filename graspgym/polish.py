@@ -10,7 +10,9 @@ small system of smooth equations::
 
 solved by Newton's method from the interior-point point (compiled; the
 matrix ``[[H + d I, -J'], [J, d I]]`` with a tiny ``d`` stays invertible when
-``f_t`` is not unique or active rows repeat an equation). The result is kept
+``f_t`` is not unique or active rows repeat an equation; entropy's normal
+forces take the step multiplicatively, Newton in ``log f_n``, so they stay
+positive). The result is kept
 only if it is certified: the multipliers of active rows and surfaces are
 ``>= 0`` (where the least-squares multipliers are not, nonnegative ones of
 the same point are sought by Lawson-Hanson; failing that, the most negative
@@ -26,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from .program import ForceProgram
-from .socp import CONVERGED, STALLED, _lu, _lu_solve, ipm, objective_derivatives
+from .socp import CONVERGED, STALLED, _lu, _lu_solve, ipm, objective_derivatives, slacks
 
 __all__ = [
     "solve_polished",
@@ -225,16 +227,16 @@ def _kkt_newton(
         en, e1, e2 = nu[vert[i, 0]], nu[vert[i, 1]], nu[vert[i, 2]]
         if vert_mu[i] * np.sqrt(e1 * e1 + e2 * e2) > en + tol:
             return False, x, -1
-    feas = -1e-12 * scale
-    for k in range(C.shape[0]):
-        v = -h[k]
-        for j in range(nx):
-            v += C[k, j] * x[j]
-        if v < feas:
+    feas = -1e-12 * scale  # every other constraint holds
+    ml = C.shape[0]
+    sl = np.empty(ml + 3 * soc.shape[0])
+    slacks(x, C, h, soc, soc_mu, sl)
+    for k in range(ml):
+        if sl[k] < feas:
             return False, x, -1
     for i in range(soc.shape[0]):
-        a, b1, b2 = soc[i, 0], soc[i, 1], soc[i, 2]
-        if soc_mu[i] * x[a] - np.sqrt(x[b1] * x[b1] + x[b2] * x[b2]) < feas:
+        o = ml + 3 * i
+        if sl[o] - np.sqrt(sl[o + 1] * sl[o + 1] + sl[o + 2] * sl[o + 2]) < feas:
             return False, x, -1
     return True, x, -1
 
@@ -249,18 +251,16 @@ def classify(x, z, C, h, soc, mu, separates):
     larger eigenvalue is below its multiplier's smaller one, on its
     ``SURFACE`` when its smaller one is below the multiplier's larger."""
     ml, ns = C.shape[0], soc.shape[0]
+    s = np.empty(ml + 3 * ns)
+    slacks(x, C, h, soc, mu, s)
     tight = np.zeros(ml, np.int64)  # 0/1: numba cannot reliably return cached bool arrays
     for k in range(ml):
-        v = -h[k]
-        for j in range(x.shape[0]):
-            v += C[k, j] * x[j]
-        tight[k] = 1 if z[k] > v else 0
+        tight[k] = 1 if z[k] > s[k] else 0
     state = np.zeros(ns, np.int64)
     for i in range(ns):
-        a, b1, b2 = soc[i, 0], soc[i, 1], soc[i, 2]
-        r = np.sqrt(x[b1] * x[b1] + x[b2] * x[b2])
-        s_lo, s_hi = mu[i] * x[a] - r, mu[i] * x[a] + r
         o = ml + 3 * i
+        r = np.sqrt(s[o + 1] * s[o + 1] + s[o + 2] * s[o + 2])
+        s_lo, s_hi = s[o] - r, s[o] + r
         rz = np.sqrt(z[o + 1] * z[o + 1] + z[o + 2] * z[o + 2])
         z_lo, z_hi = z[o] - rz, z[o] + rz
         if separates and s_hi < z_lo:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["ipm", "CONVERGED", "NEAR", "STALLED"]
+__all__ = ["ipm", "slacks", "objective_derivatives", "CONVERGED", "NEAR", "STALLED"]
 
 CONVERGED, STALLED, NEAR = 0, 1, 2
 _NEAR = 1e-7  # residuals and gap of a usable iterate where the method breaks down
@@ -130,6 +130,13 @@ def _w(eta, w0, w1, w2, v0, v1, v2, inverse):
 
 
 @njit(cache=True, error_model="numpy")
+def _w2_inv(eta, w0, w1, w2, v0, v1, v2):
+    """``W^-2 v``."""
+    u0, u1, u2 = _w(eta, w0, w1, w2, v0, v1, v2, True)
+    return _w(eta, w0, w1, w2, u0, u1, u2, True)
+
+
+@njit(cache=True, error_model="numpy")
 def _jordan_div(l0, l1, l2, r0, r1, r2):
     """``x`` with ``l o x = r`` in the second-order cone's Jordan algebra."""
     x0 = (l0 * r0 - l1 * r1 - l2 * r2) / _det(l0, l1, l2)
@@ -155,7 +162,7 @@ def objective_derivatives(kind, nq, f_ref, c, x, grad, hd):
 
 
 @njit(cache=True, error_model="numpy")
-def _slacks(x, Gl, hl, soc, mu, s):
+def slacks(x, Gl, hl, soc, mu, s):
     """``s = G x - h``: the linear rows, then ``(mu x_a, x_b, x_c)`` per cone."""
     ml = Gl.shape[0]
     for r in range(ml):
@@ -214,7 +221,7 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
     x = x0.copy()
     y = np.zeros(me)
     s = np.empty(m)
-    _slacks(x, Gl, hl, soc, mu, s)
+    slacks(x, Gl, hl, soc, mu, s)
     z = np.zeros(m)
     z[:ml] = 1.0
     for i in range(ns):
@@ -271,8 +278,7 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
             lam[o], lam[o + 1], lam[o + 2] = _w(eta, w0, w1, w2, z[o], z[o + 1], z[o + 2], False)
             for a in range(3):
                 e0, e1, e2 = (mu[i], 0.0, 0.0) if a == 0 else ((0.0, 1.0, 0.0) if a == 1 else (0.0, 0.0, 1.0))
-                u0, u1, u2 = _w(eta, w0, w1, w2, e0, e1, e2, True)
-                u0, u1, u2 = _w(eta, w0, w1, w2, u0, u1, u2, True)
+                u0, u1, u2 = _w2_inv(eta, w0, w1, w2, e0, e1, e2)
                 K[soc[i, 0], soc[i, a]] += mu[i] * u0
                 K[soc[i, 1], soc[i, a]] += u1
                 K[soc[i, 2], soc[i, a]] += u2
@@ -324,14 +330,13 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
             for r in range(nk):
                 sol[r] += fix[r]
             # ds = G dx, dz = W^-1 t - W^-2 ds
-            _slacks(sol[:nx], Gl, zero_h, soc, mu, ds)
+            slacks(sol[:nx], Gl, zero_h, soc, mu, ds)
             for r in range(ml):
                 dz[r] = wt[r] - ds[r] * z[r] / s[r]
             for i in range(ns):
                 o = ml + 3 * i
                 eta, w0, w1, w2 = nt[i, 0], nt[i, 1], nt[i, 2], nt[i, 3]
-                u0, u1, u2 = _w(eta, w0, w1, w2, ds[o], ds[o + 1], ds[o + 2], True)
-                u0, u1, u2 = _w(eta, w0, w1, w2, u0, u1, u2, True)
+                u0, u1, u2 = _w2_inv(eta, w0, w1, w2, ds[o], ds[o + 1], ds[o + 2])
                 dz[o], dz[o + 1], dz[o + 2] = wt[o] - u0, wt[o + 1] - u1, wt[o + 2] - u2
             alpha = min(_max_step(s, ds, ml, ns), _max_step(z, dz, ml, ns))
             if phase == 0:
@@ -357,5 +362,5 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
                     y[r] -= a * sol[nx + r]
                 for r in range(m):
                     z[r] += a * dz[r]
-                _slacks(x, Gl, hl, soc, mu, s)
+                slacks(x, Gl, hl, soc, mu, s)
     return status, x, y, z, it

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .polish import SEPARATED, SURFACE, cone_columns, rank, solve_polished
+from .polish import INTERIOR, SEPARATED, SURFACE, cone_columns, rank, solve_polished
 from .program import ForceProgram
 
 __all__ = ["SpatialPath"]
@@ -40,7 +40,7 @@ def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
     """The minimax optimal face as ``[E; F] x = [b; g]``: the ray of every
     cone with a nonzero multiplier (through the certified point when
     ``exact``, else orthogonal to the multiplier), ``f_i = 0`` for separated
-    cones, ``f_n,i = t*`` at level. Returns ``(A2, g, on_face, is_point)``."""
+    cones, ``f_n,i = t*`` at level. Returns ``(A2, g, is_point)``."""
     me, nx = E.shape[0], E.shape[1]
     nf = 0
     for j in range(soc.shape[0]):
@@ -49,7 +49,6 @@ def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
     A2 = np.zeros((me + nf, nx))
     A2[:me] = E
     g = np.zeros(nf)
-    on_face = np.zeros(soc.shape[0], np.int64)  # 0/1, as polish.classify's rows
     o = me
     for j in range(soc.shape[0]):
         a, b1, b2 = soc[j, 0], soc[j, 1], soc[j, 2]
@@ -65,14 +64,11 @@ def _face(E, x1, z1, m1, state, at_level, soc, mu, exact):
             A2[o, b1], A2[o, a] = 1.0, -mu[j] * d1 / r
             A2[o + 1, b2], A2[o + 1, a] = 1.0, -mu[j] * d2 / r
             o += 2
-        else:
-            continue
-        on_face[j] = 1
     for i in at_level:
         A2[o, i] = 1.0
         g[o - me] = x1[nx]
         o += 1
-    return A2, g, on_face, rank(A2, 1e-9) == nx
+    return A2, g, rank(A2, 1e-9) == nx
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,14 +96,14 @@ def _smooth(kind, n, f_ref, c, E, p, C, h, soc, mu, x0):
 @njit(cache=True, error_model="numpy")
 def _minimax_stage1(E1, p, C1, h1, c1, soc, mu, x01, E, nC):
     """Stage 1 of minimax and its optimal face, on the normalized program:
-    ``(done, certified, x1, b, scale, A2, g, on_face, state, at_level, point)``."""
+    ``(done, certified, x1, b, scale, A2, g, state, at_level, point)``."""
     bn, scale = _normalized(p, E1.shape[0])
     done, exact, x1, z1, tight, state = solve_polished(
         0, 0, 1.0, c1, E1, bn, C1, h1, soc, mu, x01, True, _TOL, _MAX_ITER
     )
     at_level = np.flatnonzero(tight[nC:])
-    A2, g, on_face, point = _face(E, x1, z1, C1.shape[0], state, at_level, soc, mu, exact)
-    return done, exact, x1, bn, scale, A2, g, on_face, state, at_level, point
+    A2, g, point = _face(E, x1, z1, C1.shape[0], state, at_level, soc, mu, exact)
+    return done, exact, x1, bn, scale, A2, g, state, at_level, point
 
 
 class SpatialPath:
@@ -152,7 +148,7 @@ class SpatialPath:
     def _minimax(self, p: np.ndarray):
         pr = self.program
         n, nx, nC = pr.n, pr.nx, len(pr.C)
-        done, exact, x1, bn, scale, A2, g, on_face, state1, at_level, point = _minimax_stage1(
+        done, exact, x1, bn, scale, A2, g, state1, at_level, point = _minimax_stage1(
             self._E1, p, self._C1, self._h1, self._c1, self._soc, self._mu, self._x01, pr.E, nC
         )
         if not done:
@@ -166,7 +162,7 @@ class SpatialPath:
         below = np.setdiff1d(np.arange(n), at_level)  # the others stay at or below the level
         C2 = np.vstack([pr.C, *nonneg, self._level[below]])
         h2 = np.concatenate([np.zeros(len(C2) - len(below)), np.full(len(below), -level)])
-        keep = on_face == 0
+        keep = state1 == INTERIOR  # the cones not on the face stay cones
         done, exact2, x2, *_ = solve_polished(
             0, n, 1.0, self._c, A2, np.concatenate([bn, g]), C2, h2, self._soc[keep], self._mu[keep],
             self._x0 * 0.5 * level, True, _TOL, _MAX_ITER,
