@@ -21,16 +21,15 @@ import numpy as np
 
 import graspgym
 from graspgym import presets
-from graspgym.plots import save_all
-from graspgym.sweep import sweep
+from graspgym.graphs.plots import save_all
+from graspgym.graphs.sweep import sweep
 
+from .assets import shipped_policy
 from .evaluate import ENV_ID, evaluate_specs, markdown_table
 from .policies import load_policy, policy_env_kwargs
 from .policy_graph import save_policy_graphs
 
-__all__ = ["run_demo", "SHIPPED"]
-
-SHIPPED = Path(__file__).resolve().parent.parent / "experiments" / "policies"
+__all__ = ["run_demo", "add_command"]
 
 
 def _episode_frames(policy_spec: str, seed: int, every: int = 4):
@@ -55,11 +54,9 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    policy = policy or str(SHIPPED / "norm.zip")
+    policy = policy or str(shipped_policy("norm.zip"))
     if not Path(policy).exists():
-        raise FileNotFoundError(
-            f"no shipped policy at {policy}; train one with experiments/train_policies.sh"
-        )
+        raise FileNotFoundError(f"no policy at {policy}; train one with experiments/train_policies.sh")
     t0 = time.perf_counter()
     stages = tqdm(total=4, desc="graspgym demo", unit="stage")
 
@@ -154,3 +151,18 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
         f"{time.perf_counter() - t0:.0f} s)"
     )
     return report
+
+
+def _cmd_demo(args) -> int:
+    run_demo(args.out, episodes=args.episodes, seed=args.seed)
+    return 0
+
+
+def add_command(subparsers) -> None:
+    """``graspgym demo``: plugged into the ``graspgym`` command through the
+    ``graspgym.commands`` entry point (the library does not import agents)."""
+    s = subparsers.add_parser("demo", help="the main job: graphs, policy evaluation, a rendered episode")
+    s.add_argument("--out", default="demo_out", help="output directory")
+    s.add_argument("--episodes", type=int, default=5, help="evaluation episodes per policy")
+    s.add_argument("--seed", type=int, default=0, help="first evaluation seed")
+    s.set_defaults(func=_cmd_demo)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspgym.solver import ForceSolver
+from graspgym.forces.solver import ForceSolver
 
 __all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
 

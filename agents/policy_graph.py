@@ -14,9 +14,9 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from graspgym.graphs.plots import Overlay, figure_forces, figure_friction, figure_objective, save
+from graspgym.graphs.sweep import sweep
 from graspgym.objectives import criterion_value
-from graspgym.plots import Overlay, figure_forces, figure_friction, figure_objective, save
-from graspgym.sweep import sweep
 
 from .evaluate import ENV_ID
 

@@ -32,19 +32,21 @@ import yaml
 import graspgym  # noqa: F401 - registers the environments
 from graspgym.objectives import OBJECTIVES
 
+from .assets import config_file
 from .evaluate import ENV_ID, evaluate
 from .expert import OptimalForceExpert
 from .imitation import BCConfig, dagger
 from .policies import ALGOS, NormalizedPolicy
 
-__all__ = ["train", "main", "load_config", "CONFIG_DIR"]
-
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "experiments" / "configs"
+__all__ = ["train", "main", "load_config"]
 
 
 def load_config(algo: str, objective: str, path: str | None = None) -> dict:
     """The YAML config for ``algo`` and ``objective`` (or the file ``path``)."""
-    file = Path(path) if path else CONFIG_DIR / f"{algo}_{objective}.yaml"
+    try:
+        file = Path(path) if path else config_file(f"{algo}_{objective}.yaml")
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
     if not file.exists():
         raise ValueError(f"no config file {file}")
     return yaml.safe_load(file.read_text()) or {}

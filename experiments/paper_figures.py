@@ -20,8 +20,8 @@ from pathlib import Path
 
 import graspgym
 from graspgym import presets
-from graspgym.plots import save_all
-from graspgym.sweep import sweep
+from graspgym.graphs.plots import save_all
+from graspgym.graphs.sweep import sweep
 
 
 @dataclass

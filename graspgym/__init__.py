@@ -7,9 +7,9 @@ Gymnasium; the statics modules themselves never import it.
 
 from . import presets
 from .envs import ENV_IDS, register_envs
+from .forces import BatchSolution, ForceSolution, ForceSolver, solve_forces, solve_forces_batch, solver_for
 from .grasp import Contact, Grasp, grasp_matrix
 from .objectives import OBJECTIVES, criterion_value
-from .solver import BatchSolution, ForceSolution, ForceSolver, solve_forces, solve_forces_batch, solver_for
 
 __version__ = "0.1.0"
 

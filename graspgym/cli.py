@@ -6,7 +6,7 @@
     graspgym quality --grasp paper
     graspgym compare --grasp two_finger --grasp paper --grasp four_finger --out DIR
     graspgym bench   [--calls 2000]
-    graspgym demo    --out DIR
+    graspgym demo    --out DIR     (added by the ``agents`` package, see COMMANDS_GROUP)
 
 Bad arguments print one line naming the valid choices and exit with status 2.
 """
@@ -16,13 +16,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from importlib.metadata import entry_points
 
 import numpy as np
 
 from . import presets
 from .objectives import OBJECTIVES
 
-__all__ = ["main"]
+__all__ = ["main", "COMMANDS_GROUP"]
+
+COMMANDS_GROUP = (
+    "graspgym.commands"  # entry points ``name = "module:add_command"``, each given the subparsers
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,7 +61,7 @@ def _wrench(text: str) -> np.ndarray:
 
 
 def _cmd_solve(args) -> int:
-    from .solver import solve_forces
+    from .forces.solver import solve_forces
 
     sol = solve_forces(args.grasp, args.wrench, args.objective, f_ref=args.f_ref)
     if args.json:
@@ -86,7 +91,7 @@ def _plane(text: str) -> tuple[str, str]:
 
 
 def _cmd_sweep(args) -> int:
-    from .sweep import sweep
+    from .graphs.sweep import sweep
 
     if args.grasp.dim != 2:
         raise ValueError(
@@ -106,7 +111,7 @@ def _cmd_sweep(args) -> int:
     else:
         import csv
 
-        from .sweep import csv_header
+        from .graphs.sweep import csv_header
 
         writer = csv.writer(sys.stdout)
         writer.writerow(csv_header(args.grasp.n))
@@ -117,8 +122,8 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_figures(args) -> int:
-    from .plots import figure_sphere, save, save_all
-    from .sweep import sphere_sweep, sweep
+    from .graphs.plots import figure_sphere, save, save_all
+    from .graphs.sweep import sphere_sweep, sweep
 
     if args.grasp.dim == 3:
         for o in args.objective:
@@ -149,8 +154,8 @@ def _cmd_quality(args) -> int:
 
 def _cmd_compare(args) -> int:
     from . import quality as q
-    from .plots import figure_grasps, save
-    from .sweep import sweep
+    from .graphs.plots import figure_grasps, save
+    from .graphs.sweep import sweep
 
     spatial = [g.name for g in args.grasp if g.dim != 2]
     if spatial:
@@ -180,17 +185,9 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import main as bench_main
+    from .graphs.bench import main as bench_main
 
     return bench_main(calls=args.calls, json_out=args.json)
-
-
-def _cmd_demo(args) -> int:
-    # the demo is the application on top of everything: it runs the agents package
-    from agents.demo import run_demo
-
-    run_demo(args.out, episodes=args.episodes, seed=args.seed)
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -247,11 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="also write the figures as JSON")
     s.set_defaults(func=_cmd_bench)
 
-    s = sub.add_parser("demo", help="the main job: graphs, policy evaluation, a rendered episode")
-    s.add_argument("--out", default="demo_out")
-    s.add_argument("--episodes", type=int, default=5)
-    s.add_argument("--seed", type=int, default=0)
-    s.set_defaults(func=_cmd_demo)
+    for command in entry_points(group=COMMANDS_GROUP):  # commands of packages built on this one
+        command.load()(sub)
     return p
 
 

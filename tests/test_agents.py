@@ -1,19 +1,18 @@
 import json
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import graspgym  # noqa: F401
+from agents.assets import shipped_policy
 from agents.evaluate import METRICS, evaluate, evaluate_specs
 from agents.evaluate import main as evaluate_main
 from agents.expert import ConstantSqueeze, OptimalForceExpert, RandomPolicy
 from agents.imitation import BCConfig, action_error, collect, fit
-from graspgym.disturbances import PROCESSES
+from graspgym.envs.disturbances import PROCESSES
 
 ENV_ID = "graspgym/ThreeFinger-v0"
-SHIPPED = Path(__file__).resolve().parent.parent / "experiments" / "policies"
 TINY = {
     "timesteps": 256,
     "n_envs": 2,
@@ -124,7 +123,7 @@ def test_tiny_end_to_end_training_save_load_evaluate(tmp_path, capsys):
 
 @pytest.mark.parametrize("objective", ["norm", "minimax", "entropy"])
 def test_shipped_policy_loads_and_holds(objective):
-    path = SHIPPED / f"{objective}.zip"
+    path = shipped_policy(f"{objective}.zip")
     assert path.exists(), f"shipped policy {path} is missing"
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["train_wall_time_s"] < 15 * 60

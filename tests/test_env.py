@@ -7,8 +7,8 @@ import pytest
 
 import graspgym
 from agents.expert import OptimalForceExpert
-from graspgym.disturbances import PROCESSES
-from graspgym.world import GraspWorld
+from graspgym.envs.disturbances import PROCESSES
+from graspgym.envs.world import GraspWorld
 
 ENV_ID = "graspgym/ThreeFinger-v0"
 

@@ -102,8 +102,8 @@ def test_pyramid_cones_approach_the_exact_cone_from_inside():
 
 
 def test_sphere_sweep_and_heat_maps(tmp_path):
-    from graspgym.plots import figure_sphere, save
-    from graspgym.sweep import sphere_sweep
+    from graspgym.graphs.plots import figure_sphere, save
+    from graspgym.graphs.sweep import sphere_sweep
 
     ss = sphere_sweep(presets.cube_four(), "norm", step_deg=30)
     assert ss.normal.shape == (6, 12, 4) and ss.objective.shape == (6, 12)

@@ -5,9 +5,9 @@ import pytest
 
 import graspgym as gg
 from graspgym import presets
-from graspgym.polish import SURFACE, cone_columns, rank, solve_polished
-from graspgym.program import ForceProgram
-from graspgym.socp import CONVERGED, _jordan_div, _nt, _soc_step, _w, ipm
+from graspgym.forces.polish import SURFACE, cone_columns, rank, solve_polished
+from graspgym.forces.program import ForceProgram
+from graspgym.forces.socp import CONVERGED, _jordan_div, _nt, _soc_step, _w, ipm
 
 
 def _interior(rng):
@@ -106,7 +106,7 @@ def test_separated_contacts_are_found_exactly():
 
 @pytest.mark.parametrize("objective", gg.OBJECTIVES)
 def test_the_interior_point_path_and_clarabel_agree_on_the_cube(objective):
-    from graspgym.conic import solve_conic
+    from graspgym.forces.conic import solve_conic
 
     rng = np.random.default_rng(5)
     solver = gg.ForceSolver(presets.cube_four(), objective)
@@ -125,7 +125,7 @@ def test_mixed_contact_models_match_clarabel(cone_edges):
     """Point, soft and frictionless contacts mixed at random, exact cones or
     their pyramids: the compiled path gives Clarabel's verdict, never a worse
     objective, balances the wrench, and certifies every answer."""
-    from graspgym.conic import solve_conic
+    from graspgym.forces.conic import solve_conic
 
     rng = np.random.default_rng(8)
     feasible = certified = 0

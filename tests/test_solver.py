@@ -3,7 +3,7 @@ import pytest
 
 import graspgym as gg
 from graspgym import presets
-from graspgym.solver import ForceSolver
+from graspgym.forces.solver import ForceSolver
 
 from .reference import reference_forces
 

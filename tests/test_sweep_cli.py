@@ -7,7 +7,7 @@ import pytest
 import graspgym as gg
 from graspgym import presets
 from graspgym.cli import main
-from graspgym.sweep import sweep
+from graspgym.graphs.sweep import sweep
 
 
 def test_sweep_matches_single_solves_and_motion_arcs():
@@ -114,7 +114,7 @@ def test_cli_spatial_misuse_is_a_one_line_error(argv, needle, capsys):
 def test_bench_runs_and_reports_both_grasps(tmp_path, capsys):
     import json
 
-    from graspgym.bench import main as bench_main
+    from graspgym.graphs.bench import main as bench_main
 
     out = tmp_path / "bench.json"
     assert bench_main(calls=20, json_out=str(out), reference_calls=2) == 0

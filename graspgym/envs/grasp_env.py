@@ -1,12 +1,12 @@
 """``graspgym/ThreeFinger-v0`` and ``graspgym/PolygonGrasp-v0``: hold an
 object between force-controlled fingers under random disturbances.
 
-The world (:mod:`graspgym.world`) is a planar grasp in SI units: by default
+The world (:mod:`graspgym.envs.world`) is a planar grasp in SI units: by default
 (ThreeFinger-v0) the paper's square held at the middles of its left (A),
 right (B) and top (C) sides; ``grasp`` takes any planar preset or
 :class:`graspgym.Grasp` with an outline (PolygonGrasp-v0 defaults to the
 four-fingered square), and the spaces follow its finger count ``n``. No
-gravity by default; a disturbance wrench (:mod:`graspgym.disturbances`) acts
+gravity by default; a disturbance wrench (:mod:`graspgym.envs.disturbances`) acts
 at the centre of mass. The agent commands the ``n`` normal forces; friction
 does the rest. The optimal-force solver gives the reference forces ``f*`` for the
 current disturbance at the design friction ``design_mu * safety``.
@@ -76,11 +76,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..disturbances import Disturbance, make_disturbance
-from ..kernels import all_finite, finish
+from ..forces.kernels import all_finite, finish
+from ..forces.solver import ForceSolver
 from ..objectives import OBJECTIVES, check_objective
-from ..solver import ForceSolver
-from ..world import GraspWorld
+from .disturbances import Disturbance, make_disturbance
+from .world import GraspWorld
 
 __all__ = ["GraspEnv", "DEFAULT_REWARD_WEIGHTS"]
 

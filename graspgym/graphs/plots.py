@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .quality import contact_names
+from ..quality import contact_names
 from .sweep import Sweep
 
 __all__ = [

@@ -49,7 +49,7 @@ class _Face:
 
     @property
     def arrays(self) -> tuple:
-        """The face as :func:`graspgym.kernels.entropy_face` takes it."""
+        """The face as :func:`graspgym.forces.kernels.entropy_face` takes it."""
         return self.a, self.B, self.Bpinv, self.Q, self.X, self.Ci, self.W
 
 

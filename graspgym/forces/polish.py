@@ -340,7 +340,7 @@ def _newton_on(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state):
 
 @njit(cache=True, error_model="numpy")
 def solve_polished(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, separates, tol, max_iter):
-    """:func:`graspgym.socp.ipm`, then :func:`polish_active` on its active set.
+    """:func:`graspgym.forces.socp.ipm`, then :func:`polish_active` on its active set.
 
     Returns ``(done, certified, x, z, tight, state)``: ``x`` polished when
     ``certified``, else the interior-point answer (``done`` when it converged)."""

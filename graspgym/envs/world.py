@@ -29,8 +29,8 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as _cp  # direct calls in the substep loop (no Python bookkeeping needed)
 
-from . import presets
-from .grasp import Contact, Grasp
+from .. import presets
+from ..grasp import Contact, Grasp
 
 __all__ = ["GraspWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS"]
 

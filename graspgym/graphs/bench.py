@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from . import presets
-from .objectives import OBJECTIVES
-from .solver import ForceSolver
+from .. import presets
+from ..forces.solver import ForceSolver
+from ..objectives import OBJECTIVES
 
 __all__ = ["main", "cvxpy_path"]
 

@@ -1,8 +1,8 @@
 """Exact spatial force programs: the compiled interior point, then the polish.
 
-Each criterion runs :func:`graspgym.polish.solve_polished` on the normalized
+Each criterion runs :func:`graspgym.forces.polish.solve_polished` on the normalized
 program (``b / max|b|``; for entropy ``f_ref`` scales with it): the
-interior point (:mod:`graspgym.socp`), its active set read off
+interior point (:mod:`graspgym.forces.socp`), its active set read off
 complementary eigenvalues, and Newton's method on that set to rounding,
 with a certificate.
 

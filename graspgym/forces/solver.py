@@ -22,11 +22,11 @@ polish reaches from the interior point's answer (deterministic, not minimal).
 
 Planar programs take fast exact paths: norm and minimax have piecewise-linear
 solution maps, learned region by region and certified by their KKT conditions
-(:mod:`graspgym.regions`); entropy runs active-set Newton
-(:mod:`graspgym.entropy`). Spatial programs (exact second-order cones, or with
+(:mod:`graspgym.forces.regions`); entropy runs active-set Newton
+(:mod:`graspgym.forces.entropy`). Spatial programs (exact second-order cones, or with
 ``cone_edges`` their inscribed pyramids) run a compiled interior point and a
-certified Newton polish (:mod:`graspgym.spatial`), exact to rounding when
-certified. Clarabel's interior-point method (:mod:`graspgym.conic`) solves
+certified Newton polish (:mod:`graspgym.forces.spatial`), exact to rounding when
+certified. Clarabel's interior-point method (:mod:`graspgym.forces.conic`) solves
 what these have not seen yet or could not finish (infeasible programs among
 them), to its tolerance of about 1e-9.
 """
@@ -34,20 +34,18 @@ them), to its tolerance of about 1e-9.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
+from ..grasp import Grasp
+from ..objectives import OBJECTIVES, check_f_ref, check_objective, criterion_value
 from .conic import solve_conic
 from .entropy import EntropyActiveSet
-from .grasp import Grasp
 from .kernels import all_finite, finish, with_level
-from .objectives import OBJECTIVES, check_f_ref, check_objective, criterion_value
 from .polish import polish_spatial
 from .program import ForceProgram
-from .quality import friction_ratio, limit_states, pattern
 from .regions import RegionCache
+from .solution import BatchSolution, ForceSolution
 from .spatial import SpatialPath
 
 __all__ = [
@@ -60,179 +58,6 @@ __all__ = [
 ]
 
 _LEVEL_MARGIN = 1e-10  # relative slack added to the minimax level (dual bound) for stage 2
-
-
-def _torsion_ratio(grasp: Grasp, normal: np.ndarray, torsion: np.ndarray | None) -> np.ndarray:
-    """``|m| / (torsion f_n)`` of the soft fingers over the last axis (NaN where ``f_n = 0``)."""
-    if torsion is None:
-        return np.zeros(normal.shape[:-1] + (0,))
-    soft = grasp.soft
-    gamma = np.array([grasp.contacts[i].torsion for i in soft])
-    fn = normal[..., soft]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.abs(torsion) / (gamma * fn)
-    return np.where(fn > 0, r, np.nan)
-
-
-def _states(grasp: Grasp, normal, mu_ratio, torsion, scale) -> np.ndarray:
-    """Limit states; a soft finger slips when friction or torsion is at its limit."""
-    ratio = mu_ratio
-    if torsion is not None and torsion.shape[-1]:
-        ratio = mu_ratio.copy()
-        with np.errstate(all="ignore"):
-            ratio[..., grasp.soft] = np.fmax(ratio[..., grasp.soft], _torsion_ratio(grasp, normal, torsion))
-    return limit_states(normal, ratio, scale)
-
-
-@dataclass(frozen=True, eq=False)
-class ForceSolution:
-    """One optimal-force solution.
-
-    ``normal`` (n,), ``tangential`` (n,) planar or (n, 2) spatial, ``forces``
-    (n, d) in the object frame, ``objective`` the criterion's value,
-    ``residual`` ``||G f + w||``, ``mu_ratio`` ``|f_t| / (mu f_n)`` per
-    contact (NaN where ``f_n = 0``). Infeasible solutions hold NaN arrays and
-    ``objective = inf``.
-    """
-
-    status: str
-    criterion: str
-    normal: np.ndarray
-    tangential: np.ndarray
-    objective: float
-    wrench: np.ndarray
-    grasp: Grasp = field(repr=False)
-    method: str = "region"
-    torsion: np.ndarray | None = None  # moments about the normals of the soft fingers (grasp.soft)
-
-    @property
-    def found(self) -> bool:
-        return self.status == "optimal"
-
-    @cached_property
-    def forces(self) -> np.ndarray:
-        g = self.grasp
-        normals = np.array([c.normal for c in g.contacts])
-        tangents = np.array([c.tangents for c in g.contacts])  # (n, d, k)
-        ft = self.tangential.reshape(g.n, g.n_tangent)
-        return self.normal[:, None] * normals + np.einsum("idk,ik->id", tangents, ft)
-
-    @cached_property
-    def residual(self) -> float:
-        f = np.column_stack([self.normal, self.tangential.reshape(self.grasp.n, -1)]).ravel()
-        w = self.grasp.grasp_matrix() @ f + self.wrench
-        if self.torsion is not None and len(self.torsion):
-            w = w + self.grasp.torsion_matrix() @ self.torsion
-        return float(np.linalg.norm(w))
-
-    @cached_property
-    def mu_ratio(self) -> np.ndarray:
-        scale = np.array(max(float(np.abs(self.wrench).max()), 1e-300))
-        return friction_ratio(self.normal, self.tangential, self.grasp.mu, scale)
-
-    @property
-    def torsion_ratio(self) -> np.ndarray:
-        """``|m| / (torsion f_n)`` of every soft finger (NaN where ``f_n = 0``)."""
-        return _torsion_ratio(self.grasp, self.normal, self.torsion)
-
-    @property
-    def states(self) -> np.ndarray:
-        """Limit state per contact: ``stick``, ``slip`` (friction or, for a soft
-        finger, torsion at its limit) or ``separate``."""
-        scale = max(float(np.abs(self.wrench).max()), 1e-300)
-        return _states(self.grasp, self.normal, self.mu_ratio, self.torsion, scale)
-
-    @property
-    def pattern(self) -> str:
-        return pattern(self.states) if self.found else "infeasible"
-
-    @property
-    def norm(self) -> float:
-        """``||f_n||_2``, comparable across criteria."""
-        return float(np.linalg.norm(self.normal))
-
-    def as_dict(self) -> dict:
-        def clean(a):
-            return [None if not np.isfinite(v) else float(v) for v in np.ravel(a)]
-
-        return {
-            "status": self.status,
-            "criterion": self.criterion,
-            "wrench": clean(self.wrench),
-            "normal": clean(self.normal),
-            "tangential": clean(self.tangential),
-            "forces": np.round(self.forces, 15).tolist() if self.found else None,
-            "objective": float(self.objective) if np.isfinite(self.objective) else None,
-            "norm": self.norm if self.found else None,
-            "mu_ratio": clean(self.mu_ratio),
-            "torsion": clean(self.torsion) if self.torsion is not None else None,
-            "pattern": self.pattern,
-            "residual": self.residual if self.found else None,
-            "method": self.method,
-        }
-
-
-@dataclass(frozen=True, eq=False)
-class BatchSolution:
-    """Solutions for N wrenches: ``status`` (N,), ``normal`` (N, n),
-    ``tangential`` (N, n[, 2]), ``objective`` (N,), ``wrench`` (N, m),
-    ``torsion`` (N, n_soft) for grasps with soft fingers."""
-
-    status: np.ndarray
-    criterion: str
-    normal: np.ndarray
-    tangential: np.ndarray
-    objective: np.ndarray
-    wrench: np.ndarray
-    grasp: Grasp = field(repr=False)
-    torsion: np.ndarray | None = None
-
-    def __len__(self) -> int:
-        return len(self.status)
-
-    def __getitem__(self, i: int) -> ForceSolution:
-        return ForceSolution(
-            str(self.status[i]),
-            self.criterion,
-            self.normal[i],
-            self.tangential[i],
-            float(self.objective[i]),
-            self.wrench[i],
-            self.grasp,
-            torsion=None if self.torsion is None else self.torsion[i],
-        )
-
-    @property
-    def found(self) -> np.ndarray:
-        return self.status == "optimal"
-
-    @cached_property
-    def mu_ratio(self) -> np.ndarray:
-        scale = np.maximum(np.abs(self.wrench).max(axis=1), 1e-300)
-        return friction_ratio(self.normal, self.tangential, self.grasp.mu, scale)
-
-    @cached_property
-    def residual(self) -> np.ndarray:
-        G_n, G_t = self.grasp.normal_tangent_matrices()
-        t = self.tangential.reshape(len(self), -1)
-        w = self.normal @ G_n.T + t @ G_t.T + self.wrench
-        if self.torsion is not None:
-            w = w + self.torsion @ self.grasp.torsion_matrix().T
-        return np.linalg.norm(w, axis=1)
-
-    @property
-    def norm(self) -> np.ndarray:
-        return np.linalg.norm(self.normal, axis=1)
-
-    @property
-    def states(self) -> np.ndarray:
-        """(N, n) limit states."""
-        scale = np.maximum(np.abs(self.wrench).max(axis=1), 1e-300)
-        return _states(self.grasp, self.normal, self.mu_ratio, self.torsion, scale)
-
-    @property
-    def patterns(self) -> list[str]:
-        return [pattern(s) if ok else "infeasible" for s, ok in zip(self.states, self.found)]
 
 
 class ForceSolver:
@@ -535,7 +360,7 @@ def solve_forces(
     """Optimal contact forces of ``grasp`` under external ``wrench`` (module
     docstring). ``cone_edges=k`` replaces spatial friction cones by their
     inscribed k-sided pyramids (an explicit approximation, see
-    :mod:`graspgym.program`)."""
+    :mod:`graspgym.forces.program`)."""
     return solver_for(grasp, objective, f_ref, cone_edges).solve(wrench)
 
 

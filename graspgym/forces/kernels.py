@@ -1,7 +1,7 @@
 """Compiled inner loops of the fast solver paths (numba, cached on disk).
 
-They work on arrays prepared by :mod:`graspgym.regions` and
-:mod:`graspgym.entropy` and contain no modelling decisions of their own.
+They work on arrays prepared by :mod:`graspgym.forces.regions` and
+:mod:`graspgym.forces.entropy` and contain no modelling decisions of their own.
 """
 
 from __future__ import annotations
@@ -240,7 +240,7 @@ def _newton(a, B, Bpinv, eps_list):
 
 @njit(cache=True)
 def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, violated, negative):
-    """Newton on one face of the entropy program (see :mod:`graspgym.entropy`).
+    """Newton on one face of the entropy program (see :mod:`graspgym.forces.entropy`).
 
     Writes the solution into ``x_out`` and flags violated inactive cone rows
     and negative multipliers; returns 0 when KKT holds, 1 when they do not,

@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .grasp import Grasp
-from .objectives import check_objective
-from .quality import arcs, contact_names, impending_motion
-from .solver import BatchSolution, solve_forces_batch
+from ..forces.solver import BatchSolution, solve_forces_batch
+from ..grasp import Grasp
+from ..objectives import check_objective
+from ..quality import arcs, contact_names, impending_motion
 
 __all__ = ["Sweep", "SphereSweep", "sweep", "sphere_sweep", "directions", "csv_header"]
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grasp import Grasp, wrench_dim
+from ..grasp import Grasp, wrench_dim
 
 __all__ = ["ForceProgram"]
 

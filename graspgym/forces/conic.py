@@ -2,10 +2,10 @@
 
 This is the general path: any grasp, exact second-order cones in space, and
 the exponential cone for entropy (``u log u <= tau  <=>  (-tau, u, 1) in K_exp``).
-The planar fast paths in :mod:`graspgym.solver` learn from it and then
+The planar fast paths in :mod:`graspgym.forces.solver` learn from it and then
 certify their own answers, so Clarabel runs only on the first visit to a
 region; spatial programs reach it only when the compiled interior point
-(:mod:`graspgym.spatial`) does not finish, e.g. to certify infeasibility.
+(:mod:`graspgym.forces.spatial`) does not finish, e.g. to certify infeasibility.
 """
 
 from __future__ import annotations

@@ -1,0 +1,29 @@
+"""The files that travel with the package: the shipped policies
+(``experiments/policies`` in the repository, package ``agents.shipped`` when
+installed) and the training configs (``experiments/configs``,
+``agents.configs``). Found through :mod:`importlib.resources`, so they work
+from a checkout, an editable install and a wheel alike."""
+
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+
+__all__ = ["shipped_policy", "config_file"]
+
+
+def _packaged(package: str, name: str, what: str) -> Path:
+    path = Path(str(files(package) / name))
+    if not path.is_file():
+        raise FileNotFoundError(f"no {what} {name!r} in {files(package)}")
+    return path
+
+
+def shipped_policy(name: str) -> Path:
+    """Path of a shipped policy, e.g. ``shipped_policy("norm.zip")``."""
+    return _packaged("agents.shipped", name, "shipped policy")
+
+
+def config_file(name: str) -> Path:
+    """Path of a shipped training config, e.g. ``config_file("ppo_norm.yaml")``."""
+    return _packaged("agents.configs", name, "training config")

@@ -1,0 +1,1 @@
+"""Training configs: installed as package data of ``agents.configs`` (see ``agents.assets``)."""
