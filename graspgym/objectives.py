@@ -1,18 +1,39 @@
 """The three quality criteria on the normal forces ``f_n`` (PAPER.md section 2).
 
-* ``norm``:    ``||f_n||_2``
-* ``minimax``: ``max_i f_n,i``
+* ``norm``:    ``||f_n||_2``                                          (code ``NORM`` = 0)
+* ``minimax``: ``max_i f_n,i``                                        (code ``MINIMAX`` = 1)
 * ``entropy``: ``sum_i (u_i log u_i - u_i + 1)`` with ``u_i = f_n,i / f_ref``
-  (``0 log 0 = 0``; ``+inf`` for a negative force)
+  (``0 log 0 = 0``; ``+inf`` for a negative force)                    (code ``ENTROPY`` = 2)
+
+This module is a criterion's one home: its name, the integer code every
+compiled path switches on (:func:`code`), its value (:func:`criterion_value`)
+and its ratio to the optimum (:func:`objective_ratio`). Adding a criterion is
+an entry here plus its solver path in :mod:`graspgym.forces`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["OBJECTIVES", "check_objective", "criterion_value", "check_f_ref"]
+__all__ = [
+    "OBJECTIVES",
+    "NORM",
+    "MINIMAX",
+    "ENTROPY",
+    "code",
+    "check_objective",
+    "check_f_ref",
+    "criterion_value",
+    "objective_ratio",
+]
 
 OBJECTIVES: tuple[str, ...] = ("norm", "minimax", "entropy")
+NORM, MINIMAX, ENTROPY = 0, 1, 2  # the codes compiled kernels switch on: OBJECTIVES[code]
+
+
+def code(objective: str) -> int:
+    """The integer code of a criterion (its index in :data:`OBJECTIVES`)."""
+    return OBJECTIVES.index(check_objective(objective))
 
 
 def check_objective(objective: str) -> str:
@@ -42,3 +63,18 @@ def criterion_value(objective: str, normal: np.ndarray, f_ref: float = 1.0) -> n
         terms = np.where(u > 0, u * np.log(np.where(u > 0, u, 1.0)) - u + 1.0, 1.0)
     terms = np.where(u < 0, np.inf, terms)
     return terms.sum(axis=-1)
+
+
+def objective_ratio(objective: str, value, optimum):
+    """How far forces of criterion value ``value`` are from the optimum
+    ``optimum``: ``J / J*``, or ``(1 + J) / (1 + J*)`` for entropy, whose
+    optimum can be 0. NaN where the optimum is not positive (norm, minimax)
+    or not finite. Works elementwise on arrays."""
+    check_objective(objective)
+    value, optimum = np.asarray(value, float), np.asarray(optimum, float)
+    if objective == "entropy":
+        value, optimum = 1.0 + value, 1.0 + optimum
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = value / optimum
+    r = np.where(np.isfinite(optimum) & (optimum > 0), r, np.nan)
+    return float(r) if r.ndim == 0 else r

@@ -8,6 +8,7 @@ from graspgym import presets
 from graspgym.forces.polish import SURFACE, cone_columns, rank, solve_polished
 from graspgym.forces.program import ForceProgram
 from graspgym.forces.socp import CONVERGED, _jordan_div, _nt, _soc_step, _w, ipm
+from graspgym.objectives import NORM
 
 
 def _interior(rng):
@@ -67,7 +68,9 @@ def _norm_program(grasp, w):
 
 def test_interior_point_keeps_its_iterates_inside_the_cones_and_converges():
     pr, soc, mu, b, x0 = _norm_program(presets.cube_four(), (0.3, -0.2, -1.0, 0.05, 0.02, 0.01))
-    st, x, y, z, it = ipm(0, pr.n, 1.0, np.zeros(pr.nx), pr.E, b, pr.C, np.zeros(0), soc, mu, x0, 1e-10, 60)
+    st, x, y, z, it = ipm(
+        NORM, pr.n, 1.0, np.zeros(pr.nx), pr.E, b, pr.C, np.zeros(0), soc, mu, x0, 1e-10, 60
+    )
     assert st == CONVERGED and it < 20
     assert np.abs(pr.E @ x - b).max() < 1e-10
     for (a, b1, b2), m in zip(soc, mu):  # strictly inside: the start and every step stay there
@@ -85,7 +88,7 @@ def test_polish_certifies_rounding_level_answers_and_classifies_contacts():
     grasp = presets.cube_four()
     pr, soc, mu, b, x0 = _norm_program(grasp, (0.0, 0.0, -1.0, 0.0, 0.0, 0.0))
     done, exact, x, z, tight, state = solve_polished(
-        0, pr.n, 1.0, np.zeros(pr.nx), pr.E, b, pr.C, np.zeros(0), soc, mu, x0, True, 1e-10, 60
+        NORM, pr.n, 1.0, np.zeros(pr.nx), pr.E, b, pr.C, np.zeros(0), soc, mu, x0, True, 1e-10, 60
     )
     assert done and exact
     # a vertical load: every finger slides on its cone's surface, mu f_n = 1/4 exactly

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..objectives import MINIMAX, NORM
+
 __all__ = [
     "all_finite",
     "region_solve",
@@ -123,14 +125,14 @@ def nearest_batch(table, count, P):
 
 @njit(cache=True)
 def finish(x, n, kind, f_ref):
-    """Normal forces clipped at 0 and the criterion's value
-    (``kind`` 0 norm, 1 minimax, 2 entropy)."""
+    """Normal forces clipped at 0 and the criterion's value (``kind`` a
+    :mod:`graspgym.objectives` code)."""
     fn = np.empty(n)
     for i in range(n):
         fn[i] = max(x[i], 0.0)
-    if kind == 0:
+    if kind == NORM:
         return fn, np.sqrt(np.sum(fn * fn))
-    if kind == 1:
+    if kind == MINIMAX:
         return fn, fn.max()
     total = 0.0
     for v in fn:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..objectives import ENTROPY, code
 from .program import ForceProgram
 from .socp import CONVERGED, STALLED, _lu, _lu_solve, ipm, objective_derivatives, slacks
 
@@ -194,7 +195,7 @@ def _kkt_newton(
             return False, x, -1
         _lu_solve(K, piv, -F, step)
         for j in range(nx):
-            if kind == 1 and j < nq:  # Newton in log f: the same step, taken multiplicatively
+            if kind == ENTROPY and j < nq:  # Newton in log f: the same step, taken multiplicatively
                 x[j] *= np.exp(min(max(step[j] / x[j], -30.0), 30.0))
             else:
                 x[j] += step[j]
@@ -346,7 +347,7 @@ def solve_polished(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, separates, tol, 
     ``certified``, else the interior-point answer (``done`` when it converged)."""
     st, x, y, z, it = ipm(kind, nq, f_ref, c, A, b, C, h, soc, mu, x0, tol, max_iter)
     tight, state = classify(x, z, C, h, soc, mu, separates)
-    if st == STALLED and kind == 0:
+    if st == STALLED and kind != ENTROPY:
         return False, False, x, z, tight, state
     # entropy stalls where a force vanishes (Hessian 1/f_n): the polish may still certify
     ok, xp = polish_active(kind, nq, f_ref, c, A, b, C, h, soc, mu, x, tight, state)
@@ -406,7 +407,7 @@ def polish_spatial(
             state[j] = SEPARATED
         elif mu[j] * x[a] - np.hypot(x[b1], x[b2]) <= act * (1 + mu[j]):
             state[j] = SURFACE
-    kind = 0 if objective == "norm" else 1
+    kind = code(objective)
     zero = np.zeros(len(pr.C))
     ok, y = polish_active(
         kind, n, float(f_ref), np.zeros(pr.nx), pr.E, b, pr.C, zero, soc, mu, x, tight, state

@@ -7,8 +7,10 @@ It solves, for ``x`` of a few dozen entries::
                 s_l = G_l x - h_l >= 0                       (linear rows)
                 s_i = (mu_i x[a_i], x[b_i], x[c_i]) in Q^3     (second-order cones)
 
-with ``phi = 1/2 sum_{j < n_q} x_j^2`` (``kind = 0``) or the entropy
-``sum_{j < n_q} u_j log u_j - u_j``, ``u = x / f_ref`` (``kind = 1``).
+with ``phi = 1/2 sum_{j < n_q} x_j^2`` (``kind`` any code but ``ENTROPY``:
+norm, and minimax's stages, which are linear with ``n_q = 0`` or quadratic) or
+the entropy ``sum_{j < n_q} u_j log u_j - u_j``, ``u = x / f_ref`` (``kind =
+ENTROPY``); ``kind`` is a :mod:`graspgym.objectives` code.
 Nesterov-Todd scaling and Mehrotra's predictor-corrector steps, as in CVXOPT
 and ECOS, on the reduced KKT system ``[[H + G' W^-2 G, A'], [A, 0]]``, which
 a small dense LU with one refinement step solves. The start is strictly
@@ -22,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from ..objectives import ENTROPY
 
 __all__ = ["ipm", "slacks", "objective_derivatives", "CONVERGED", "NEAR", "STALLED"]
 
@@ -150,7 +154,7 @@ def objective_derivatives(kind, nq, f_ref, c, x, grad, hd):
     for j in range(x.shape[0]):
         grad[j], hd[j] = c[j], 0.0
     for j in range(nq):
-        if kind == 0:
+        if kind != ENTROPY:
             grad[j] += x[j]
             hd[j] = 1.0
         elif x[j] > 0.0:

@@ -38,7 +38,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ..grasp import Grasp
-from ..objectives import OBJECTIVES, check_f_ref, check_objective, criterion_value
+from ..objectives import check_f_ref, check_objective, code, criterion_value
 from .conic import solve_conic
 from .entropy import EntropyActiveSet
 from .kernels import all_finite, finish, with_level
@@ -72,7 +72,7 @@ class ForceSolver:
         self.grasp = grasp
         self.objective = check_objective(objective)
         self.f_ref = check_f_ref(f_ref)
-        self._kind = OBJECTIVES.index(objective)
+        self._kind = code(objective)
         self.program = pr = ForceProgram.of(grasp, cone_edges)
         n, m, me, nx = pr.n, pr.m, pr.E.shape[0], pr.nx
         self._tie = None

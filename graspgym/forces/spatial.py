@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..objectives import MINIMAX, NORM, code
 from .polish import INTERIOR, SEPARATED, SURFACE, cone_columns, rank, solve_polished
 from .program import ForceProgram
 
@@ -85,10 +86,10 @@ def _normalized(p, me):
 
 @njit(cache=True, error_model="numpy")
 def _smooth(kind, n, f_ref, c, E, p, C, h, soc, mu, x0):
-    """Norm (``kind = 0``) or entropy (1) at ``p = -w``: ``(done, certified, x)``."""
+    """Norm or entropy (``kind`` its code) at ``p = -w``: ``(done, certified, x)``."""
     bn, scale = _normalized(p, E.shape[0])
     done, exact, x, _, _, _ = solve_polished(
-        kind, n, f_ref / scale, c, E, bn, C, h, soc, mu, x0, kind == 0, _TOL, _MAX_ITER
+        kind, n, f_ref / scale, c, E, bn, C, h, soc, mu, x0, kind == NORM, _TOL, _MAX_ITER
     )
     return done, exact, x * scale
 
@@ -99,7 +100,7 @@ def _minimax_stage1(E1, p, C1, h1, c1, soc, mu, x01, E, nC):
     ``(done, certified, x1, b, scale, A2, g, state, at_level, point)``."""
     bn, scale = _normalized(p, E1.shape[0])
     done, exact, x1, z1, tight, state = solve_polished(
-        0, 0, 1.0, c1, E1, bn, C1, h1, soc, mu, x01, True, _TOL, _MAX_ITER
+        MINIMAX, 0, 1.0, c1, E1, bn, C1, h1, soc, mu, x01, True, _TOL, _MAX_ITER
     )
     at_level = np.flatnonzero(tight[nC:])
     A2, g, point = _face(E, x1, z1, C1.shape[0], state, at_level, soc, mu, exact)
@@ -137,7 +138,7 @@ class SpatialPath:
             return np.zeros(pr.nx), "polished"  # no load: no force
         if self.objective == "minimax":
             return self._minimax(p)
-        kind = int(self.objective == "entropy")
+        kind = code(self.objective)
         done, exact, x = _smooth(
             kind, pr.n, self.f_ref, self._c, pr.E, p, self._C, self._zc, self._soc, self._mu, self._x0
         )
@@ -164,7 +165,7 @@ class SpatialPath:
         h2 = np.concatenate([np.zeros(len(C2) - len(below)), np.full(len(below), -level)])
         keep = state1 == INTERIOR  # the cones not on the face stay cones
         done, exact2, x2, *_ = solve_polished(
-            0, n, 1.0, self._c, A2, np.concatenate([bn, g]), C2, h2, self._soc[keep], self._mu[keep],
+            MINIMAX, n, 1.0, self._c, A2, np.concatenate([bn, g]), C2, h2, self._soc[keep], self._mu[keep],
             self._x0 * 0.5 * level, True, _TOL, _MAX_ITER,
         )  # fmt: skip
         if not done:
