@@ -288,7 +288,7 @@ def test_fingers_on_one_side_are_measured_apart():
         [(-1, -1), (1, -1), (1, 1), (-1, 1)], [(0, 0.25), (0, 0.75), (2, 0.5), (3, 0.5)], name="pair"
     )
     world = GraspWorld(g, mu=0.4)
-    assert world._finger_index is not None
+    assert np.abs(world.normals @ world.normals.T - 1).min() < 1e-12  # two normals coincide
     w = np.array([0.7, 0.4, 0.0])
     sol = solve_forces(world.grasp.with_mu(0.3), w, "entropy")
     for _ in range(20):

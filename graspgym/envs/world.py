@@ -1,4 +1,5 @@
-"""The pymunk world: a convex object held by force-controlled fingers.
+"""The pymunk world: a convex object held by force-controlled fingers, one
+world (:class:`GraspWorld`) or N of them stepped together (:class:`BatchWorld`).
 
 Units are SI (m, kg, s, N). The object is the outline of a planar grasp
 (a preset name or a :class:`graspgym.Grasp` with an outline, in its own
@@ -19,6 +20,13 @@ The default is the paper's layout at 4 cm per unit: an 8 cm square with
 fingers at the middles of its left (A), right (B) and top (C) sides.
 :attr:`GraspWorld.grasp` is the simulated geometry as a :class:`graspgym.Grasp`
 in the object frame, so the force solver works on exactly what is simulated.
+
+Every world has its own pymunk space, stepped by direct calls into
+Chipmunk; states and contact impulses come out through ``pymunk.batch`` into
+one buffer for all worlds. The worlds share nothing, so world ``k`` of a
+batch steps bitwise like a lone :class:`GraspWorld` given the same forces.
+A reset puts a world back into the exact state of a new one without
+rebuilding it (see :meth:`BatchWorld.reset`).
 """
 
 from __future__ import annotations
@@ -27,12 +35,15 @@ import math
 
 import numpy as np
 import pymunk
+import pymunk.batch as _batch
+from numba import njit
+from pymunk._chipmunk import ffi as _ffi
 from pymunk._chipmunk import lib as _cp  # direct calls in the substep loop (no Python bookkeeping needed)
 
 from .. import presets
 from ..grasp import Contact, Grasp
 
-__all__ = ["GraspWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS"]
+__all__ = ["GraspWorld", "BatchWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS"]
 
 DEFAULT_DT = 1.0 / 200.0  # physics substep [s]
 DEFAULT_SUBSTEPS = 4  # substeps per control step: 50 Hz control
@@ -43,6 +54,22 @@ SPRING_STIFFNESS = 0.01  # [N/m] of the force-applying springs
 SPRING_ANCHOR = 0.5  # distance of the spring anchor behind the finger [m]
 MAX_SPEED = 5.0  # [m/s] beyond this the physics is deemed to have blown up
 MAX_SPIN = 200.0  # [rad/s]
+# Arbiters live only for the substep whose collision made them, so every cached
+# arbiter is a current contact and its impulse is this substep's (pymunk.batch
+# reads the cached set; with a longer persistence it would include stale ones).
+PERSISTENCE = 1
+
+_BODY_FIELDS = (
+    _batch.BodyFields.ANGLE
+    | _batch.BodyFields.POSITION
+    | _batch.BodyFields.VELOCITY
+    | _batch.BodyFields.ANGULAR_VELOCITY
+)  # records (angle, x, y, vx, vy, omega)
+_ARBITER_FIELDS = (
+    _batch.ArbiterFields.BODY_A_ID | _batch.ArbiterFields.BODY_B_ID | _batch.ArbiterFields.TOTAL_IMPULSE
+)
+_BODY_GET = _ffi.addressof(_cp, "pmSpaceBodyGetIteratorFuncBatched")
+_ARBITER_GET = _ffi.addressof(_cp, "pmSpaceArbiterIteratorFuncBatched")
 
 
 def _check_positive(name, value):
@@ -52,16 +79,75 @@ def _check_positive(name, value):
     return value
 
 
-class GraspWorld:
-    """The simulated grasp (see module docstring).
+def _reader(fields, floats: int, ints: int) -> tuple:
+    """A ``pymunk.batch`` buffer over numpy arrays of ``floats`` and ``ints``
+    entries, and the C struct that appends ``fields`` to it (one struct for
+    every space, so a step costs one call per world). The arrays must hold
+    every record with room to spare: pymunk would reallocate memory it does not own."""
+    buf = _batch.Buffer()
+    f, i = np.zeros(floats + 16), np.zeros(ints + 16, dtype=np.uint64)  # room: growth would reallocate
+    buf.set_float_buf(f)
+    buf.set_int_buf(i)
+    buf.clear()
+    data = _ffi.new("pmBatchedData *")
+    data.fields = fields.value
+    data.floatArray = buf._float_arr
+    data.intArray = buf._int_arr
+    return buf, data, f, i
 
-    After every :meth:`step`: ``pose_error`` ``(dx, dy, dphi)`` from the initial
-    pose [m, m, rad], ``velocity`` ``(vx, vy, omega)``, ``contact_normal`` and
-    ``contact_tangent`` (measured, per finger [N]) and ``blew_up``.
+
+@njit(cache=True)
+def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, pose, vel, fn, ft, blew):
+    """Write the worlds' new state from the batched reads: ``states`` (live
+    worlds, bodies, ``(angle, x, y, vx, vy, omega)``, the object first) into
+    ``pose``, ``vel`` and ``blew``; the arbiters' total impulses into the
+    contact forces ``fn``, ``ft`` of each object, in the contact frames.
+    ``table`` (sorted body ids) and ``owner`` (world, finger or -1 for the
+    object) name the bodies; the impulse on the object is ``+J`` when it is
+    body A, ``-J`` when it is body B; it is rotated into the object frame,
+    divided by the substep and projected on ``(n_i, t_i)``."""
+    for r in range(live.shape[0]):
+        k = live[r]
+        angle, x, y = states[r, 0, 0], states[r, 0, 1], states[r, 0, 2]
+        vx, vy, spin = states[r, 0, 3], states[r, 0, 4], states[r, 0, 5]
+        pose[k, 0], pose[k, 1], pose[k, 2] = x, y, angle
+        vel[k, 0], vel[k, 1], vel[k, 2] = vx, vy, spin
+        finite = np.isfinite(x) and np.isfinite(y) and np.isfinite(angle)
+        finite = finite and np.isfinite(vx) and np.isfinite(vy) and np.isfinite(spin)
+        blew[k] = not finite or math.hypot(vx, vy) > MAX_SPEED or abs(spin) > MAX_SPIN
+        for i in range(fn.shape[1]):
+            fn[k, i] = 0.0
+            ft[k, i] = 0.0
+    for r in range(ids.shape[0]):
+        ka = np.searchsorted(table, ids[r, 0])
+        kb = np.searchsorted(table, ids[r, 1])
+        w, fa, fb = owner[ka, 0], owner[ka, 1], owner[kb, 1]
+        if fa < 0 and fb >= 0:
+            i, jx, jy = fb, impulses[r, 0], impulses[r, 1]
+        elif fb < 0 and fa >= 0:
+            i, jx, jy = fa, -impulses[r, 0], -impulses[r, 1]
+        else:
+            continue  # finger against finger: not a grasp contact
+        c, s = math.cos(pose[w, 2]), math.sin(pose[w, 2])
+        fx, fy = inv_dt * (c * jx + s * jy), inv_dt * (-s * jx + c * jy)
+        nx, ny = normals[i, 0], normals[i, 1]
+        fn[w, i] += fx * nx + fy * ny
+        ft[w, i] += -fx * ny + fy * nx
+
+
+class BatchWorld:
+    """``num_worlds`` copies of the simulated grasp (module docstring), stepped together.
+
+    After every :meth:`step`, arrays over the worlds: ``pose_error`` (N, 3)
+    ``(dx, dy, dphi)`` from the initial pose [m, m, rad], ``velocity`` (N, 3)
+    ``(vx, vy, omega)``, ``contact_normal`` and ``contact_tangent`` (N, n)
+    (measured, per finger [N]), ``blew_up`` (N,) and ``time`` (N,) [s]. Each
+    step makes new arrays, so earlier ones stay valid.
     """
 
     def __init__(
         self,
+        num_worlds: int = 1,
         grasp: str | Grasp = "paper",
         scale: float = 0.04,
         mass: float = 0.5,
@@ -71,6 +157,10 @@ class GraspWorld:
         substeps: int = DEFAULT_SUBSTEPS,
         iterations: int = 20,
     ):
+        if int(num_worlds) != num_worlds or num_worlds < 1:
+            raise ValueError(f"num_worlds must be a whole number >= 1, got {num_worlds!r}")
+        self._args = (num_worlds, grasp, scale, mass, mu, gravity, dt, substeps, iterations)
+        self.num_worlds = int(num_worlds)
         self.scale = _check_positive("scale", scale)
         self.mass = _check_positive("mass", mass)
         self.mu = float(mu)
@@ -98,23 +188,56 @@ class GraspWorld:
         )
         self.reach = float(np.linalg.norm(self.contact_points, axis=1).max())
         """largest distance of a contact from the centre of mass [m]"""
-        cos = self.normals @ self.normals.T - 2 * np.eye(self.n)
-        self._normals_distinct = bool(cos.max() < math.cos(0.2))
-        self._build()
+        self._normals_c = np.ascontiguousarray(self.normals, dtype=float)
+        self._centres = [tuple(c - n * FINGER_RADIUS) for c, n in zip(self.contact_points, self.normals)]
+        self.spaces, self.bodies, self.fingers = [], [], []
+        self._worlds = [self._build() for _ in range(self.num_worlds)]
+        self._space_h = [w["space"]._space for w in self._worlds]
+        self._body_h = [w["body"]._body for w in self._worlds]
+        self._spring_h = [[s._constraint for s in w["springs"]] for w in self._worlds]
+        ids, owner = [], []
+        for k, w in enumerate(self._worlds):
+            ids.append(w["body"].id)
+            owner.append((k, -1))
+            for i, f in enumerate(w["fingers"]):
+                ids.append(f.id)
+                owner.append((k, i))
+        order = np.argsort(np.array(ids, dtype=np.uint64))
+        self._table = np.array(ids, dtype=np.uint64)[order]
+        self._owner = np.array(owner, dtype=np.int64)[order]
+        N = self.num_worlds
+        self._records = self.n + 2  # the object, the fingers and the static body, in that order
+        pairs = N * (self.n + 1) * self.n // 2  # at most one arbiter per pair of shapes
+        self._bodies_buf, self._bodies_data, self._states, _ = _reader(_BODY_FIELDS, 6 * N * self._records, 0)
+        self._arbiters_buf, self._arbiters_data, self._impulses, self._ids = _reader(
+            _ARBITER_FIELDS, 2 * pairs, 2 * pairs
+        )
+        self._all = np.arange(N)
+        self.pose_error = np.zeros((N, 3))
+        self.velocity = np.zeros((N, 3))
+        self.contact_normal = np.zeros((N, self.n))
+        self.contact_tangent = np.zeros((N, self.n))
+        self.blew_up = np.zeros(N, dtype=bool)
+        self.time = np.zeros(N)
         self.reset()
+
+    def __reduce__(self):
+        """Pickles as its arguments: an unpickled batch is new (every world reset)."""
+        return (BatchWorld, self._args)
 
     @property
     def control_dt(self) -> float:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
 
-    def _build(self) -> None:
-        """Create the bodies and shapes once; :meth:`reset` (re)adds them."""
+    def _build(self) -> dict:
+        """One world's space, bodies, shapes and constraints; :meth:`reset` (re)adds
+        the shapes and constraints."""
         space = pymunk.Space()
         space.iterations = self.iterations
         space.gravity = (0.0, -self.gravity)
         space.collision_slop = 1e-5
-        space.collision_persistence = 3
+        space.collision_persistence = PERSISTENCE
         vertices = [tuple(v) for v in self.outline.tolist()]
         body = pymunk.Body(self.mass, pymunk.moment_for_poly(self.mass, vertices))
         box = pymunk.Poly(body, vertices)
@@ -129,121 +252,179 @@ class GraspWorld:
             fingers.append(f)
             discs.append(disc)
         space.add(body, *fingers)
-        self.space, self.body, self._box = space, body, box
-        self.fingers, self._finger_shapes = fingers, discs
-        # fingers sharing a side cannot be told apart by the contact normal: map their shapes
-        self._finger_index = None if self._normals_distinct else {id(s): i for i, s in enumerate(discs)}
-        self._shapes = [box, *discs]
-        self._constraints: list = []
-        self._springs: list = []
-        self._normals = [tuple(n) for n in self.normals.tolist()]
-        self._centres = [tuple(c - n * FINGER_RADIUS) for c, n in zip(self.contact_points, self.normals)]
-
-    def reset(self) -> None:
-        """Put the object and fingers back at rest in their initial pose.
-
-        Shapes and constraints are removed and re-added in a fixed order (new
-        constraints, so no warm-start impulse survives; no arbiter survives
-        its shapes), and one empty step in between clears the bodies' bias
-        velocities, so a reset world steps bitwise like a new one."""
-        space = self.space
-        if self._constraints:
-            space.remove(*self._shapes, *self._constraints)
-        for b in (self.body, *self.fingers):
-            b.velocity, b.angular_velocity, b.force, b.torque = (0.0, 0.0), 0.0, (0.0, 0.0), 0.0
-        space.step(self.dt)  # nothing to collide or constrain: clears pymunk's bias velocities
-        body = self.body
-        body.position, body.angle = (0.0, 0.0), 0.0
-        body.velocity, body.angular_velocity = (0.0, 0.0), 0.0
-        body.force, body.torque = (0.0, 0.0), 0.0
-        constraints, springs = [], []
         static = space.static_body
-        for f, centre, (nx, ny) in zip(self.fingers, self._centres, self._normals):
-            cx, cy = centre
-            f.position, f.velocity, f.force = centre, (0.0, 0.0), (0.0, 0.0)
-            groove = pymunk.GrooveJoint(
-                static,
-                f,
-                (cx - nx * FINGER_TRAVEL, cy - ny * FINGER_TRAVEL),
-                (cx + nx * FINGER_TRAVEL, cy + ny * FINGER_TRAVEL),
-                (0, 0),
-            )
-            spring = pymunk.DampedSpring(
-                static,
-                f,
-                (cx - nx * SPRING_ANCHOR, cy - ny * SPRING_ANCHOR),
-                (0, 0),
-                SPRING_ANCHOR,
-                SPRING_STIFFNESS,
-                0.0,
-            )
-            constraints += [groove, spring]
+        grooves, springs, constraints = [], [], []
+        for f, (cx, cy), (nx, ny) in zip(fingers, self._centres, self.normals.tolist()):
+            a = (cx - nx * FINGER_TRAVEL, cy - ny * FINGER_TRAVEL)
+            b = (cx + nx * FINGER_TRAVEL, cy + ny * FINGER_TRAVEL)
+            groove = pymunk.GrooveJoint(static, f, a, b, (0, 0))
+            anchor = (cx - nx * SPRING_ANCHOR, cy - ny * SPRING_ANCHOR)
+            spring = pymunk.DampedSpring(static, f, anchor, (0, 0), SPRING_ANCHOR, SPRING_STIFFNESS, 0.0)
+            grooves.append((_ffi.cast("cpGrooveJoint *", groove._constraint), a, b))
             springs.append(spring)
-        space.add(*self._shapes, *constraints)
-        self._constraints, self._springs = constraints, springs
-        self.contact_normal = np.zeros(self.n)
-        self.contact_tangent = np.zeros(self.n)
-        self.pose_error = np.zeros(3)
-        self.velocity = np.zeros(3)
-        self.blew_up = False
-        self.time = 0.0
+            constraints += [groove, spring]
+        # the shapes and constraints go in (and out) through Chipmunk directly: see reset
+        self.spaces.append(space)
+        self.bodies.append(body)
+        self.fingers.append(fingers)
+        return {
+            "space": space,
+            "body": body,
+            "fingers": fingers,
+            "static": static,
+            "shapes": [box._shape, *(d._shape for d in discs)],
+            "constraints": [c._constraint for c in constraints],
+            "grooves": grooves,
+            "springs": springs,
+            "keep": (box, discs, constraints),
+        }
+
+    def reset(self, mask=None) -> None:
+        """Put the worlds where ``mask`` (all by default; a boolean array or
+        indices) back at rest in their initial pose, in exactly a new world's state.
+
+        A world's shapes and constraints leave its space (no arbiter, so no
+        warm-start impulse, survives), each body's bias velocity is cleared
+        by a position update and its state set, the shape counter is rewound
+        (so the shapes get their first ids again and the spatial index the
+        same layout), the groove joints are re-initialized in place (zero
+        accumulated impulse), and everything is re-added in the first order."""
+        N = self.num_worlds
+        idx = np.arange(N) if mask is None else np.arange(N)[np.asarray(mask)]
+        dt = self.dt
+        cp = _cp
+        zero = (0.0, 0.0)
+        for k in idx.tolist():
+            w = self._worlds[k]
+            s = self._space_h[k]
+            shapes, constraints = w["shapes"], w["constraints"]
+            if cp.cpSpaceContainsShape(s, shapes[0]):
+                for h in shapes:
+                    cp.cpSpaceRemoveShape(s, h)
+                for h in constraints:
+                    cp.cpSpaceRemoveConstraint(s, h)
+            bodies = [w["body"]._body] + [f._body for f in w["fingers"]]
+            places = [zero, *self._centres]
+            for h, p in zip(bodies, places):
+                cp.cpBodyUpdatePosition(h, dt)  # clears the bias velocities
+                cp.cpBodySetAngle(h, 0.0)
+                cp.cpBodySetPosition(h, p)
+                cp.cpBodySetVelocity(h, zero)
+                cp.cpBodySetAngularVelocity(h, 0.0)
+                cp.cpBodySetForce(h, zero)
+                cp.cpBodySetTorque(h, 0.0)
+            cp.cpSpaceSetShapeIDCounter(s, 0)
+            for h in shapes:
+                cp.cpSpaceAddShape(s, h)
+            static = w["static"]._body
+            for (g, a, b), f in zip(w["grooves"], w["fingers"]):
+                cp.cpGrooveJointInit(g, static, f._body, a, b, zero)
+            for h in w["springs"]:
+                cp.cpDampedSpringSetRestLength(h._constraint, SPRING_ANCHOR)
+            for h in constraints:
+                cp.cpSpaceAddConstraint(s, h)
+            cp.cpSpaceSetCurrentTimeStep(s, 0.0)  # a new space's: no warm start on the first step
+        for a in ("pose_error", "velocity", "contact_normal", "contact_tangent", "time"):
+            v = getattr(self, a).copy()
+            v[idx] = 0.0
+            setattr(self, a, v)
+        self.blew_up = self.blew_up.copy()
+        self.blew_up[idx] = False
 
     # -- stepping ------------------------------------------------------------------
+    def step(self, normal_forces, wrenches) -> None:
+        """Advance one control step: world ``k``'s fingers push
+        ``normal_forces[k]`` [N] (N, n) and the disturbance ``wrenches[k]``
+        ``(fx, fy, mz)`` [N, N, N m] (N, 3) acts. Worlds that blew up stay put."""
+        N, n, cp = self.num_worlds, self.n, _cp
+        rest = (SPRING_ANCHOR + np.asarray(normal_forces, float).reshape(N, n) / SPRING_STIFFNESS).tolist()
+        wrenches = np.asarray(wrenches, float).reshape(N, 3).tolist()
+        live = np.flatnonzero(~self.blew_up) if self.blew_up.any() else self._all
+        bbuf, abuf = self._bodies_buf, self._arbiters_buf
+        bbuf.clear()
+        abuf.clear()
+        bdata, adata = self._bodies_data, self._arbiters_data
+        set_rest, set_force, set_torque, step = (
+            cp.cpDampedSpringSetRestLength,
+            cp.cpBodySetForce,
+            cp.cpBodySetTorque,
+            cp.cpSpaceStep,
+        )
+        each_body, each_arbiter = cp.cpSpaceEachBody, cp.cpSpaceEachCachedArbiter
+        dt, substeps = self.dt, range(self.substeps)
+        space_h, body_h, spring_h = self._space_h, self._body_h, self._spring_h
+        for k in live.tolist():
+            for h, r in zip(spring_h[k], rest[k]):
+                set_rest(h, r)
+            fx, fy, mz = wrenches[k]
+            force = (fx, fy)
+            b, s = body_h[k], space_h[k]
+            for _ in substeps:
+                set_force(b, force)
+                set_torque(b, mz)
+                step(s, dt)
+            each_body(s, _BODY_GET, bdata)
+            each_arbiter(s, _ARBITER_GET, adata)
+        states = self._states[: 6 * len(live) * self._records].reshape(len(live), self._records, 6)
+        m = abuf._int_arr.num
+        impulses, ids = self._impulses[:m].reshape(-1, 2), self._ids[:m].reshape(-1, 2)
+        pose, vel = self.pose_error.copy(), self.velocity.copy()
+        fn, ft, blew = self.contact_normal.copy(), self.contact_tangent.copy(), self.blew_up.copy()
+        _read_out(
+            states, live, ids, impulses, self._table, self._owner, self._normals_c, 1.0 / dt,
+            pose, vel, fn, ft, blew,
+        )  # fmt: skip
+        self.pose_error, self.velocity, self.contact_normal, self.contact_tangent = pose, vel, fn, ft
+        self.blew_up = blew
+        time = self.time.copy()
+        time[live] += self.control_dt
+        self.time = time
+
+
+class GraspWorld:
+    """One simulated grasp (see module docstring): a :class:`BatchWorld` of one.
+
+    After every :meth:`step`: ``pose_error`` ``(dx, dy, dphi)`` from the initial
+    pose [m, m, rad], ``velocity`` ``(vx, vy, omega)``, ``contact_normal`` and
+    ``contact_tangent`` (measured, per finger [N]), ``blew_up`` and ``time``;
+    ``body`` and ``fingers`` are the pymunk bodies.
+    """
+
+    def __init__(self, grasp: str | Grasp = "paper", **kwargs):
+        self._args = (grasp, kwargs)
+        self._batch = BatchWorld(1, grasp, **kwargs)
+        b = self._batch
+        for name in ("scale", "mass", "mu", "gravity", "dt", "substeps", "iterations", "outline"):
+            setattr(self, name, getattr(b, name))
+        for name in ("contact_points", "normals", "tangents", "n", "grasp", "reach"):
+            setattr(self, name, getattr(b, name))
+        self.space, self.body, self.fingers = b.spaces[0], b.bodies[0], b.fingers[0]
+
+    def __reduce__(self):
+        """Pickles as its arguments: an unpickled world is new (reset)."""
+        return (_new_world, self._args)
+
+    @property
+    def control_dt(self) -> float:
+        """Duration of one control step [s]."""
+        return self._batch.control_dt
+
+    def reset(self) -> None:
+        """Put the object and fingers back at rest in their initial pose (a new world's state)."""
+        self._batch.reset()
+
     def step(self, normal_forces: np.ndarray, wrench: np.ndarray) -> None:
         """Advance one control step with the fingers pushing ``normal_forces``
         [N] and the disturbance ``wrench`` ``(fx, fy, mz)`` [N, N, N m]."""
-        if self.blew_up:
-            return
-        fx, fy, mz = (float(v) for v in wrench)
-        for spring, f in zip(self._springs, normal_forces):
-            spring.rest_length = SPRING_ANCHOR + float(f) / SPRING_STIFFNESS
-        body, space, dt = self.body, self.space, self.dt
-        force = (fx, fy)
-        body.force, body.torque = force, mz
-        space.step(dt)  # the first substep through pymunk keeps its bookkeeping
-        handle, space_handle = body._body, space._space
-        for _ in range(self.substeps - 1):
-            _cp.cpBodySetForce(handle, force)
-            _cp.cpBodySetTorque(handle, mz)
-            _cp.cpSpaceStep(space_handle, dt)
-        self.time += self.control_dt
-        self._measure()
-        (x, y), angle = body.position, body.angle
-        (vx, vy), spin = body.velocity, body.angular_velocity
-        self.pose_error = np.array([x, y, angle])
-        self.velocity = np.array([vx, vy, spin])
-        finite = all(math.isfinite(v) for v in (x, y, angle, vx, vy, spin))
-        if not finite or math.hypot(vx, vy) > MAX_SPEED or abs(spin) > MAX_SPIN:
-            self.blew_up = True
+        self._batch.step(normal_forces, wrench)
 
-    def _measure(self) -> None:
-        """Contact forces on the object from its arbiters in the last substep,
-        in each contact's frame (``f_n`` along the inward normal). Iterating
-        from the object, the arbiter normal points from the object to the
-        finger: the finger whose inward normal is most opposed to it is the one
-        touching (with two fingers on one side, the arbiter's shapes decide)."""
-        n = self.n
-        fn = [0.0] * n
-        ft = [0.0] * n
-        angle = self.body.angle
-        c, s = math.cos(angle), math.sin(angle)
-        inv_dt = 1.0 / self.dt
-        normals = self._normals
-        index = self._finger_index
+    pose_error = property(lambda self: self._batch.pose_error[0])
+    velocity = property(lambda self: self._batch.velocity[0])
+    contact_normal = property(lambda self: self._batch.contact_normal[0])
+    contact_tangent = property(lambda self: self._batch.contact_tangent[0])
+    blew_up = property(lambda self: bool(self._batch.blew_up[0]))
+    time = property(lambda self: float(self._batch.time[0]))
 
-        def collect(arbiter):
-            if index is None:
-                mx, my = arbiter.normal
-                ox, oy = c * mx + s * my, -s * mx + c * my  # object frame
-                i = max(range(n), key=lambda k: -(normals[k][0] * ox + normals[k][1] * oy))
-            else:
-                i = index[id(arbiter.shapes[1])]
-            jx, jy = arbiter.total_impulse
-            fx, fy = inv_dt * (c * jx + s * jy), inv_dt * (-s * jx + c * jy)
-            nx, ny = normals[i]
-            fn[i] += fx * nx + fy * ny
-            ft[i] += -fx * ny + fy * nx
 
-        self.body.each_arbiter(collect)
-        self.contact_normal = np.array(fn)
-        self.contact_tangent = np.array(ft)
+def _new_world(grasp, kwargs) -> GraspWorld:
+    return GraspWorld(grasp, **kwargs)
