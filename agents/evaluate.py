@@ -66,13 +66,14 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
         bar = tqdm(total=episodes, desc="episodes", leave=False)
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
-        total, held = 0.0, True
+        total, held, length = 0.0, True, 0
         while True:
             t0 = time.perf_counter()
             action, _ = policy.predict(obs, deterministic=True)
             infer += time.perf_counter() - t0
             obs, reward, term, trunc, info = env.step(action)
             steps += 1
+            length += 1
             total += float(reward)
             ratios.append(info["objective_ratio"])
             mus.append(info["mu_ratio"])
@@ -83,7 +84,7 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
                 break
         successes.append(held)
         returns.append(total)
-        lengths.append(env.unwrapped._steps)
+        lengths.append(length)
         if bar is not None:
             bar.update()
     if bar is not None:

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspgym.forces.solver import ForceSolver
-
 __all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
 
 
@@ -48,41 +46,34 @@ class OptimalForceExpert(_Policy):
     """Solver forces for the sensed wrench plus PD correction (module docstring).
 
     ``natural_frequency`` [rad/s] and ``damping_ratio`` set the PD gains from
-    the object's mass and inertia; ``safety`` defaults to the env's.
+    the object's mass and inertia. The expert reads only what the env
+    documents for controllers (:class:`graspgym.envs.grasp_env.GraspEnv`):
+    its design-friction solver, the observation's decoding and the action
+    mapping.
     """
 
-    def __init__(
-        self, env, natural_frequency: float = 15.0, damping_ratio: float = 1.0, safety: float | None = None
-    ):
+    def __init__(self, env, natural_frequency: float = 15.0, damping_ratio: float = 1.0):
         super().__init__(env)
-        u = self.env
-        world = u.world
-        safety = u.safety if safety is None else float(safety)
-        if not 0 < safety <= 1:
-            raise ValueError(f"safety must be in (0, 1], got {safety!r}")
-        self.solver = ForceSolver(world.grasp.with_mu(u.design_mu * safety), u.objective)
-        inertia = world.body.moment
+        mass, inertia = self.env.object_inertia()
+        self.solver = self.env.design_solver()
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
-        self.kp = np.array([world.mass * w2, world.mass * w2, inertia * w2])
-        self.kd = np.array([world.mass * zw, world.mass * zw, inertia * zw])
+        self.kp = np.array([mass * w2, mass * w2, inertia * w2])
+        self.kd = np.array([mass * zw, mass * zw, inertia * zw])
 
     def forces(self, obs: np.ndarray) -> np.ndarray:
         """Commanded normal forces [N] for one observation."""
-        w, e, v = self.env.decode_observation(obs)
+        u = self.env
+        w, e, v = u.decode_observation(obs)
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
-        if not sol.found:
-            return np.full(self.env.n, self.env.max_force)
-        return np.clip(sol.normal, 0.0, self.env.max_force)
+        return u.residual_base(sol) if sol.found else np.full(u.n, u.max_force)
 
     def _act(self, obs):
         u = self.env
-        f = self.forces(obs)
         if u.action_mode == "absolute":
-            return u.force_to_action(f)
-        base = self.solver.solve(u.decode_observation(obs)[0])  # the env's residual base, recomputed
-        base_f = np.clip(base.normal, 0.0, u.max_force) if base.found else np.zeros(u.n)
-        return np.clip((f - base_f) / (u.residual_scale * u.max_force), -1, 1).astype(np.float32)
+            return u.force_to_action(self.forces(obs))
+        base = u.residual_base(self.solver.solve(u.decode_observation(obs)[0]))  # as the env computes it
+        return u.force_to_action(self.forces(obs), base)
 
 
 class RandomPolicy(_Policy):
@@ -115,11 +106,7 @@ class ConstantSqueeze(_Policy):
         from scipy.sparse import lil_matrix
 
         u = self.env
-        d = u.disturbance
-        t = np.radians(np.arange(0.0, 360.0, 2.0))
-        W = d.max_magnitude * np.column_stack([np.cos(t), np.sin(t), np.zeros_like(t)])
-        if d.torque:
-            W = np.concatenate([W + [0, 0, s * d.torque] for s in (-1, 1)])
+        W = u.disturbance.grid()
         G_n, G_t = u.design_grasp.normal_tangent_matrices()
         n, K, mu = G_n.shape[1], len(W), u.design_grasp.mu
         nv = n + K * n

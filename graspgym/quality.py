@@ -55,26 +55,30 @@ def contact_names(n: int) -> list[str]:
     return list(string.ascii_uppercase[:n]) if n <= 26 else [f"c{i + 1}" for i in range(n)]
 
 
-def friction_ratio(normal, tangential, mu, scale=1.0) -> np.ndarray:
+def _separated(normal, scale, separation_tol) -> np.ndarray:
+    scale = np.asarray(scale, float)
+    return normal <= separation_tol * (scale[..., None] if scale.ndim else scale)
+
+
+def friction_ratio(normal, tangential, mu, scale=1.0, separation_tol=SEPARATION_TOL) -> np.ndarray:
     """``|f_t| / (mu f_n)`` over the last axis of ``normal`` (NaN where
-    ``f_n <= SEPARATION_TOL * scale`` or ``mu = 0``)."""
+    ``f_n <= separation_tol * scale`` or ``mu = 0``)."""
     normal = np.asarray(normal, float)
     tangential = np.asarray(tangential, float)
     t = np.abs(tangential) if tangential.ndim == normal.ndim else np.linalg.norm(tangential, axis=-1)
-    scale = np.asarray(scale, float)
-    sep = normal <= SEPARATION_TOL * (scale[..., None] if scale.ndim else scale)
+    sep = _separated(normal, scale, separation_tol)
     mu = np.asarray(mu, float)
     with np.errstate(divide="ignore", invalid="ignore"):
         r = t / (mu * normal)
     return np.where(sep | (mu == 0), np.nan, r)
 
 
-def limit_states(normal, ratio, scale=1.0) -> np.ndarray:
-    """``separate`` / ``slip`` / ``stick`` per contact (same shape as ``normal``)."""
+def limit_states(normal, ratio, scale=1.0, separation_tol=SEPARATION_TOL, slip_tol=SLIP_TOL) -> np.ndarray:
+    """``separate`` (``f_n <= separation_tol * scale``) / ``slip`` (friction
+    ratio ``>= 1 - slip_tol``) / ``stick`` per contact (same shape as ``normal``)."""
     normal = np.asarray(normal, float)
-    scale = np.asarray(scale, float)
-    sep = normal <= SEPARATION_TOL * (scale[..., None] if scale.ndim else scale)
-    slip = np.nan_to_num(np.asarray(ratio, float), nan=0.0) >= 1.0 - SLIP_TOL
+    sep = _separated(normal, scale, separation_tol)
+    slip = np.nan_to_num(np.asarray(ratio, float), nan=0.0) >= 1.0 - slip_tol
     return np.where(sep, "separate", np.where(slip, "slip", "stick"))
 
 

@@ -78,10 +78,12 @@ def test_same_seed_same_rollout_bitwise_and_different_seeds_differ():
 def test_bad_actions_raise_and_leave_the_state_alone(bad):
     env = gym.make(ENV_ID)
     env.reset(seed=0)
-    before = env.unwrapped.world.pose_error.copy(), env.unwrapped._steps
+    u = env.unwrapped
+    before = u.world.pose_error.copy(), u._command.copy(), u.np_random.bit_generator.state
     with pytest.raises(ValueError, match="action"):
         env.step(bad)
-    assert np.array_equal(env.unwrapped.world.pose_error, before[0]) and env.unwrapped._steps == before[1]
+    assert np.array_equal(u.world.pose_error, before[0]) and np.array_equal(u._command, before[1])
+    assert u.np_random.bit_generator.state == before[2]
 
 
 def test_is_success_marks_the_last_step():

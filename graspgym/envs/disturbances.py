@@ -11,8 +11,11 @@ held object at every control step, drawn from the environment's generator.
   step, a kick of up to ``impulse_scale * hi`` in a random direction lasting
   ``impulse_steps`` steps.
 
-``reset(rng, theta=..., magnitude=..., torque=...)`` fixes the first draw
-(the environment's ``reset(options={"disturbance": {...}})`` passes them).
+``reset(rng, theta=..., magnitude=..., torque=...)`` fixes the first draw;
+``replaced(process=..., switch_prob=..., ...)`` is the same process with
+some arguments changed (the environment's ``reset(options={"disturbance":
+{...}})`` uses both). :meth:`Disturbance.grid` is the grid of wrenches that
+warms up a solver and that a robust controller designs against.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 __all__ = ["PROCESSES", "Disturbance", "make_disturbance"]
 
 PROCESSES: tuple[str, ...] = ("constant", "piecewise", "random_walk", "impulse")
+GRID_STEP_DEG = 2.0  # [deg] direction step of Disturbance.grid
 
 
 class Disturbance:
@@ -64,6 +68,43 @@ class Disturbance:
         self.theta = self.magnitude = self.moment = 0.0
         self._kick = np.zeros(3)
         self._kick_left = 0
+
+    @property
+    def params(self) -> dict:
+        """The constructor arguments of this process."""
+        return {
+            "process": self.process,
+            "magnitude": (self.lo, self.hi),
+            "torque": self.torque,
+            "switch_prob": self.switch_prob,
+            "walk_angle": self.walk_angle,
+            "walk_magnitude": self.walk_magnitude,
+            "impulse_prob": self.impulse_prob,
+            "impulse_scale": self.impulse_scale,
+            "impulse_steps": self.impulse_steps,
+        }
+
+    def replaced(self, **changes) -> Disturbance:
+        """A fresh process with the arguments ``changes`` replaced (unknown
+        names raise ``ValueError``)."""
+        params = self.params
+        unknown = sorted(set(changes) - set(params))
+        if unknown:
+            raise ValueError(f"unknown disturbance arguments {unknown}; choose from {', '.join(params)}")
+        return Disturbance(**{**params, **changes})
+
+    def grid(self, step_deg: float = GRID_STEP_DEG, magnitudes=None) -> np.ndarray:
+        """Wrenches ``(m cos t, m sin t, M)`` on a grid of directions ``t`` every
+        ``step_deg`` degrees, for each force ``m`` in ``magnitudes`` (default:
+        the largest, :attr:`max_magnitude`) and each moment ``M`` in ``{-m_max,
+        +m_max}`` if the process has a moment bound, else 0."""
+        t = np.radians(np.arange(0.0, 360.0, step_deg))
+        ring = np.column_stack([np.cos(t), np.sin(t), np.zeros_like(t)])
+        mags = (self.max_magnitude,) if magnitudes is None else magnitudes
+        W = np.concatenate([m * ring for m in mags])
+        if self.torque:
+            W = np.concatenate([W + [0.0, 0.0, s * self.torque] for s in (-1.0, 1.0)])
+        return W
 
     @property
     def max_magnitude(self) -> float:

@@ -35,21 +35,22 @@ index  quantity                                             scale
 ``F_max`` is the disturbance's largest force, ``L`` the largest distance of a
 contact from the centre of mass.
 
-Reward, term by term (weights in ``reward_weights``):
-
-* ``hold``: ``+1`` while the object is held;
-* ``pose``: ``-(|(dx, dy)| / pos_tol + |dphi| / ang_tol)``;
-* ``quality``: ``-min(|r - 1|, 5)`` with ``r`` the objective ratio: the
-  criterion's value for the commanded forces over its optimum ``J*`` for the
-  true disturbance (``(1 + J) / (1 + J*)`` for entropy, whose optimum can be 0);
-* ``drop``: ``-1`` on the step the object slips out;
-* ``shaping`` (``shaping=True``): ``gamma * phi(s') - phi(s)`` with
-  ``phi = -|f_cmd - f*| / max_force``, potential-based so the optimal policy
-  is unchanged.
+Reward (:mod:`graspgym.envs.task`, weights in ``reward_weights``): while
+the object is held ``hold - pose - quality`` with ``hold = 1`` and the
+bounded, normalized costs ``pose = 0.3 min(|(dx, dy)| / pos_tol + |dphi| /
+ang_tol, 1)`` and ``quality = 0.5 min(|r - 1|, 1)``, ``r`` the objective
+ratio: the criterion's value for the commanded forces over its optimum
+``J*`` for the true disturbance (``(1 + J) / (1 + J*)`` for entropy, whose
+optimum can be 0). A held step earns at least 0.2. On the step the object
+slips out: ``drop = -T (0.3 + 0.5)`` (``T`` = ``horizon`` = 200 steps), the
+smallest penalty with which every episode held to the time limit earns more
+than every episode that drops, whatever the forces. ``shaping=True`` adds
+``gamma phi(s') - phi(s)`` with ``phi = -|f_cmd - f*| / max_force``
+(potential-based, so the optimal policy is unchanged).
 
 Termination: the object slips out (``|(dx, dy)| > pos_tol`` or ``|dphi| >
 ang_tol``) or the physics blows up (``info["blew_up"]``). Truncation: the time
-limit (``max_episode_steps`` = 200 steps = 4 s at 50 Hz).
+limit (``max_episode_steps`` = ``horizon`` = 200 steps = 4 s at 50 Hz).
 
 info: ``optimal_normal_forces``, ``normal_forces`` (commanded), ``objective``,
 ``optimal_objective``, ``objective_ratio``, ``mu_ratio`` (measured
@@ -62,7 +63,8 @@ Arguments: ``objective``, ``mu`` (world friction), ``design_mu`` (the friction
 the solver assumes, default ``mu``), ``safety`` (design friction factor: the
 solver uses ``design_mu * safety``), ``disturbance`` (process name, dict or
 Disturbance), ``max_force``, ``obs_noise``, ``sensor_delay`` (steps by which
-the wrench reading lags), ``reward_weights``, ``shaping``, ``gamma``, ``action_mode``,
+the wrench reading lags), ``reward_weights``, ``shaping`` (default off), ``gamma``,
+``horizon`` (the time limit the drop penalty is sized for), ``action_mode``,
 ``residual_scale``, ``pos_tol``, ``ang_tol``, ``grasp`` (preset name or
 Grasp), ``scale`` (metres per grasp unit), ``mass``, ``gravity``,
 ``render_mode`` (``rgb_array`` or ``human``).
@@ -76,13 +78,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..forces.kernels import all_finite, finish
-from ..forces.solver import ForceSolver
-from ..objectives import OBJECTIVES, check_objective
+from ..forces.kernels import all_finite
+from ..forces.solver import ForceSolution, ForceSolver
+from ..objectives import check_objective
+from ..quality import pattern
 from .disturbances import Disturbance, make_disturbance
+from .task import DEFAULT_REWARD_WEIGHTS, GraspTask
 from .world import GraspWorld
 
-__all__ = ["GraspEnv", "DEFAULT_REWARD_WEIGHTS"]
+__all__ = ["GraspEnv", "DEFAULT_REWARD_WEIGHTS", "EPISODE_STEPS"]
+
+EPISODE_STEPS = 200  # the registered time limit [control steps]
+OBS_BOUND = 10.0
+VEL_SCALE = 0.1  # [m/s]
+SPIN_SCALE = 2.0  # [rad/s]
+_TEMPLATES: dict = {}
 
 
 def _clip(x, lo: float, hi: float) -> np.ndarray:
@@ -90,28 +100,26 @@ def _clip(x, lo: float, hi: float) -> np.ndarray:
     return np.minimum(np.maximum(x, lo), hi)
 
 
-DEFAULT_REWARD_WEIGHTS = {"hold": 1.0, "pose": 0.5, "quality": 1.0, "drop": 20.0, "shaping": 1.0}
-OBS_BOUND = 10.0
-VEL_SCALE = 0.1  # [m/s]
-SPIN_SCALE = 2.0  # [rad/s]
-SLIP_RATIO = 0.98  # measured friction ratio counted as slipping
-SEPARATION_FORCE = 1e-3  # [N] measured normal force counted as separated
-_TEMPLATES: dict = {}
-
-
-def _template_solver(grasp, objective: str, magnitudes) -> ForceSolver:
-    """A solver warmed up on a fixed grid, shared per process; every episode
-    starts from a copy of it, so rollouts do not depend on earlier episodes."""
-    key = (grasp.key(), objective, tuple(magnitudes))
+def _template_solver(grasp, objective: str, disturbance: Disturbance) -> ForceSolver:
+    """A solver warmed up on the disturbance's grid at its two magnitude
+    bounds, shared per process; every episode starts from a copy of it, so
+    rollouts do not depend on earlier episodes."""
+    magnitudes = (disturbance.lo, disturbance.hi)
+    key = (grasp.key(), objective, magnitudes, disturbance.torque)
     if key not in _TEMPLATES:
-        t = np.radians(np.arange(0.0, 360.0, 2.0))
-        W = np.concatenate([m * np.column_stack([np.cos(t), np.sin(t), 0 * t]) for m in magnitudes])
-        _TEMPLATES[key] = ForceSolver(grasp, objective).warm_up(W)
+        _TEMPLATES[key] = ForceSolver(grasp, objective).warm_up(disturbance.grid(magnitudes=magnitudes))
     return _TEMPLATES[key]
 
 
 class GraspEnv(gym.Env):
-    """See the module docstring for the MDP."""
+    """See the module docstring for the MDP.
+
+    Controllers (the expert, baselines) read the env through
+    :attr:`design_grasp`, :attr:`objective`, :attr:`max_force`, :attr:`n`,
+    :attr:`disturbance`, :meth:`object_inertia`, :meth:`design_solver`,
+    :meth:`residual_base`, :meth:`decode_observation`,
+    :meth:`action_to_force` and :meth:`force_to_action`.
+    """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
@@ -126,8 +134,9 @@ class GraspEnv(gym.Env):
         obs_noise: float = 0.0,
         sensor_delay: int = 0,
         reward_weights: dict | None = None,
-        shaping: bool = True,
+        shaping: bool = False,
         gamma: float = 0.99,
+        horizon: int = EPISODE_STEPS,
         action_mode: str = "absolute",
         residual_scale: float = 0.25,
         pos_tol: float = 0.01,
@@ -160,51 +169,61 @@ class GraspEnv(gym.Env):
         if int(sensor_delay) != sensor_delay or sensor_delay < 0:
             raise ValueError(f"sensor_delay must be a whole number of steps >= 0, got {sensor_delay!r}")
         self.sensor_delay = int(sensor_delay)
-        weights = dict(DEFAULT_REWARD_WEIGHTS)
-        for k, v in (reward_weights or {}).items():
-            if k not in weights:
-                raise ValueError(f"unknown reward weight {k!r}; choose from {', '.join(weights)}")
-            weights[k] = float(v)
-        self.reward_weights = weights
         self.mu, self.safety, self.max_force = float(mu), float(safety), float(max_force)
-        self.obs_noise, self.shaping, self.gamma = float(obs_noise), bool(shaping), float(gamma)
+        self.obs_noise = float(obs_noise)
         self.action_mode, self.residual_scale = action_mode, float(residual_scale)
-        self.pos_tol, self.ang_tol = float(pos_tol), float(ang_tol)
         self.render_mode = render_mode
         self.world = GraspWorld(grasp, scale=scale, mass=mass, mu=mu, gravity=gravity)
+        self.task = GraspTask(
+            objective,
+            pos_tol=float(pos_tol),
+            ang_tol=float(ang_tol),
+            max_force=self.max_force,
+            mu=self.mu,
+            horizon=horizon,
+            shaping=bool(shaping),
+            gamma=float(gamma),
+            weights=reward_weights,
+        )
         n = self.n = self.world.n
         self.design_mu = self.mu if design_mu is None else float(design_mu)
         if not math.isfinite(self.design_mu) or self.design_mu < 0:
             raise ValueError(f"design_mu must be a finite number >= 0, got {design_mu!r}")
         self.design_grasp = self.world.grasp.with_mu(self.design_mu * self.safety)
+        """the simulated grasp at the design friction ``design_mu * safety``"""
         self.disturbance: Disturbance = make_disturbance(disturbance)
         f_max = self.disturbance.max_magnitude
         self._wrench_scale = np.array([f_max, f_max, f_max * self.world.reach])
-        self._template = _template_solver(
-            self.design_grasp, objective, (self.disturbance.lo, self.disturbance.hi)
-        )
+        self._template = _template_solver(self.design_grasp, objective, self.disturbance)
         self._solver = self._template.copy()
-        self._kind = OBJECTIVES.index(objective)
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (9 + 3 * n,), np.float32)
-        self._obs_scale = np.concatenate(
-            [
-                1 / self._wrench_scale,
-                [1 / pos_tol, 1 / pos_tol, 1 / ang_tol],
-                [1 / VEL_SCALE, 1 / VEL_SCALE, 1 / SPIN_SCALE],
-                np.full(2 * n, 1 / self.max_force),
-                np.ones(n),
-            ]
-        )
         self._unscale = np.concatenate(
             [self._wrench_scale, [pos_tol, pos_tol, ang_tol], [VEL_SCALE, VEL_SCALE, SPIN_SCALE]]
         )
+        self._obs_scale = np.concatenate([1 / self._unscale, np.full(2 * n, 1 / self.max_force)])
         self._renderer = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
         self._command = np.zeros(n)
         self._optimal = None
         self._base = None
+
+    # -- what controllers read -----------------------------------------------------------
+    def object_inertia(self) -> tuple[float, float]:
+        """Mass [kg] and moment of inertia about the centre of mass [kg m^2] of the held object."""
+        return self.world.mass, float(self.world.body.moment)
+
+    def design_solver(self) -> ForceSolver:
+        """A solver of the env's criterion at the design friction: a copy of
+        the warmed-up one every episode starts from."""
+        return self._template.copy()
+
+    def residual_base(self, solution: ForceSolution) -> np.ndarray:
+        """Base of residual actions, from the optimal solution for the sensed
+        wrench: its normal forces clipped to ``[0, max_force]`` (zero where it
+        has none)."""
+        return _clip(solution.normal, 0.0, self.max_force) if solution.found else np.zeros(self.n)
 
     # -- action mapping --------------------------------------------------------------
     def action_to_force(self, action) -> np.ndarray:
@@ -214,13 +233,14 @@ class GraspEnv(gym.Env):
             return (a + 1.0) * (0.5 * self.max_force)
         return _clip(self._base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
 
-    def force_to_action(self, forces) -> np.ndarray:
-        """The action that commands ``forces`` [N] (clipped to the action box)."""
+    def force_to_action(self, forces, base=None) -> np.ndarray:
+        """The action that commands ``forces`` [N] (clipped to the action box);
+        in residual mode around ``base`` (default: the current residual base)."""
         f = np.asarray(forces, dtype=float)
         if self.action_mode == "absolute":
             a = 2.0 * f / self.max_force - 1.0
         else:
-            a = (f - self._base) / (self.residual_scale * self.max_force)
+            a = (f - (self._base if base is None else base)) / (self.residual_scale * self.max_force)
         return _clip(a, -1.0, 1.0).astype(np.float32)
 
     def decode_observation(self, observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -233,45 +253,20 @@ class GraspEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
-        spec = options.pop("disturbance", None)
+        spec = dict(options.pop("disturbance", None) or {})
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; the only option is 'disturbance'")
         self.world.reset()
         self._solver = self._template.copy()
-        process = self.disturbance
-        overrides = {}
-        if spec is not None:
-            spec = dict(spec)
-            name = spec.pop("process", process.process)
-            overrides = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
-            if name != process.process or spec:
-                kwargs = dict(vars(process))
-                kwargs = {
-                    k: kwargs[k]
-                    for k in (
-                        "switch_prob",
-                        "walk_angle",
-                        "walk_magnitude",
-                        "impulse_prob",
-                        "impulse_scale",
-                        "impulse_steps",
-                    )
-                }
-                kwargs.update(spec)
-                process = Disturbance(
-                    name, (self.disturbance.lo, self.disturbance.hi), self.disturbance.torque, **kwargs
-                )
-        self._episode_disturbance = process
-        self._wrench = process.reset(self.np_random, **overrides)
+        first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
+        self._episode_disturbance = self.disturbance.replaced(**spec)
+        self._wrench = self._episode_disturbance.reset(self.np_random, **first)
         self._sense(first=True)
-        self._optimal = self._solve(self._wrench)
-        self._base = self._reference(self._measured)
         self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(self.n)
         self._prev_action = self.force_to_action(self._command)
         self._potential = self._phi()
-        self._steps = 0
         obs = self._observation()
-        info = self._info(self._command, self._objective_ratio(self._command))
+        info = self._info(self._command, self.task.quality(self._command, self._optimal.objective))
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -283,17 +278,16 @@ class GraspEnv(gym.Env):
         self._command, self._prev_action = forces, _clip(action, -1.0, 1.0).astype(np.float32)
         self._wrench = self._episode_disturbance.step(self.np_random)
         self._sense()
-        self._optimal = self._solve(self._wrench)
-        self._base = self._reference(self._measured)
-        dropped = self._dropped()
-        quality = self._objective_ratio(forces)  # (value, ratio), for the reward and the info
-        reward, terms = self._reward(quality[1], dropped)
-        self._steps += 1
+        dropped = bool(self.task.dropped(self.world.pose_error, self.world.blew_up))
+        quality = self.task.quality(forces, self._optimal.objective)  # (value, ratio)
+        phi = self._phi()
+        reward, terms = self.task.reward(quality[1], self.world.pose_error, dropped, phi, self._potential)
+        self._potential = phi
         info = self._info(forces, quality, terms)
         info["is_success"] = not dropped  # held so far: on the episode's last step, its outcome
         if self.render_mode == "human":
             self.render()
-        return self._observation(), reward, dropped, False, info
+        return self._observation(), float(reward), dropped, False, info
 
     # -- parts of step -----------------------------------------------------------------
     def _check_action(self, action) -> np.ndarray:
@@ -305,8 +299,9 @@ class GraspEnv(gym.Env):
         return a
 
     def _sense(self, first: bool = False) -> None:
-        """The wrench as the wrist sensor reports it: ``sensor_delay`` steps
-        old, with Gaussian noise."""
+        """The wrench as the wrist sensor reports it (``sensor_delay`` steps
+        old, with Gaussian noise), the optimum for the true wrench, and the
+        residual base for the sensed one."""
         wrench = self._wrench
         if self.sensor_delay:
             if first:
@@ -314,91 +309,40 @@ class GraspEnv(gym.Env):
             self._history.append(wrench)
             wrench = self._history.pop(0)
         if self.obs_noise:
-            noise = self.np_random.normal(0.0, self.obs_noise, 3) * self._wrench_scale
-            self._measured = wrench + noise
-        else:
-            self._measured = wrench
-
-    def _solve(self, wrench):
-        return self._solver.solve(wrench)
-
-    def _reference(self, measured) -> np.ndarray:
-        """Base of residual actions: optimal forces for the measured wrench."""
-        if measured is self._wrench:
-            sol = self._optimal
-        else:
-            sol = self._solve(measured)
-        return _clip(sol.normal, 0.0, self.max_force) if sol.found else np.zeros(self.n)
-
-    def _dropped(self) -> bool:
-        dx, dy, dphi = self.world.pose_error.tolist()
-        return self.world.blew_up or math.hypot(dx, dy) > self.pos_tol or abs(dphi) > self.ang_tol
-
-    def _objective_ratio(self, forces) -> tuple[float, float]:
-        value = float(finish(np.asarray(forces, float), self.n, self._kind, 1.0)[1])
-        best = self._optimal.objective
-        if not self._optimal.found:
-            return value, float("nan")
-        if self.objective == "entropy":
-            return value, (1.0 + value) / (1.0 + best)
-        return value, value / best if best > 0 else float("nan")
+            wrench = wrench + self.np_random.normal(0.0, self.obs_noise, 3) * self._wrench_scale
+        self._measured = wrench
+        self._optimal = self._solver.solve(self._wrench)
+        self._base = self.residual_base(
+            self._optimal if wrench is self._wrench else self._solver.solve(wrench)
+        )
 
     def _phi(self) -> float:
-        if not self._optimal.found:
-            return 0.0
-        d = self._command - self._optimal.normal
-        return -math.sqrt(float(d @ d)) / self.max_force
-
-    def _reward(self, ratio: float, dropped: bool) -> tuple[float, dict]:
-        w = self.reward_weights
-        dx, dy, dphi = self.world.pose_error.tolist()
-        terms = {
-            "hold": 0.0 if dropped else w["hold"],
-            "pose": -w["pose"] * (math.hypot(dx, dy) / self.pos_tol + abs(dphi) / self.ang_tol),
-            "quality": -w["quality"] * (min(abs(ratio - 1.0), 5.0) if math.isfinite(ratio) else 5.0),
-            "drop": -w["drop"] if dropped else 0.0,
-            "shaping": 0.0,
-        }
-        if self.shaping:
-            phi = self._phi()
-            terms["shaping"] = w["shaping"] * ((0.0 if dropped else self.gamma * phi) - self._potential)
-            self._potential = phi
-        return float(sum(terms.values())), terms
-
-    def _measured_ratio(self) -> np.ndarray:
-        fn, ft, mu = self.world.contact_normal, self.world.contact_tangent, self.mu
-        return np.array(
-            [abs(t) / (mu * n) if n > SEPARATION_FORCE and mu > 0 else math.nan for n, t in zip(fn, ft)]
-        )
+        return float(self.task.potential(self._command, self._optimal.normal)) if self.task.shaping else 0.0
 
     def _observation(self) -> np.ndarray:
         w = self.world
         raw = np.concatenate([self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent])
         k = 9 + 2 * self.n
         obs = np.empty(k + self.n, dtype=np.float32)
-        obs[:k] = _clip(raw * self._obs_scale[:k], -OBS_BOUND, OBS_BOUND)
+        obs[:k] = _clip(raw * self._obs_scale, -OBS_BOUND, OBS_BOUND)
         obs[k:] = self._prev_action
         return obs
 
-    def _info(self, forces, quality: tuple[float, float], terms: dict | None = None) -> dict:
+    def _info(self, forces, quality, terms: dict | None = None) -> dict:
         value, ratio = quality
-        mu_ratio = self._measured_ratio()
-        states = [
-            "separate" if n <= SEPARATION_FORCE else ("slip" if r >= SLIP_RATIO else "stick")
-            for n, r in zip(self.world.contact_normal, mu_ratio)
-        ]
+        mu_ratio, states = self.task.contact_states(self.world.contact_normal, self.world.contact_tangent)
         return {
             "optimal_normal_forces": self._optimal.normal,
             "normal_forces": np.asarray(forces, float),
-            "objective": value,
+            "objective": float(value),
             "optimal_objective": self._optimal.objective,
-            "objective_ratio": ratio,
+            "objective_ratio": float(ratio),
             "mu_ratio": mu_ratio,
             "pose_error": self.world.pose_error,
-            "pattern": "/".join(states),
+            "pattern": pattern(states),
             "disturbance": self._wrench,
             "blew_up": self.world.blew_up,
-            "reward_terms": terms or {},
+            "reward_terms": {k: float(v) for k, v in (terms or {}).items()},
         }
 
     # -- rendering -----------------------------------------------------------------------
@@ -410,7 +354,8 @@ class GraspEnv(gym.Env):
 
         if self._renderer is None:
             self._renderer = Renderer(self.world, self.max_force, self.metadata["render_fps"])
-        frame = self._renderer.draw(self._command, self._wrench, self._measured_ratio())
+        mu_ratio, _ = self.task.contact_states(self.world.contact_normal, self.world.contact_tangent)
+        frame = self._renderer.draw(self._command, self._wrench, mu_ratio)
         if self.render_mode == "human":
             self._renderer.show(frame)
             return None

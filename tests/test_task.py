@@ -1,0 +1,106 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import graspgym  # noqa: F401
+from agents.expert import OptimalForceExpert
+from graspgym.envs.task import DEFAULT_REWARD_WEIGHTS, GraspTask
+
+ENV_ID = "graspgym/ThreeFinger-v0"
+LIMIT = np.array([0.01, 0.0, 0.15])  # at both pose limits (still held)
+
+
+def _bounds(task: GraspTask) -> tuple[float, float, float]:
+    """Best and worst reward of a held step, and the reward of the drop step,
+    over extreme inputs."""
+    best, _ = task.reward(1.0, np.zeros(3), False)
+    worst = min(
+        float(task.reward(r, e, False)[0]) for r in (np.nan, np.inf, 0.0, 1e9) for e in (LIMIT, 10 * LIMIT)
+    )
+    drop = max(float(task.reward(r, e, True)[0]) for r in (1.0, np.nan) for e in (np.zeros(3), LIMIT))
+    return float(best), worst, drop
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    hold=st.floats(0.01, 10.0),
+    pose=st.floats(0.0, 5.0),
+    quality=st.floats(0.0, 5.0),
+    drop=st.floats(1.0, 3.0),
+    horizon=st.integers(1, 500),
+)
+def test_every_held_episode_outearns_every_dropped_one(hold, pose, quality, drop, horizon):
+    weights = {"hold": hold, "pose": pose, "quality": quality, "drop": drop}
+    task = GraspTask("norm", horizon=horizon, weights=weights)
+    best, worst, drop_step = _bounds(task)
+    worst_held = horizon * worst
+    best_dropped = max((k - 1) * best + drop_step for k in range(1, horizon + 1))
+    assert worst_held > best_dropped
+
+
+def test_default_reward_pays_for_holding():
+    task = GraspTask("entropy")
+    best, worst, drop_step = _bounds(task)
+    assert best == DEFAULT_REWARD_WEIGHTS["hold"]
+    assert worst == pytest.approx(0.2)  # a held step earns at least hold - pose - quality
+    assert drop_step == pytest.approx(-task.horizon * 0.8)
+
+
+def test_reward_batches_like_single_steps():
+    task = GraspTask("minimax", shaping=True)
+    rng = np.random.default_rng(0)
+    ratio = rng.uniform(0, 3, 16)
+    ratio[3] = np.nan
+    pose = rng.normal(0, 0.01, (16, 3))
+    dropped = rng.random(16) < 0.3
+    phi, prev = -rng.random(16), -rng.random(16)
+    total, terms = task.reward(ratio, pose, dropped, phi, prev)
+    for i in range(16):
+        t_i, terms_i = task.reward(ratio[i], pose[i], dropped[i], phi[i], prev[i])
+        assert total[i] == t_i
+        assert all(terms[k][i] == terms_i[k] for k in terms)
+
+
+def _episode(env, seed, squeeze=0.0, release_at=None):
+    expert = OptimalForceExpert(env)
+    obs, _ = env.reset(seed=seed)
+    total, held = 0.0, True
+    for step in range(400):
+        f = expert.forces(obs) + [squeeze, squeeze, 0.0]  # A and B face each other: an internal force
+        if release_at is not None and step >= release_at:
+            f = np.zeros(3)
+        obs, r, term, trunc, info = env.step(env.unwrapped.force_to_action(np.minimum(f, 6.0)))
+        total += r
+        if term or trunc:
+            held = info["is_success"]
+            break
+    return total, held
+
+
+def test_in_the_env_holding_badly_beats_dropping_late():
+    env = gym.make(ENV_ID)
+    badly, held = _episode(env, 0, squeeze=1.5)  # holds with forces far from optimal
+    assert held
+    late, held_late = _episode(env, 0, release_at=195)  # optimal forces, let go near the end
+    assert not held_late
+    assert badly > late
+
+
+def test_contact_states_follow_the_measurement_thresholds():
+    task = GraspTask("norm", mu=0.5)
+    normal = np.array([[1.0, 5e-4, 2.0]])
+    tangent = np.array([[0.499, 0.0, 0.1]])
+    ratio, states = task.contact_states(normal, tangent)
+    assert states.tolist() == [["slip", "separate", "stick"]]
+    assert np.isnan(ratio[0, 1]) and ratio[0, 0] == pytest.approx(0.998)
+
+
+def test_bad_reward_weights_raise():
+    with pytest.raises(ValueError, match="unknown reward weight 'speed'"):
+        GraspTask("norm", weights={"speed": 1.0})
+    with pytest.raises(ValueError, match="must be finite"):
+        GraspTask("norm", weights={"hold": float("nan")})
+    with pytest.raises(ValueError, match="horizon"):
+        GraspTask("norm", horizon=0)
