@@ -38,7 +38,7 @@ contact from the centre of mass.
 Reward (:mod:`graspgym.envs.task`, weights in ``reward_weights``): while
 the object is held ``hold - pose - quality`` with ``hold = 1`` and the
 bounded, normalized costs ``pose = 0.3 min(|(dx, dy)| / pos_tol + |dphi| /
-ang_tol, 1)`` and ``quality = 0.5 min(|r - 1|, 1)``, ``r`` the objective
+ang_tol, 1)`` and ``quality = 0.5 d / (1 + d)``, ``d = |r - 1|``, ``r`` the objective
 ratio: the criterion's value for the commanded forces over its optimum
 ``J*`` for the true disturbance (``(1 + J) / (1 + J*)`` for entropy, whose
 optimum can be 0). A held step earns at least 0.2. On the step the object

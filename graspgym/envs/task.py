@@ -10,13 +10,16 @@ Reward, term by term (weights ``w`` in ``reward_weights``, defaults in
 
     hold     +w_hold                                   while the object is held
     pose     -w_pose    min(|(dx, dy)| / pos_tol + |dphi| / ang_tol, 1)
-    quality  -w_quality min(|r - 1|, 1)                r: objective ratio (NaN counts as 1)
+    quality  -w_quality d / (1 + d),  d = |r - 1|      r: objective ratio (NaN: cost w_quality)
     drop     -w_drop T (w_pose + w_quality)            once, when the object slips out
     shaping  w_shaping (gamma phi(s') - phi(s)),  phi = -|f_cmd - f*| / max_force   (optional)
 
 On the step that drops, only ``drop`` (and ``shaping``) are paid. While held
 a step earns at least ``w_hold - w_pose - w_quality`` (0.2 by default): the
-reward pays for holding. With ``w_drop = 1`` the drop penalty ``T (w_pose +
+reward pays for holding. The quality cost stays below ``w_quality`` but keeps
+a slope at any ratio, so forces far from the optimum are still pulled in
+(a cost capped at ``|r - 1| = 1`` is flat there, and learners stall at
+several times the optimal forces). With ``w_drop = 1`` the drop penalty ``T (w_pose +
 w_quality)`` (``T`` the time limit in steps) is the smallest that makes
 every episode held to the time limit earn more than every episode that
 drops, whatever the forces: the best dropping episode earns at most
@@ -115,8 +118,9 @@ class GraspTask:
         """Total reward and its terms (module docstring)."""
         w = self.weights
         held = ~np.asarray(dropped, bool)
-        miss = np.abs(np.asarray(ratio, float) - 1.0)
-        miss = np.where(np.isfinite(miss), np.minimum(miss, 1.0), 1.0)
+        d = np.abs(np.asarray(ratio, float) - 1.0)
+        with np.errstate(invalid="ignore"):  # inf / inf where the ratio is infinite
+            miss = np.where(np.isfinite(d), d / (1.0 + d), 1.0)  # bounded, and still sloped far from 1
         zero = np.zeros(held.shape)
         terms = {
             "hold": np.where(held, w["hold"], 0.0),
