@@ -7,10 +7,11 @@ Writes ``experiments/results/compare_seed{seed}.json`` and ``.md``.
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass
 from pathlib import Path
+
+import tyro
 
 import graspgym
 from agents.evaluate import evaluate_specs, markdown_table
@@ -29,11 +30,7 @@ class Config:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--episodes", type=int, default=Config.episodes)
-    p.add_argument("--seed", type=int, default=Config.seed)
-    a = p.parse_args()
-    cfg = Config(episodes=a.episodes, seed=a.seed)
+    cfg = tyro.cli(Config, description=__doc__)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     everything, md = {}, []

@@ -14,9 +14,10 @@ the (fx, mz) plane, which pass through the pure torques at 90 and 270 deg
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 from pathlib import Path
+
+import tyro
 
 import graspgym
 from graspgym import presets
@@ -35,9 +36,7 @@ class Config:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out", default=Config.out)
-    cfg = Config(out=p.parse_args().out)
+    cfg = tyro.cli(Config, description=__doc__)
     out = Path(cfg.out)
     grasp = presets.paper()
     lines = ["# Motion arcs of the paper's grasp", ""]

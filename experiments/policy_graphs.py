@@ -8,11 +8,11 @@ Writes ``experiments/results/policy_graphs_seed{seed}/{policy}/policy_{criterion
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
+import tyro
 
 import graspgym
 from agents.policies import load_policy, policy_env_kwargs
@@ -32,9 +32,7 @@ class Config:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--seed", type=int, default=Config.seed)
-    cfg = Config(seed=p.parse_args().seed)
+    cfg = tyro.cli(Config, description=__doc__)
     root = Path(f"experiments/results/policy_graphs_seed{cfg.seed}")
     for objective in graspgym.OBJECTIVES:
         for spec in ("expert", str(Path(cfg.policies) / f"{objective}.zip")):

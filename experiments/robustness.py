@@ -10,12 +10,13 @@ same seeded episodes. Writes ``experiments/results/robustness_seed{seed}.json``,
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
-import graspgym
+import tyro
+
 from agents.evaluate import evaluate_specs
 
 
@@ -25,7 +26,9 @@ class Config:
     """seeded episodes per policy and condition"""
     seed: int = 0
     """first episode seed"""
-    conditions: dict = field(
+    objective: Literal["norm", "minimax", "entropy"] = "norm"
+    """criterion of the env and of the shipped policy"""
+    conditions: tyro.conf.Suppress[dict] = field(
         default_factory=lambda: {
             "nominal": {},
             "noise 2%": {"obs_noise": 0.02},
@@ -38,25 +41,23 @@ class Config:
     )
     """condition name -> env arguments"""
     policies: str = "experiments/policies"
+    """directory of the shipped policies ({criterion}.zip)"""
+    out: str = "experiments/results"
+    """output directory"""
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--episodes", type=int, default=Config.episodes)
-    p.add_argument("--seed", type=int, default=Config.seed)
-    p.add_argument("--objective", default="norm", choices=graspgym.OBJECTIVES)
-    a = p.parse_args()
-    cfg = Config(episodes=a.episodes, seed=a.seed)
-    shipped = Path(cfg.policies) / f"{a.objective}.zip"
+    cfg = tyro.cli(Config, description=__doc__)
+    shipped = Path(cfg.policies) / f"{cfg.objective}.zip"
     specs = ["expert"] + ([str(shipped)] if shipped.exists() else [])
     results = {}
     for name, kwargs in cfg.conditions.items():
-        res = evaluate_specs(specs, a.objective, cfg.episodes, cfg.seed, env_kwargs=kwargs)
+        res = evaluate_specs(specs, cfg.objective, cfg.episodes, cfg.seed, env_kwargs=kwargs)
         results[name] = {("shipped policy" if k == str(shipped) else k): v for k, v in res.items()}
         print(name, {k: round(v["success_rate"], 3) for k, v in results[name].items()})
-    out = Path("experiments/results")
+    out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"robustness_{a.objective}_seed{cfg.seed}"
+    stem = out / f"robustness_{cfg.objective}_seed{cfg.seed}"
     stem.with_suffix(".json").write_text(json.dumps(results, indent=2))
     policies = list(next(iter(results.values())))
     lines = [
@@ -82,7 +83,7 @@ def main() -> None:
     ax.set_xticks(x, list(results), rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("success rate")
     ax.set_ylim(0, 1.05)
-    ax.set_title(f"robustness, {a.objective} criterion ({cfg.episodes} episodes, seed {cfg.seed})")
+    ax.set_title(f"robustness, {cfg.objective} criterion ({cfg.episodes} episodes, seed {cfg.seed})")
     ax.legend()
     fig.tight_layout()
     fig.savefig(stem.with_suffix(".png"), dpi=120)
