@@ -17,6 +17,7 @@ def register_envs() -> None:
             gym.register(
                 id=env_id,
                 entry_point="graspgym.envs.grasp_env:GraspEnv",
+                vector_entry_point="graspgym.envs.vector_env:GraspVectorEnv",
                 max_episode_steps=EPISODE_STEPS,
                 kwargs={"grasp": _DEFAULT_GRASP[env_id]},
             )

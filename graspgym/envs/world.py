@@ -332,14 +332,18 @@ class BatchWorld:
         self.blew_up[idx] = False
 
     # -- stepping ------------------------------------------------------------------
-    def step(self, normal_forces, wrenches) -> None:
+    def step(self, normal_forces, wrenches, active=None) -> None:
         """Advance one control step: world ``k``'s fingers push
         ``normal_forces[k]`` [N] (N, n) and the disturbance ``wrenches[k]``
-        ``(fx, fy, mz)`` [N, N, N m] (N, 3) acts. Worlds that blew up stay put."""
+        ``(fx, fy, mz)`` [N, N, N m] (N, 3) acts. Worlds that blew up, and
+        those not ``active`` (a boolean mask, default all), stay put."""
         N, n, cp = self.num_worlds, self.n, _cp
         rest = (SPRING_ANCHOR + np.asarray(normal_forces, float).reshape(N, n) / SPRING_STIFFNESS).tolist()
         wrenches = np.asarray(wrenches, float).reshape(N, 3).tolist()
-        live = np.flatnonzero(~self.blew_up) if self.blew_up.any() else self._all
+        if active is None:
+            live = np.flatnonzero(~self.blew_up) if self.blew_up.any() else self._all
+        else:
+            live = np.flatnonzero(~self.blew_up & np.asarray(active, bool))
         bbuf, abuf = self._bodies_buf, self._arbiters_buf
         bbuf.clear()
         abuf.clear()

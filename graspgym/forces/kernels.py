@@ -16,7 +16,9 @@ __all__ = [
     "region_solve",
     "region_solve_batch",
     "with_level",
+    "with_level_batch",
     "finish",
+    "finish_batch",
     "nearest",
     "entropy_face",
 ]
@@ -101,6 +103,15 @@ def with_level(Y, p, margin):
 
 
 @njit(cache=True)
+def with_level_batch(Y, P, margin):
+    """:func:`with_level` for every row of ``P``."""
+    Q = np.empty((P.shape[0], P.shape[1] + 1))
+    for k in range(P.shape[0]):
+        Q[k] = with_level(Y, P[k], margin)
+    return Q
+
+
+@njit(cache=True)
 def nearest(table, count, p):
     """Index of the row of ``table[:count]`` nearest to ``p`` (-1 if empty)."""
     best, arg = np.inf, -1
@@ -139,6 +150,18 @@ def finish(x, n, kind, f_ref):
         u = v / f_ref
         total += (u * np.log(u) if u > 0 else 0.0) - u + 1.0
     return fn, total
+
+
+@njit(cache=True)
+def finish_batch(X, n, kind, f_ref):
+    """:func:`finish` for every row of ``X``: ``(fn (N, n), values (N,))``."""
+    fn = np.empty((X.shape[0], n))
+    values = np.empty(X.shape[0])
+    for k in range(X.shape[0]):
+        f, v = finish(X[k], n, kind, f_ref)
+        fn[k] = f
+        values[k] = v
+    return fn, values
 
 
 @njit(cache=True)

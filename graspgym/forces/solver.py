@@ -38,10 +38,10 @@ from collections import OrderedDict
 import numpy as np
 
 from ..grasp import Grasp
-from ..objectives import check_f_ref, check_objective, code, criterion_value
+from ..objectives import check_f_ref, check_objective, code
 from .conic import solve_conic
 from .entropy import EntropyActiveSet
-from .kernels import all_finite, finish, with_level
+from .kernels import all_finite, finish, finish_batch, with_level, with_level_batch
 from .polish import polish_spatial
 from .program import ForceProgram
 from .regions import RegionCache
@@ -288,48 +288,65 @@ class ForceSolver:
         )
 
     # -- batch -------------------------------------------------------------------
-    def solve_batch(self, wrenches) -> BatchSolution:
-        """Solve for N wrenches (array (N, m)); equals N calls of :meth:`solve`."""
+    def _check_wrenches(self, wrenches) -> np.ndarray:
         W = np.asarray(wrenches, dtype=float)
-        m, n, k = self.program.m, self.program.n, self.program.k
+        m = self.program.m
         if W.ndim != 2 or W.shape[1] != m:
             raise ValueError(f"wrenches must have shape (N, {m}), got {W.shape}")
         if not all_finite(W):
             raise ValueError("wrenches must be finite; found NaN or inf")
-        N = W.shape[0]
-        X = np.full((N, self.program.nx), np.nan)
-        status = np.full(N, "optimal", dtype=object)
+        return W
+
+    def lookup_batch(self, wrenches) -> tuple[np.ndarray, np.ndarray]:
+        """``(X, hit)`` for N wrenches (N, m) from what this solver already
+        knows, learning nothing: where ``hit``, row ``X[i]`` is bitwise what
+        :meth:`solve` gives (and what any copy of this solver gives, however
+        much more it has learned); the other rows need :meth:`solve`."""
+        W = self._check_wrenches(wrenches)
+        N, n = W.shape[0], self.program.n
         P = -W
-        if self._fast and self.objective in ("norm", "minimax"):
-            if self.objective == "minimax" and len(self._duals):
-                scale = np.maximum(np.abs(P).max(axis=1), 1e-300)
-                levels = (self._duals @ P.T).max(axis=0) + _LEVEL_MARGIN * scale
-                X, hit = self._qp.lookup_batch(np.column_stack([P, levels]))
-            elif self.objective == "norm":
-                X, hit = self._qp.lookup_batch(P)
-            else:
-                hit = np.zeros(N, dtype=bool)
-        elif self._fast:
+        if self._fast and self.objective == "norm":
+            X, hit = self._qp.lookup_batch(P)
+        elif self._fast and self.objective == "minimax" and len(self._duals):
+            X, hit = self._qp.lookup_batch(
+                with_level_batch(self._duals, np.ascontiguousarray(P), _LEVEL_MARGIN)
+            )
+        elif self._fast and self.objective == "entropy":
             X, hit = self._entropy.solve_batch(P)
         else:
-            hit = np.zeros(N, dtype=bool)
+            X, hit = np.full((N, self.program.nx), np.nan), np.zeros(N, dtype=bool)
+        if self._tie is not None and hit.any():
+            FT, thit = self._tie.lookup_batch(np.column_stack([P, np.nan_to_num(X[:, :n])]))
+            X[hit & thit, n:] = FT[hit & thit]
+            hit = hit & thit
+        return X, hit
+
+    def answers_for(self, copy: ForceSolver) -> bool:
+        """Whether :meth:`lookup_batch` hits are what ``copy`` (a copy of this
+        solver, which may have learned more since) would answer: its regions
+        come after this one's, but minimax lookups read the level off every
+        dual vertex known, so a copy that learned one answers for itself."""
+        return self.objective != "minimax" or len(copy._duals) == len(self._duals)
+
+    def solve_batch(self, wrenches) -> BatchSolution:
+        """Solve for N wrenches (array (N, m)); bitwise equal to N calls of :meth:`solve`."""
+        W = self._check_wrenches(wrenches)
+        N, n, k = W.shape[0], self.program.n, self.program.k
+        X, hit = self.lookup_batch(W)
+        status = np.full(N, "optimal", dtype=object)
         for i in np.flatnonzero(~hit):
-            x, _ = self._stage1(P[i])
+            p = -W[i]
+            x, _ = self._stage1(p)
             if x is None:
                 status[i] = "infeasible"
-            else:
-                X[i] = x
-        if self._tie is not None:
-            ok = status == "optimal"
-            FT, thit = self._tie.lookup_batch(np.column_stack([P, X[:, :n]]))
-            X[ok & thit, n:] = FT[ok & thit]
-            for i in np.flatnonzero(ok & ~thit):
-                X[i] = self._tie_break(P[i], X[i])
-        fn = np.where(status[:, None] == "optimal", np.maximum(X[:, :n], 0.0), np.nan)
+                X[i] = np.nan
+                continue
+            X[i] = self._tie_break(p, x) if self._tie is not None else x
+        ok = status == "optimal"
+        fn, value = finish_batch(np.ascontiguousarray(X), n, self._kind, self.f_ref)
+        fn = np.where(ok[:, None], fn, np.nan)
+        value = np.where(ok, value, np.inf)
         ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
-        value = np.where(
-            status == "optimal", criterion_value(self.objective, np.nan_to_num(fn), self.f_ref), np.inf
-        )
         torsion = X[:, n + n * k :] if self._soft else None
         return BatchSolution(status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion)
 

@@ -1,0 +1,403 @@
+"""A native vector env: N grasp envs in one process, stepped together.
+
+``gym.make_vec(id, num_envs=N, **env_kwargs)`` returns a
+:class:`GraspVectorEnv` for every registered id (``vectorization_mode="sync"``
+or ``"async"`` still give gymnasium's wrappers around N :class:`GraspEnv`).
+Sub-env ``i`` is the MDP of :mod:`graspgym.envs.grasp_env` with the
+arguments ``env_kwargs``, and it reproduces ``gym.make(id, **env_kwargs)``
+bitwise: after ``reset(seed=s)`` sub-env ``i`` (seeded ``s + i``) gives the
+observations, rewards, terminations and infos that the single env reset
+with ``seed=s + i`` gives for the same actions, episode after episode.
+
+What is batched: the physics (:class:`graspgym.envs.world.BatchWorld`), one
+solver call for all N disturbances (the warmed-up template solver's lookups;
+a wrench it has not seen goes to that sub-env's own solver, which is what
+the single env would call), the action mapping, observation, reward,
+termination and info (:class:`graspgym.envs.task.GraspTask`'s rules on
+arrays). What stays per sub-env: its random generator and disturbance
+process (each env draws from its own generator, in the single env's order).
+
+Autoreset (``autoreset_mode``, declared in ``metadata["autoreset_mode"]``):
+``NEXT_STEP`` (default, as gymnasium's ``SyncVectorEnv``): the step after an
+episode ends resets that sub-env and returns its first observation, reward 0
+and no termination; ``SAME_STEP``: the ending step resets at once and puts
+the last observation and info in ``info["final_obs"]`` and
+``info["final_info"]``; ``DISABLED``: reset ended sub-envs with
+``reset(options={"reset_mask": mask})``. Infos follow gymnasium's vector
+convention: every key holds an array over the sub-envs and ``"_key"`` marks
+the sub-envs that set it. ``max_episode_steps`` (the registered time limit)
+truncates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..forces.kernels import all_finite, finish_batch
+from ..objectives import code
+from .grasp_env import EPISODE_STEPS, OBS_BOUND, GraspEnv, _clip
+from .task import REWARD_TERMS
+from .world import BatchWorld
+
+__all__ = ["GraspVectorEnv"]
+
+
+class _WorldView:
+    """Sub-env ``k`` of a :class:`BatchWorld`, as the renderer reads a world."""
+
+    def __init__(self, batch: BatchWorld, k: int):
+        self._batch, self._k = batch, k
+        for name in ("outline", "contact_points", "normals", "mu", "n", "grasp"):
+            setattr(self, name, getattr(batch, name))
+        self.body, self.fingers = batch.bodies[k], batch.fingers[k]
+
+    @property
+    def time(self) -> float:
+        return float(self._batch.time[self._k])
+
+
+class GraspVectorEnv(VectorEnv):
+    """``num_envs`` grasp envs stepped together (module docstring)."""
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = EPISODE_STEPS,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **env_kwargs,
+    ):
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            choices = ", ".join(m.value for m in AutoresetMode)
+            raise ValueError(f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}") from None
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        if max_episode_steps is not None and (
+            int(max_episode_steps) != max_episode_steps or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be a whole number >= 1 or None, got {max_episode_steps!r}"
+            )
+        self.env = env = GraspEnv(**env_kwargs)  # checks every argument; its configuration is every sub-env's
+        N = self.num_envs = int(num_envs)
+        self.metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": mode}
+        self.autoreset_mode = mode
+        self.render_mode = render_mode
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        grasp, world_kwargs = env.world._args
+        self.world = BatchWorld(N, grasp, **world_kwargs)
+        self.task, self.n = env.task, env.n
+        self.single_observation_space = env.observation_space
+        self.single_action_space = env.action_space
+        self.observation_space = batch_space(env.observation_space, N)
+        self.action_space = batch_space(env.action_space, N)
+        self._template = env._template
+        self._kind, self._f_ref = code(env.objective), self._template.f_ref
+        n = self.n
+        self._rngs: list = [None] * N
+        self._solvers: list = [None] * N
+        self._processes: list = [None] * N
+        self._history: list = [None] * N
+        self._wrench = np.zeros((N, 3))
+        self._measured = np.zeros((N, 3))
+        self._optimal = np.zeros((N, n))
+        self._objective = np.zeros(N)
+        self._found = np.ones(N, dtype=bool)
+        self._base = np.zeros((N, n))
+        self._command = np.zeros((N, n))
+        self._prev_action = np.zeros((N, n), dtype=np.float32)
+        self._potential = np.zeros(N)
+        self._steps = np.zeros(N, dtype=np.int64)
+        self._ended = np.zeros(N, dtype=bool)
+        self._renderer = None
+
+    # -- seeding and the solver ------------------------------------------------------
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:  # as gym.Env.np_random: seeded from entropy on first use
+            self._rngs[i], _ = seeding.np_random()
+        return self._rngs[i]
+
+    def _solve(self, W: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Optimal normal forces, objective and found flags for the wrenches
+        ``W`` of sub-envs ``envs``: one lookup in the template for all, the
+        misses from each sub-env's own solver (bitwise what the single env gets)."""
+        template = self._template
+        X, hit = template.lookup_batch(W)
+        if template.objective == "minimax":
+            hit &= np.array([template.answers_for(self._solvers[i]) for i in envs.tolist()], dtype=bool)
+        fn, value = finish_batch(X, self.n, self._kind, self._f_ref)
+        found = np.ones(len(W), dtype=bool)
+        for j in np.flatnonzero(~hit).tolist():
+            sol = self._solvers[envs[j]].solve(W[j])
+            fn[j], value[j], found[j] = sol.normal, sol.objective, sol.found
+        fn[~found], value[~found] = np.nan, np.inf
+        return fn, value, found
+
+    def _sense(self, envs: np.ndarray, first: bool) -> None:
+        """The wrist sensor's reading of sub-envs ``envs`` (delay, noise; the
+        single env's ``_sense``), the optimum for the true wrench and the
+        residual base for the sensed one."""
+        env = self.env
+        delay, noise, scale = env.sensor_delay, env.obs_noise, env._wrench_scale
+        same = np.ones(len(envs), dtype=bool)
+        for j, i in enumerate(envs.tolist()):
+            wrench = self._wrench[i]
+            if delay:
+                if first:
+                    self._history[i] = [wrench.copy()] * delay
+                self._history[i].append(wrench.copy())
+                wrench = self._history[i].pop(0)
+                same[j] = False
+            if noise:
+                wrench = wrench + self._rngs[i].normal(0.0, noise, 3) * scale
+                same[j] = False
+            self._measured[i] = wrench
+        fn, value, found = self._solve(self._wrench[envs], envs)
+        self._optimal[envs], self._objective[envs], self._found[envs] = fn, value, found
+        base_fn, base_found = fn, found
+        if not same.all():
+            other = envs[~same]
+            bfn, _, bfound = self._solve(self._measured[other], other)
+            base_fn, base_found = fn.copy(), found.copy()
+            base_fn[~same], base_found[~same] = bfn, bfound
+        self._base[envs] = np.where(base_found[:, None], _clip(base_fn, 0.0, env.max_force), 0.0)
+
+    # -- action mapping ------------------------------------------------------------------
+    def _check_actions(self, actions) -> np.ndarray:
+        a = np.asarray(actions, dtype=float)
+        if a.shape != (self.num_envs, self.n):
+            raise ValueError(f"action must have shape ({self.num_envs}, {self.n}), got shape {a.shape}")
+        if not all_finite(a):
+            bad = np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()
+            raise ValueError(f"action must be finite, got NaN or inf for sub-envs {bad}")
+        return a
+
+    def _to_force(self, a: np.ndarray) -> np.ndarray:
+        env = self.env
+        a = _clip(a, -1.0, 1.0)
+        if env.action_mode == "absolute":
+            return (a + 1.0) * (0.5 * env.max_force)
+        return _clip(self._base + a * (env.residual_scale * env.max_force), 0.0, env.max_force)
+
+    def _to_action(self, forces: np.ndarray, base: np.ndarray) -> np.ndarray:
+        env = self.env
+        if env.action_mode == "absolute":
+            a = 2.0 * forces / env.max_force - 1.0
+        else:
+            a = (forces - base) / (env.residual_scale * env.max_force)
+        return _clip(a, -1.0, 1.0).astype(np.float32)
+
+    # -- the MDP -----------------------------------------------------------------------
+    def reset(self, *, seed: int | list | None = None, options: dict | None = None):
+        """Reset every sub-env, or those in ``options["reset_mask"]``; ``seed``
+        an int seeds sub-env ``i`` with ``seed + i``, a list one seed each.
+        ``options["disturbance"]`` as the single env takes it."""
+        N = self.num_envs
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(N, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (N,) or mask.dtype != np.bool_:
+                raise ValueError(
+                    f"options['reset_mask'] must be a boolean array of shape ({N},), got {mask!r}"
+                )
+        if seed is None:
+            seeds = [None] * N
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(N)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != N:
+                raise ValueError(f"seed must be an int, None or a list of {N} seeds, got {seed!r}")
+        spec = dict(options.pop("disturbance", None) or {})
+        if options:
+            raise ValueError(
+                f"unknown reset options {sorted(options)}; the options are 'disturbance' and 'reset_mask'"
+            )
+        envs = np.flatnonzero(mask)
+        self._reset(envs, seeds, spec)
+        obs = self._observation()
+        info = self._info(envs, self._command, self.task.quality(self._command, self._objective), None)
+        return obs, info
+
+    def _reset(self, envs: np.ndarray, seeds, spec: dict) -> None:
+        first = {k: spec[k] for k in ("theta", "magnitude", "torque") if k in spec}
+        rest = {k: v for k, v in spec.items() if k not in first}
+        self.world.reset(envs)
+        template = self._template
+        for i in envs.tolist():
+            if seeds[i] is not None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+            rng = self._rng(i)
+            self._solvers[i] = template.copy()
+            process = self._processes[i] = self.env.disturbance.replaced(**rest)
+            self._wrench[i] = process.reset(rng, **first)
+        self._sense(envs, first=True)
+        command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
+        self._command[envs] = command
+        self._prev_action[envs] = self._to_action(command, self._base[envs])
+        self._potential[envs] = self._phi(envs)
+        self._steps[envs] = 0
+        self._ended[envs] = False
+
+    def _phi(self, envs) -> np.ndarray:
+        if not self.task.shaping:
+            return np.zeros(len(envs))
+        return self.task.potential(self._command[envs], self._optimal[envs])
+
+    def step(self, actions):
+        a = self._check_actions(actions)
+        N = self.num_envs
+        restart = self._ended if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(N, bool)
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._ended.any():
+            raise ValueError(
+                f"sub-envs {np.flatnonzero(self._ended).tolist()} have ended: with autoreset_mode "
+                "DISABLED, reset them with reset(options={'reset_mask': mask}) before stepping"
+            )
+        going = ~restart
+        envs = np.flatnonzero(going)
+        forces = self._to_force(a)
+        self.world.step(forces, self._wrench, active=going if restart.any() else None)
+        self._command[envs] = forces[envs]
+        self._prev_action[envs] = _clip(a[envs], -1.0, 1.0).astype(np.float32)
+        for i in envs.tolist():
+            self._wrench[i] = self._processes[i].step(self._rngs[i])
+        self._sense(envs, first=False)
+        w = self.world
+        dropped = np.asarray(self.task.dropped(w.pose_error, w.blew_up), bool)
+        quality = self.task.quality(forces, self._objective)
+        phi = self._phi(np.arange(N))
+        reward, terms = self.task.reward(quality[1], w.pose_error, dropped, phi, self._potential)
+        self._potential = np.where(going, phi, self._potential)
+        self._steps += going
+        terminated = dropped & going
+        truncated = np.zeros(N, dtype=bool)
+        if self.max_episode_steps is not None:
+            truncated = (self._steps >= self.max_episode_steps) & going
+        info = self._info(envs, forces, quality, terms)
+        info["is_success"], info["_is_success"] = ~dropped & going, going.copy()
+        ended = terminated | truncated
+        reward = np.where(going, reward, 0.0)
+        obs = self._observation()
+        if restart.any():  # NEXT_STEP: the sub-envs that ended last step start again
+            again = np.flatnonzero(restart)
+            self._reset(again, [None] * N, {})
+            obs = self._observation()
+            self._merge(
+                info,
+                self._info(again, self._command, self.task.quality(self._command, self._objective), None),
+            )
+        self._ended = ended
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
+            done = np.flatnonzero(ended)
+            info["final_obs"], info["_final_obs"] = obs.copy(), ended.copy()
+            info["final_info"], info["_final_info"] = self._subset(info, ended), ended.copy()
+            self._reset(done, [None] * N, {})
+            obs = self._observation()
+            self._merge(
+                info, self._info(done, self._command, self.task.quality(self._command, self._objective), None)
+            )
+            self._ended = np.zeros(N, dtype=bool)
+        return obs, reward, terminated, truncated, info
+
+    # -- observation and info ------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        w, env = self.world, self.env
+        raw = np.concatenate(
+            [self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent], axis=1
+        )
+        k = 9 + 2 * self.n
+        obs = np.empty((self.num_envs, k + self.n), dtype=np.float32)
+        obs[:, :k] = _clip(raw * env._obs_scale, -OBS_BOUND, OBS_BOUND)
+        obs[:, k:] = self._prev_action
+        return obs
+
+    def _info(self, envs: np.ndarray, forces, quality, terms) -> dict:
+        """The single env's info for every sub-env, as arrays; ``_key`` marks ``envs``."""
+        N, w = self.num_envs, self.world
+        value, ratio = quality
+        mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent)
+        patterns = np.array(["/".join(row) for row in states.tolist()], dtype=object)
+        info = {
+            "optimal_normal_forces": self._optimal.copy(),
+            "normal_forces": np.asarray(forces, float).copy(),
+            "objective": np.asarray(value, float),
+            "optimal_objective": self._objective.copy(),
+            "objective_ratio": np.asarray(ratio, float),
+            "mu_ratio": mu_ratio,
+            "pose_error": w.pose_error,
+            "pattern": patterns,
+            "disturbance": self._wrench.copy(),
+            "blew_up": w.blew_up,
+        }
+        if terms is not None:
+            info["reward_terms"] = {
+                k: np.broadcast_to(np.asarray(terms[k], float), (N,)).copy() for k in REWARD_TERMS
+            }
+            info["_reward_terms"] = np.zeros(N, dtype=bool)
+            info["_reward_terms"][envs] = True
+        mask = np.zeros(N, dtype=bool)
+        mask[envs] = True
+        for key in list(info):
+            if not key.startswith("_"):
+                info.setdefault("_" + key, mask.copy())
+        return info
+
+    @staticmethod
+    def _merge(info: dict, new: dict) -> None:
+        """Rows of ``new`` marked in its masks replace those of ``info`` (the reset infos)."""
+        for key, value in new.items():
+            if key.startswith("_"):
+                continue
+            m = new["_" + key]
+            if key not in info:
+                info[key], info["_" + key] = value, m.copy()
+            elif isinstance(value, dict):
+                for k, v in value.items():
+                    info[key][k][m] = v[m]
+                info["_" + key] = info["_" + key] | m
+            else:
+                info[key] = info[key].copy()
+                info[key][m] = value[m]
+                info["_" + key] = info["_" + key] | m
+
+    @staticmethod
+    def _subset(info: dict, rows: np.ndarray) -> dict:
+        """``info`` with its masks cut to ``rows`` (the final infos of ended sub-envs)."""
+        out = {}
+        for key, value in info.items():
+            if key.startswith("_"):
+                out[key] = value & rows
+            elif isinstance(value, dict):
+                out[key] = {k: v.copy() for k, v in value.items()}
+            else:
+                out[key] = value.copy()
+        return out
+
+    # -- rendering -----------------------------------------------------------------------
+    def render(self):
+        """The first sub-env's frame (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        from .rendering import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(
+                _WorldView(self.world, 0), self.env.max_force, self.metadata["render_fps"]
+            )
+        mu_ratio, _ = self.task.contact_states(self.world.contact_normal[0], self.world.contact_tangent[0])
+        return self._renderer.draw(self._command[0], self._wrench[0], mu_ratio)
+
+    def close_extras(self, **kwargs):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
