@@ -52,6 +52,15 @@ def load_config(algo: str, objective: str, path: str | None = None) -> dict:
     return yaml.safe_load(file.read_text()) or {}
 
 
+def training_env(env_kwargs: dict, n_envs: int, seed: int):
+    """The training ``VecEnv``: ``n_envs`` sub-envs of the native vector env
+    (:class:`graspgym.envs.vector_env.GraspVectorEnv`) through :class:`agents.vec_env.SB3VecEnv`,
+    sub-env ``i`` seeded ``seed + i``."""
+    from .vec_env import make_vec_env
+
+    return make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
+
+
 def _score(metrics: dict) -> tuple:
     """Higher is better: success first, then closeness to the optimal forces."""
     return (round(metrics["success_rate"], 3), -metrics["mean_objective_ratio"])
@@ -70,7 +79,6 @@ def train(
     import torch as th
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -85,7 +93,7 @@ def train(
     name = f"{algo}_{objective}_seed{seed}"
     run_dir = Path(log_dir) / name
     run_dir.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(ENV_ID, n_envs=int(config.get("n_envs", 1)), seed=seed, env_kwargs=env_kwargs)
+    venv = training_env(env_kwargs, int(config.get("n_envs", 1)), seed)
     if config.get("normalize"):
         venv = VecNormalize(venv, norm_reward=False)
     cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
