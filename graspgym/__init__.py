@@ -5,9 +5,9 @@ Importing the package registers the environments (:data:`ENV_IDS`) with
 Gymnasium; the statics modules themselves never import it.
 """
 
-from . import presets
+from . import forces, presets
 from .envs import ENV_IDS, register_envs
-from .forces import BatchSolution, ForceSolution, ForceSolver, solve_forces, solve_forces_batch, solver_for
+from .forces import *  # noqa: F403 - the solver's API: forces.__all__
 from .grasp import Contact, Grasp, grasp_matrix
 from .objectives import OBJECTIVES, criterion_value
 
@@ -19,12 +19,7 @@ __all__ = [
     "grasp_matrix",
     "OBJECTIVES",
     "criterion_value",
-    "BatchSolution",
-    "ForceSolution",
-    "ForceSolver",
-    "solve_forces",
-    "solve_forces_batch",
-    "solver_for",
+    *forces.__all__,
     "presets",
     "ENV_IDS",
 ]
