@@ -9,6 +9,10 @@ margin)::
     f = argmin J(f_n)  s.t.  G f = -(w - w_pd),  |f_t| <= safety mu f_n,
     w_pd = -(K_p e + K_d v)
 
+Without the wrist sensor (``observe_wrench=False``, ThreeFingerBlind-v0)
+the expert estimates ``w`` with :class:`WrenchEstimator` from the measured
+contact forces and the velocity.
+
 Every controller here speaks stable-baselines3's
 ``predict(observation, state=None, episode_start=None, deterministic=True)``
 and accepts one observation or a batch, so the same evaluation code runs
@@ -19,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
+__all__ = ["OptimalForceExpert", "WrenchEstimator", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
 
 
 class _Policy:
@@ -42,6 +46,60 @@ class _Policy:
         )
 
 
+class WrenchEstimator:
+    """The disturbance wrench from what a blind controller observes.
+
+    Newton-Euler for the object over one control step ``dt`` (world frame,
+    ``M = diag(m, m, I)`` the nominal inertia, ``R(phi)`` the object's
+    rotation, ``G`` the grasp matrix in the object frame)::
+
+        M (v_k - v_{k-1}) / dt = w_ext + R(phi) G f_meas
+
+    where ``f_meas`` holds the measured normal and tangential contact forces,
+    so ``w_est = M (v_k - v_{k-1}) / dt - R(phi) G f_meas`` (``R`` rotates the
+    force rows; the moment row is frame-free). The estimate is the wrench of
+    the step just taken (one step old), and exact up to the contact forces'
+    change within the step (they are measured on its last physics substep).
+
+    Stateful (the last velocity) and batched over leading axes. A new
+    episode starts where ``episode_start`` says so or, when that is not
+    given, where the observation is the reset one (pose error, velocity and
+    contact forces all exactly zero); there the previous velocity is taken
+    as zero.
+    """
+
+    def __init__(self, env):
+        u = env.unwrapped
+        self.env = u
+        mass, inertia = u.object_inertia()
+        self.inertia = np.array([mass, mass, inertia])
+        G_n, G_t = u.design_grasp.normal_tangent_matrices()  # geometry only: friction does not enter
+        self.G_n, self.G_t = G_n, G_t
+        self.dt = u.world.control_dt
+        self._v = None
+
+    def reset(self) -> None:
+        self._v = None
+
+    def __call__(self, observation, episode_start=None) -> np.ndarray:
+        """``w_est`` (shape ``(..., 3)``) for observations ``(..., d)``."""
+        u = self.env
+        _, pose, v = u.decode_observation(observation)
+        fn, ft = u.decode_contacts(observation)
+        start = np.all(pose == 0, -1) & np.all(v == 0, -1) & np.all(fn == 0, -1) & np.all(ft == 0, -1)
+        if episode_start is not None:
+            start = np.asarray(episode_start, bool).reshape(start.shape)
+        prev = self._v if self._v is not None and self._v.shape == v.shape else np.zeros_like(v)
+        prev = np.where(start[..., None], 0.0, prev)
+        self._v = v.copy()
+        body = fn @ self.G_n.T + ft @ self.G_t.T  # contact wrench, object frame
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        contact = np.stack(
+            [c * body[..., 0] - s * body[..., 1], s * body[..., 0] + c * body[..., 1], body[..., 2]], -1
+        )
+        return self.inertia * (v - prev) / self.dt - contact
+
+
 class OptimalForceExpert(_Policy):
     """Solver forces for the sensed wrench plus PD correction (module docstring).
 
@@ -49,21 +107,37 @@ class OptimalForceExpert(_Policy):
     the object's mass and inertia. The expert reads only what the env
     documents for controllers (:class:`graspgym.envs.grasp_env.GraspEnv`):
     its design-friction solver, the observation's decoding and the action
-    mapping.
+    mapping. Without the wrist sensor it reads the wrench from its
+    :class:`WrenchEstimator` (:attr:`estimator`, None with the sensor).
     """
 
     def __init__(self, env, natural_frequency: float = 15.0, damping_ratio: float = 1.0):
         super().__init__(env)
+        self.estimator = None if self.env.observe_wrench else WrenchEstimator(self.env)
         mass, inertia = self.env.object_inertia()
         self.solver = self.env.design_solver()
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
         self.kp = np.array([mass * w2, mass * w2, inertia * w2])
         self.kd = np.array([mass * zw, mass * zw, inertia * zw])
 
-    def forces(self, obs: np.ndarray) -> np.ndarray:
-        """Commanded normal forces [N] for one observation."""
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self.estimator is None:
+            return super().predict(observation, state, episode_start, deterministic)
+        obs = np.asarray(observation, dtype=np.float64)
+        shape = self.observation_space.shape
+        if obs.shape != shape and not (obs.ndim == 2 and obs.shape[1:] == shape):
+            raise ValueError(f"observation must have shape {shape} or (N, ...), got {obs.shape}")
+        w = self.estimator(obs, episode_start)
+        if obs.ndim == 1:
+            return self.env.force_to_action(self.forces(obs, w)), state
+        return np.stack([self.env.force_to_action(self.forces(o, wi)) for o, wi in zip(obs, w)]), state
+
+    def forces(self, obs: np.ndarray, wrench=None) -> np.ndarray:
+        """Commanded normal forces [N] for one observation (``wrench``: the
+        disturbance to design for, default the sensed one)."""
         u = self.env
         w, e, v = u.decode_observation(obs)
+        w = w if wrench is None else wrench
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
         return u.residual_base(sol) if sol.found else np.full(u.n, u.max_force)

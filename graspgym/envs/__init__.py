@@ -1,9 +1,40 @@
-"""Gymnasium environments (the only package that imports gymnasium)."""
+"""Gymnasium environments (the only package that imports gymnasium).
+
+Every id is a configuration of the one :class:`graspgym.envs.grasp_env.GraspEnv`
+(its module docstring documents the MDP and, under "Variants", the three
+variants): :data:`ENV_KWARGS` holds each id's registered arguments, which
+``gym.make(id, **kwargs)`` overrides.
+"""
 
 from __future__ import annotations
 
-ENV_IDS: tuple[str, ...] = ("graspgym/ThreeFinger-v0", "graspgym/PolygonGrasp-v0")
-_DEFAULT_GRASP = {"graspgym/ThreeFinger-v0": "paper", "graspgym/PolygonGrasp-v0": "four_finger"}
+ENV_KWARGS: dict[str, dict] = {
+    "graspgym/ThreeFinger-v0": {"grasp": "paper"},
+    "graspgym/PolygonGrasp-v0": {"grasp": "four_finger"},
+    "graspgym/ThreeFingerBlind-v0": {"grasp": "paper", "observe_wrench": False},
+    "graspgym/ThreeFingerDelay-v0": {
+        "grasp": "paper",
+        "sensor_delay": 3,
+        "obs_noise": 0.05,
+        "disturbance": {
+            "process": "walk_impulse",
+            "magnitude": (0.5, 2.0),
+            "walk_angle": 0.15,
+            "walk_magnitude": 0.1,
+            "impulse_prob": 0.05,
+            "impulse_scale": 0.5,
+            "impulse_steps": 3,
+        },
+    },
+    "graspgym/ThreeFingerUncertain-v0": {
+        "grasp": "paper",
+        "design_mu": 0.4,
+        "mu_range": (0.25, 0.5),
+        "mass_range": (0.3, 0.8),
+        "magnitude_range": (1.0, 3.0),
+    },
+}
+ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)
 
 
 def register_envs() -> None:
@@ -18,5 +49,5 @@ def register_envs() -> None:
                 id=env_id,
                 entry_point="graspgym.envs.grasp_env:GraspEnv",
                 max_episode_steps=EPISODE_STEPS,
-                kwargs={"grasp": _DEFAULT_GRASP[env_id]},
+                kwargs=dict(ENV_KWARGS[env_id]),
             )

@@ -9,7 +9,9 @@ held object at every control step, drawn from the environment's generator.
   into ``[lo, hi]``;
 * ``impulse``: a constant wrench plus, with probability ``impulse_prob`` per
   step, a kick of up to ``impulse_scale * hi`` in a random direction lasting
-  ``impulse_steps`` steps.
+  ``impulse_steps`` steps;
+* ``walk_impulse``: a ``random_walk`` wrench plus ``impulse``'s kicks (a fast
+  disturbance when ``walk_angle`` and ``walk_magnitude`` are large).
 
 ``reset(rng, theta=..., magnitude=..., torque=...)`` fixes the first draw;
 ``replaced(process=..., switch_prob=..., ...)`` is the same process with
@@ -26,7 +28,9 @@ import numpy as np
 
 __all__ = ["PROCESSES", "Disturbance", "make_disturbance"]
 
-PROCESSES: tuple[str, ...] = ("constant", "piecewise", "random_walk", "impulse")
+PROCESSES: tuple[str, ...] = ("constant", "piecewise", "random_walk", "impulse", "walk_impulse")
+_WALKS = ("random_walk", "walk_impulse")
+_KICKS = ("impulse", "walk_impulse")
 GRID_STEP_DEG = 2.0  # [deg] direction step of Disturbance.grid
 
 
@@ -84,6 +88,13 @@ class Disturbance:
             "impulse_steps": self.impulse_steps,
         }
 
+    def scaled(self, factor: float) -> Disturbance:
+        """A fresh process whose wrenches are ``factor`` times as large: the
+        magnitude range and the moment bound scaled (kicks scale with ``hi``)."""
+        if not math.isfinite(factor) or factor <= 0:
+            raise ValueError(f"factor must be a positive finite number, got {factor!r}")
+        return self.replaced(magnitude=(self.lo * factor, self.hi * factor), torque=self.torque * factor)
+
     def replaced(self, **changes) -> Disturbance:
         """A fresh process with the arguments ``changes`` replaced (unknown
         names raise ``ValueError``)."""
@@ -109,7 +120,7 @@ class Disturbance:
     @property
     def max_magnitude(self) -> float:
         """Largest force the process can apply [N] (impulses included)."""
-        return self.hi * (1.0 + (self.impulse_scale if self.process == "impulse" else 0.0))
+        return self.hi * (1.0 + (self.impulse_scale if self.process in _KICKS else 0.0))
 
     def _draw(self, rng: np.random.Generator) -> None:
         self.theta = float(rng.uniform(0.0, 2 * math.pi))
@@ -142,7 +153,7 @@ class Disturbance:
         if self.process == "piecewise":
             if rng.random() < self.switch_prob:
                 self._draw(rng)
-        elif self.process == "random_walk":
+        if self.process in _WALKS:
             da, dm, dt = rng.standard_normal(3)
             self.theta = (self.theta + self.walk_angle * da) % (2 * math.pi)
             span = self.hi - self.lo
@@ -154,7 +165,7 @@ class Disturbance:
                 self.moment = float(
                     np.clip(self.moment + self.walk_magnitude * self.torque * dt, -self.torque, self.torque)
                 )
-        elif self.process == "impulse":
+        if self.process in _KICKS:
             if self._kick_left > 0:
                 self._kick_left -= 1
             elif rng.random() < self.impulse_prob:

@@ -1,5 +1,6 @@
-"""``graspgym/ThreeFinger-v0`` and ``graspgym/PolygonGrasp-v0``: hold an
-object between force-controlled fingers under random disturbances.
+"""``graspgym/ThreeFinger-v0``, ``graspgym/PolygonGrasp-v0`` and the three
+variants of ThreeFinger-v0 (section Variants): hold an object between
+force-controlled fingers under random disturbances.
 
 The world (:mod:`graspgym.envs.world`) is a planar grasp in SI units: by default
 (ThreeFinger-v0) the paper's square held at the middles of its left (A),
@@ -18,7 +19,8 @@ NaN, infinite or wrongly shaped ones raise ``ValueError``.
 ``force_to_action`` / ``action_to_force`` convert.
 
 Observation: ``Box(-10, 10, (9 + 3n,), float32)`` (18 for three fingers),
-clipped to the bounds:
+clipped to the bounds (``observe_wrench=False`` drops indices 0-2: ``6 + 3n``
+entries, every later index shifted down by 3):
 
 ====== ==================================================== =======================
 index  quantity                                             scale
@@ -63,11 +65,46 @@ Arguments: ``objective``, ``mu`` (world friction), ``design_mu`` (the friction
 the solver assumes, default ``mu``), ``safety`` (design friction factor: the
 solver uses ``design_mu * safety``), ``disturbance`` (process name, dict or
 Disturbance), ``max_force``, ``obs_noise``, ``sensor_delay`` (steps by which
-the wrench reading lags), ``reward_weights``, ``shaping`` (default off), ``gamma``,
+the wrench reading lags), ``observe_wrench`` (the wrist sensor is in the
+observation), ``mu_range``, ``mass_range``, ``magnitude_range`` (per-episode
+draws, below), ``reward_weights``, ``shaping`` (default off), ``gamma``,
 ``horizon`` (the time limit the drop penalty is sized for), ``action_mode``,
 ``residual_scale``, ``pos_tol``, ``ang_tol``, ``grasp`` (preset name or
 Grasp), ``scale`` (metres per grasp unit), ``mass``, ``gravity``,
 ``render_mode`` (``rgb_array`` or ``human``).
+
+Variants
+--------
+Each variant is ThreeFinger-v0 registered with other arguments
+(:data:`graspgym.envs.ENV_KWARGS`; ``gym.make`` overrides any of them). The
+reference optimum ``f*`` of the reward and of the objective ratio stays the
+solver's for the true wrench at the design friction; controllers see only
+the observation.
+
+* ``graspgym/ThreeFingerBlind-v0`` (``observe_wrench=False``): no wrist
+  force/torque sensor. The observation (15 entries) drops the disturbance;
+  what is left (pose error, velocity, measured contact forces, previous
+  command) determines it through Newton-Euler, ``M dv/dt = w + R(phi) G
+  f_meas``, which the expert's :class:`agents.expert.WrenchEstimator`
+  inverts, one step late. ``residual`` actions need the sensor.
+* ``graspgym/ThreeFingerDelay-v0`` (``sensor_delay=3``, ``obs_noise=0.05``,
+  ``disturbance`` ``walk_impulse``): the wrench reading is 3 steps (60 ms) old
+  and noisy (Gaussian, 0.05 of the wrench scale) while the wrench changes
+  fast: a random walk (``walk_angle=0.15`` rad and ``walk_magnitude=0.1`` of
+  the magnitude range per step, over 0.5-2 N) plus kicks (probability 0.05
+  per step, up to 0.5 times the largest magnitude, lasting 3 steps).
+* ``graspgym/ThreeFingerUncertain-v0``: per episode, at reset and from the
+  env's ``np_random`` (in this order; each only where it has a range), the
+  world friction ``mu ~ U[mu_range]`` (default [0.25, 0.5]), the object mass
+  ``m ~ U[mass_range]`` (default [0.3, 0.8] kg; the moment of inertia
+  follows) and the disturbance scale: the episode's largest force ``F ~
+  U[magnitude_range]`` (default [1, 3] N) and the process scaled by ``F /
+  hi`` (magnitudes in ``[lo F / hi, F]``). Controllers are told the nominal
+  values only: the solver designs at ``design_mu * safety`` (``design_mu =
+  0.4``), :meth:`GraspEnv.object_inertia` is the nominal mass's. The draws
+  are in :attr:`GraspEnv.episode_params` and in ``reset``'s
+  ``info["episode_params"]``; the measured friction ratios use the
+  episode's friction.
 """
 
 from __future__ import annotations
@@ -98,6 +135,23 @@ _TEMPLATES: dict = {}
 def _clip(x, lo: float, hi: float) -> np.ndarray:
     """``np.clip`` without its dispatch overhead (small arrays, every step)."""
     return np.minimum(np.maximum(x, lo), hi)
+
+
+def _check_range(name: str, value, positive: bool = False):
+    """``(lo, hi)`` floats with ``0 <= lo <= hi`` finite (``lo > 0`` if
+    ``positive``), or None for a fixed value."""
+    if value is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in value)
+    except (TypeError, ValueError):
+        lo = hi = math.nan
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi and (lo > 0 or not positive)):
+        bound = "0 < lo" if positive else "0 <= lo"
+        raise ValueError(
+            f"{name} must be a range [lo, hi] of finite numbers with {bound} <= hi, got {value!r}"
+        )
+    return lo, hi
 
 
 def _template_solver(grasp, objective: str, disturbance: Disturbance) -> ForceSolver:
@@ -133,6 +187,10 @@ class GraspEnv(gym.Env):
         max_force: float = 6.0,
         obs_noise: float = 0.0,
         sensor_delay: int = 0,
+        observe_wrench: bool = True,
+        mu_range=None,
+        mass_range=None,
+        magnitude_range=None,
         reward_weights: dict | None = None,
         shaping: bool = False,
         gamma: float = 0.99,
@@ -169,11 +227,21 @@ class GraspEnv(gym.Env):
         if int(sensor_delay) != sensor_delay or sensor_delay < 0:
             raise ValueError(f"sensor_delay must be a whole number of steps >= 0, got {sensor_delay!r}")
         self.sensor_delay = int(sensor_delay)
+        self.observe_wrench = bool(observe_wrench)
+        if not self.observe_wrench and action_mode == "residual":
+            raise ValueError(
+                "action_mode='residual' needs observe_wrench=True"
+                " (its base is the optimum for the sensed wrench)"
+            )
+        self.mu_range = _check_range("mu_range", mu_range)
+        self.mass_range = _check_range("mass_range", mass_range, positive=True)
+        self.magnitude_range = _check_range("magnitude_range", magnitude_range, positive=True)
         self.mu, self.safety, self.max_force = float(mu), float(safety), float(max_force)
         self.obs_noise = float(obs_noise)
         self.action_mode, self.residual_scale = action_mode, float(residual_scale)
         self.render_mode = render_mode
         self.world = GraspWorld(grasp, scale=scale, mass=mass, mu=mu, gravity=gravity)
+        self._nominal_inertia = (self.world.mass, float(self.world.body.moment))
         self.task = GraspTask(
             objective,
             pos_tol=float(pos_tol),
@@ -193,15 +261,22 @@ class GraspEnv(gym.Env):
         """the simulated grasp at the design friction ``design_mu * safety``"""
         self.disturbance: Disturbance = make_disturbance(disturbance)
         f_max = self.disturbance.max_magnitude
+        if self.magnitude_range is not None:  # the largest episode's scale
+            f_max *= self.magnitude_range[1] / self.disturbance.hi
         self._wrench_scale = np.array([f_max, f_max, f_max * self.world.reach])
         self._template = _template_solver(self.design_grasp, objective, self.disturbance)
         self._solver = self._template.copy()
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
-        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (9 + 3 * n,), np.float32)
+        self._k0 = 3 if self.observe_wrench else 0  # where the pose error starts in the observation
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self._k0 + 6 + 3 * n,), np.float32)
         self._unscale = np.concatenate(
             [self._wrench_scale, [pos_tol, pos_tol, ang_tol], [VEL_SCALE, VEL_SCALE, SPIN_SCALE]]
         )
-        self._obs_scale = np.concatenate([1 / self._unscale, np.full(2 * n, 1 / self.max_force)])
+        self._obs_scale = np.concatenate([1 / self._unscale, np.full(2 * n, 1 / self.max_force)])[
+            3 - self._k0 :
+        ]
+        self.episode_params = {"mu": self.world.mu, "mass": self.world.mass, "scale": 1.0}
+        """this episode's world friction, object mass and disturbance scale (drawn at reset where ranged)"""
         self._renderer = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
@@ -211,8 +286,10 @@ class GraspEnv(gym.Env):
 
     # -- what controllers read -----------------------------------------------------------
     def object_inertia(self) -> tuple[float, float]:
-        """Mass [kg] and moment of inertia about the centre of mass [kg m^2] of the held object."""
-        return self.world.mass, float(self.world.body.moment)
+        """Nominal mass [kg] and moment of inertia about the centre of mass
+        [kg m^2] of the held object (the ``mass`` argument: with
+        ``mass_range`` the episode's mass differs and is not told)."""
+        return self._nominal_inertia
 
     def design_solver(self) -> ForceSolver:
         """A solver of the env's criterion at the design friction: a copy of
@@ -245,9 +322,20 @@ class GraspEnv(gym.Env):
 
     def decode_observation(self, observation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(wrench, pose_error, velocity)`` in SI units from an observation
-        (the inverse of its scaling; clipped entries stay clipped)."""
-        physical = np.asarray(observation, dtype=np.float64)[..., :9] * self._unscale
-        return physical[..., :3], physical[..., 3:6], physical[..., 6:9]
+        (the inverse of its scaling; clipped entries stay clipped). Without
+        the wrist sensor (``observe_wrench=False``) the wrench is NaN."""
+        obs = np.asarray(observation, dtype=np.float64)
+        k = self._k0
+        physical = obs[..., : k + 6] * self._unscale[3 - k :]
+        wrench = physical[..., :3] if k else np.full(obs.shape[:-1] + (3,), np.nan)
+        return wrench, physical[..., k : k + 3], physical[..., k + 3 : k + 6]
+
+    def decode_contacts(self, observation) -> tuple[np.ndarray, np.ndarray]:
+        """Measured ``(normal, tangential)`` contact forces [N] per finger
+        from an observation (contact frames: ``f_n`` along the inward normal)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        k, n = self._k0 + 6, self.n
+        return obs[..., k : k + n] * self.max_force, obs[..., k + n : k + 2 * n] * self.max_force
 
     # -- the MDP -----------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -256,10 +344,12 @@ class GraspEnv(gym.Env):
         spec = dict(options.pop("disturbance", None) or {})
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; the only option is 'disturbance'")
-        self.world.reset()
+        self._reset_world()
         self._solver = self._template.copy()
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
         self._episode_disturbance = self.disturbance.replaced(**spec)
+        if self.episode_params["scale"] != 1.0:
+            self._episode_disturbance = self._episode_disturbance.scaled(self.episode_params["scale"])
         self._wrench = self._episode_disturbance.reset(self.np_random, **first)
         self._sense(first=True)
         self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(self.n)
@@ -267,6 +357,7 @@ class GraspEnv(gym.Env):
         self._potential = self._phi()
         obs = self._observation()
         info = self._info(self._command, self.task.quality(self._command, self._optimal.objective))
+        info["episode_params"] = dict(self.episode_params)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -289,7 +380,24 @@ class GraspEnv(gym.Env):
             self.render()
         return self._observation(), float(reward), dropped, False, info
 
-    # -- parts of step -----------------------------------------------------------------
+    # -- parts of reset and step --------------------------------------------------------
+    def _reset_world(self) -> None:
+        """Draw this episode's ranged parameters from ``np_random``, in the
+        order friction, mass, disturbance scale (each only where it has a
+        range), and reset the world with them."""
+        p = {"mu": self.mu, "mass": self._nominal_inertia[0], "scale": 1.0}
+        if self.mu_range is not None:
+            p["mu"] = float(self.np_random.uniform(*self.mu_range))
+        if self.mass_range is not None:
+            p["mass"] = float(self.np_random.uniform(*self.mass_range))
+        if self.magnitude_range is not None:
+            p["scale"] = float(self.np_random.uniform(*self.magnitude_range)) / self.disturbance.hi
+        self.episode_params = p
+        if self.mu_range is None and self.mass_range is None:
+            self.world.reset()
+        else:
+            self.world.reset(mu=p["mu"], mass=p["mass"])
+
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=float)
         if a.shape != (self.n,):
@@ -321,8 +429,9 @@ class GraspEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         w = self.world
-        raw = np.concatenate([self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent])
-        k = 9 + 2 * self.n
+        parts = [w.pose_error, w.velocity, w.contact_normal, w.contact_tangent]
+        raw = np.concatenate([self._measured, *parts] if self._k0 else parts)
+        k = self._k0 + 6 + 2 * self.n
         obs = np.empty(k + self.n, dtype=np.float32)
         obs[:k] = _clip(raw * self._obs_scale, -OBS_BOUND, OBS_BOUND)
         obs[k:] = self._prev_action
@@ -330,7 +439,9 @@ class GraspEnv(gym.Env):
 
     def _info(self, forces, quality, terms: dict | None = None) -> dict:
         value, ratio = quality
-        mu_ratio, states = self.task.contact_states(self.world.contact_normal, self.world.contact_tangent)
+        mu_ratio, states = self.task.contact_states(
+            self.world.contact_normal, self.world.contact_tangent, self.world.mu
+        )
         return {
             "optimal_normal_forces": self._optimal.normal,
             "normal_forces": np.asarray(forces, float),
@@ -354,7 +465,9 @@ class GraspEnv(gym.Env):
 
         if self._renderer is None:
             self._renderer = Renderer(self.world, self.max_force, self.metadata["render_fps"])
-        mu_ratio, _ = self.task.contact_states(self.world.contact_normal, self.world.contact_tangent)
+        mu_ratio, _ = self.task.contact_states(
+            self.world.contact_normal, self.world.contact_tangent, self.world.mu
+        )
         frame = self._renderer.draw(self._command, self._wrench, mu_ratio)
         if self.render_mode == "human":
             self._renderer.show(frame)

@@ -133,8 +133,11 @@ class GraspTask:
             terms["shaping"] = w["shaping"] * (np.where(held, self.gamma * np.asarray(phi), 0.0) - phi_prev)
         return sum(terms.values()), terms
 
-    def contact_states(self, normal, tangent) -> tuple[np.ndarray, np.ndarray]:
+    def contact_states(self, normal, tangent, mu=None) -> tuple[np.ndarray, np.ndarray]:
         """Measured friction ratios ``|f_t| / (mu f_n)`` (NaN where separated)
-        and limit states of the measured contact forces."""
-        ratio = friction_ratio(normal, tangent, self.mu, separation_tol=SEPARATION_FORCE)
+        and limit states of the measured contact forces; ``mu`` (default
+        :attr:`mu`) is the world friction, per episode where it is drawn
+        (broadcast against ``normal``)."""
+        mu = self.mu if mu is None else mu
+        ratio = friction_ratio(normal, tangent, mu, separation_tol=SEPARATION_FORCE)
         return ratio, limit_states(normal, ratio, separation_tol=SEPARATION_FORCE, slip_tol=SLIP_TOL)

@@ -45,6 +45,13 @@ MAX_SPEED = 5.0  # [m/s] beyond this the physics is deemed to have blown up
 MAX_SPIN = 200.0  # [rad/s]
 
 
+def _check_mu(mu) -> float:
+    value = float(mu)
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"mu must be a finite number >= 0, got {mu!r}")
+    return value
+
+
 def _check_positive(name, value):
     value = float(value)
     if not math.isfinite(value) or value <= 0:
@@ -73,9 +80,7 @@ class GraspWorld:
     ):
         self.scale = _check_positive("scale", scale)
         self.mass = _check_positive("mass", mass)
-        self.mu = float(mu)
-        if not math.isfinite(self.mu) or self.mu < 0:
-            raise ValueError(f"mu must be a finite number >= 0, got {mu!r}")
+        self.mu = _check_mu(mu)
         self.gravity = float(gravity)
         self.dt = _check_positive("dt", dt)
         if int(substeps) < 1:
@@ -108,6 +113,10 @@ class GraspWorld:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
 
+    def _moment(self, mass: float) -> float:
+        """Moment of inertia of the uniform plate about its centre of mass [kg m^2]."""
+        return pymunk.moment_for_poly(mass, [tuple(v) for v in self.outline.tolist()])
+
     def _build(self) -> None:
         """Create the bodies and shapes once; :meth:`reset` (re)adds them."""
         space = pymunk.Space()
@@ -116,7 +125,7 @@ class GraspWorld:
         space.collision_slop = 1e-5
         space.collision_persistence = 3
         vertices = [tuple(v) for v in self.outline.tolist()]
-        body = pymunk.Body(self.mass, pymunk.moment_for_poly(self.mass, vertices))
+        body = pymunk.Body(self.mass, self._moment(self.mass))
         box = pymunk.Poly(body, vertices)
         box.friction = self.mu
         box.elasticity = 0.0
@@ -139,16 +148,27 @@ class GraspWorld:
         self._normals = [tuple(n) for n in self.normals.tolist()]
         self._centres = [tuple(c - n * FINGER_RADIUS) for c, n in zip(self.contact_points, self.normals)]
 
-    def reset(self) -> None:
-        """Put the object and fingers back at rest in their initial pose.
+    def reset(self, mu: float | None = None, mass: float | None = None) -> None:
+        """Put the object and fingers back at rest in their initial pose,
+        optionally with a new world friction ``mu`` and object ``mass``
+        (its moment of inertia follows: a uniform plate).
 
         Shapes and constraints are removed and re-added in a fixed order (new
         constraints, so no warm-start impulse survives; no arbiter survives
-        its shapes), and one empty step in between clears the bodies' bias
-        velocities, so a reset world steps bitwise like a new one."""
+        its shapes, and a new arbiter takes its friction from the shapes),
+        and one empty step in between clears the bodies' bias velocities, so
+        a reset world steps bitwise like a new one built with the same
+        ``mu`` and ``mass``."""
         space = self.space
         if self._constraints:
             space.remove(*self._shapes, *self._constraints)
+        if mu is not None:
+            self.mu = _check_mu(mu)
+            self._box.friction = self.mu
+            self.grasp = self.grasp.with_mu(self.mu)
+        if mass is not None:
+            self.mass = _check_positive("mass", mass)
+            self.body.mass, self.body.moment = self.mass, self._moment(self.mass)
         for b in (self.body, *self.fingers):
             b.velocity, b.angular_velocity, b.force, b.torque = (0.0, 0.0), 0.0, (0.0, 0.0), 0.0
         space.step(self.dt)  # nothing to collide or constrain: clears pymunk's bias velocities
