@@ -24,21 +24,23 @@ def _same_info(vinfo, i, info):
     assert vinfo["pattern"][i] == info["pattern"]
 
 
-def _rollout_against_singles(N, steps, seed=0, **kwargs):
+def _rollout_against_singles(N, steps, seed=0, env_id=ENV_ID, **kwargs):
     """Step the vector env and N single envs (seeds seed + i) with the same
     random actions, resetting each single env the step after its episode ends
     (NEXT_STEP); every output must agree bitwise. Returns the episodes seen."""
-    venv = gym.make_vec(ENV_ID, num_envs=N, **kwargs)
-    singles = [gym.make(ENV_ID, **kwargs) for _ in range(N)]
+    venv = gym.make_vec(env_id, num_envs=N, **kwargs)
+    singles = [gym.make(env_id, **kwargs) for _ in range(N)]
     obs, vinfo = venv.reset(seed=seed)
     for i, env in enumerate(singles):
         o, info = env.reset(seed=seed + i)
         np.testing.assert_array_equal(obs[i], o)
         _same_info(vinfo, i, info)
+        assert {k: v[i] for k, v in vinfo["episode_params"].items()} == info["episode_params"]
     rng = np.random.default_rng(seed)
     ended, episodes = np.zeros(N, bool), 0
+    shape = venv.action_space.shape
     for _ in range(steps):
-        a = rng.uniform(-1, 1, (N, 3)).astype(np.float32)
+        a = rng.uniform(-1, 1, shape).astype(np.float32)
         obs, reward, term, trunc, vinfo = venv.step(a)
         for i, env in enumerate(singles):
             if ended[i]:  # the vector env restarted it on this step
@@ -46,6 +48,7 @@ def _rollout_against_singles(N, steps, seed=0, **kwargs):
                 r, te, tr = 0.0, False, False
                 episodes += 1
                 assert not vinfo["_is_success"][i]
+                assert {k: v[i] for k, v in vinfo["episode_params"].items()} == info["episode_params"]
             else:
                 o, r, te, tr, info = env.step(a[i])
                 assert vinfo["is_success"][i] == info["is_success"]
@@ -65,7 +68,11 @@ def _rollout_against_singles(N, steps, seed=0, **kwargs):
         {},
         {"objective": "entropy", "shaping": True},
         {"objective": "minimax", "obs_noise": 0.02, "sensor_delay": 2, "action_mode": "residual"},
-        {"grasp": "paper", "disturbance": "impulse", "gravity": 9.81, "mu": 0.6},
+        {"disturbance": "impulse", "gravity": 9.81, "mu": 0.6},
+        {"env_id": "graspgym/PolygonGrasp-v0", "objective": "entropy"},
+        {"env_id": "graspgym/ThreeFingerBlind-v0"},
+        {"env_id": "graspgym/ThreeFingerDelay-v0", "objective": "minimax"},
+        {"env_id": "graspgym/ThreeFingerUncertain-v0", "objective": "entropy"},
     ],
 )
 def test_sub_envs_reproduce_single_envs_bitwise_across_episodes(kwargs):
@@ -87,14 +94,17 @@ def test_time_limit_truncates_like_the_single_env():
 
 
 def test_make_vec_gives_the_native_env_by_default_and_gymnasiums_on_request():
-    for env_id in ("graspgym/ThreeFinger-v0", "graspgym/PolygonGrasp-v0"):
+    from graspgym.envs import ENV_IDS
+
+    for env_id in ENV_IDS:
         venv = gym.make_vec(env_id, num_envs=3)
+        single = gym.make(env_id)
         assert isinstance(venv, GraspVectorEnv)
         assert isinstance(venv.metadata["autoreset_mode"], AutoresetMode)
-        n = venv.single_action_space.shape[0]
-        assert venv.action_space.shape == (3, n)
-        assert venv.observation_space.shape == (3,) + venv.single_observation_space.shape
-        assert venv.reset(seed=0)[0].shape == (3, 9 + 3 * n)
+        assert venv.single_action_space == single.action_space
+        assert venv.single_observation_space == single.observation_space
+        assert venv.action_space.shape == (3,) + single.action_space.shape
+        assert venv.reset(seed=0)[0].shape == (3,) + single.observation_space.shape
     sync = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync")
     assert isinstance(sync, gym.vector.SyncVectorEnv)
 

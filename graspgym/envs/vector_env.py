@@ -116,6 +116,7 @@ class GraspVectorEnv(VectorEnv):
         self._potential = np.zeros(N)
         self._steps = np.zeros(N, dtype=np.int64)
         self._ended = np.zeros(N, dtype=bool)
+        self._params = np.tile([env.mu, env.object_inertia()[0], 1.0], (N, 1))  # mu, mass, scale
         self._renderer = None
 
     # -- seeding and the solver ------------------------------------------------------
@@ -225,22 +226,43 @@ class GraspVectorEnv(VectorEnv):
             )
         envs = np.flatnonzero(mask)
         self._reset(envs, seeds, spec)
-        obs = self._observation()
+        return self._observation(), self._reset_info(envs)
+
+    def _reset_info(self, envs: np.ndarray) -> dict:
+        """The single env's reset info for ``envs``, with ``episode_params``."""
         info = self._info(envs, self._command, self.task.quality(self._command, self._objective), None)
-        return obs, info
+        p = self._params
+        info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "scale": p[:, 2].copy()}
+        info["_episode_params"] = info["_pose_error"].copy()
+        return info
 
     def _reset(self, envs: np.ndarray, seeds, spec: dict) -> None:
         first = {k: spec[k] for k in ("theta", "magnitude", "torque") if k in spec}
         rest = {k: v for k, v in spec.items() if k not in first}
-        self.world.reset(envs)
-        template = self._template
-        for i in envs.tolist():
+        env, template = self.env, self._template
+        mu_range, mass_range, magnitude_range = env.mu_range, env.mass_range, env.magnitude_range
+        params = self._params
+        for i in envs.tolist():  # the episode's draws, in the single env's order (its _reset_world)
             if seeds[i] is not None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             rng = self._rng(i)
+            if mu_range is not None:
+                params[i, 0] = float(rng.uniform(*mu_range))
+            if mass_range is not None:
+                params[i, 1] = float(rng.uniform(*mass_range))
+            if magnitude_range is not None:
+                params[i, 2] = float(rng.uniform(*magnitude_range)) / env.disturbance.hi
+        if mu_range is None and mass_range is None:
+            self.world.reset(envs)
+        else:
+            self.world.reset(envs, mu=params[envs, 0], mass=params[envs, 1])
+        for i in envs.tolist():
             self._solvers[i] = template.copy()
-            process = self._processes[i] = self.env.disturbance.replaced(**rest)
-            self._wrench[i] = process.reset(rng, **first)
+            process = env.disturbance.replaced(**rest)
+            if params[i, 2] != 1.0:
+                process = process.scaled(params[i, 2])
+            self._processes[i] = process
+            self._wrench[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
         self._command[envs] = command
@@ -292,10 +314,7 @@ class GraspVectorEnv(VectorEnv):
             again = np.flatnonzero(restart)
             self._reset(again, [None] * N, {})
             obs = self._observation()
-            self._merge(
-                info,
-                self._info(again, self._command, self.task.quality(self._command, self._objective), None),
-            )
+            self._merge(info, self._reset_info(again))
         self._ended = ended
         if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             done = np.flatnonzero(ended)
@@ -303,19 +322,16 @@ class GraspVectorEnv(VectorEnv):
             info["final_info"], info["_final_info"] = self._subset(info, ended), ended.copy()
             self._reset(done, [None] * N, {})
             obs = self._observation()
-            self._merge(
-                info, self._info(done, self._command, self.task.quality(self._command, self._objective), None)
-            )
+            self._merge(info, self._reset_info(done))
             self._ended = np.zeros(N, dtype=bool)
         return obs, reward, terminated, truncated, info
 
     # -- observation and info ------------------------------------------------------------
     def _observation(self) -> np.ndarray:
         w, env = self.world, self.env
-        raw = np.concatenate(
-            [self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent], axis=1
-        )
-        k = 9 + 2 * self.n
+        parts = [w.pose_error, w.velocity, w.contact_normal, w.contact_tangent]
+        raw = np.concatenate([self._measured, *parts] if env._k0 else parts, axis=1)
+        k = env._k0 + 6 + 2 * self.n
         obs = np.empty((self.num_envs, k + self.n), dtype=np.float32)
         obs[:, :k] = _clip(raw * env._obs_scale, -OBS_BOUND, OBS_BOUND)
         obs[:, k:] = self._prev_action
@@ -325,7 +341,7 @@ class GraspVectorEnv(VectorEnv):
         """The single env's info for every sub-env, as arrays; ``_key`` marks ``envs``."""
         N, w = self.num_envs, self.world
         value, ratio = quality
-        mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent)
+        mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent, w.mus[:, None])
         patterns = np.array(["/".join(row) for row in states.tolist()], dtype=object)
         info = {
             "optimal_normal_forces": self._optimal.copy(),
@@ -394,7 +410,8 @@ class GraspVectorEnv(VectorEnv):
             self._renderer = Renderer(
                 _WorldView(self.world, 0), self.env.max_force, self.metadata["render_fps"]
             )
-        mu_ratio, _ = self.task.contact_states(self.world.contact_normal[0], self.world.contact_tangent[0])
+        w = self.world
+        mu_ratio, _ = self.task.contact_states(w.contact_normal[0], w.contact_tangent[0], w.mus[0])
         return self._renderer.draw(self._command[0], self._wrench[0], mu_ratio)
 
     def close_extras(self, **kwargs):

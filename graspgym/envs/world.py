@@ -72,6 +72,13 @@ _BODY_GET = _ffi.addressof(_cp, "pmSpaceBodyGetIteratorFuncBatched")
 _ARBITER_GET = _ffi.addressof(_cp, "pmSpaceArbiterIteratorFuncBatched")
 
 
+def _check_mu(mu) -> float:
+    value = float(mu)
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"mu must be a finite number >= 0, got {mu!r}")
+    return value
+
+
 def _check_positive(name, value):
     value = float(value)
     if not math.isfinite(value) or value <= 0:
@@ -163,9 +170,7 @@ class BatchWorld:
         self.num_worlds = int(num_worlds)
         self.scale = _check_positive("scale", scale)
         self.mass = _check_positive("mass", mass)
-        self.mu = float(mu)
-        if not math.isfinite(self.mu) or self.mu < 0:
-            raise ValueError(f"mu must be a finite number >= 0, got {mu!r}")
+        self.mu = _check_mu(mu)
         self.gravity = float(gravity)
         self.dt = _check_positive("dt", dt)
         if int(substeps) < 1:
@@ -219,6 +224,10 @@ class BatchWorld:
         self.contact_tangent = np.zeros((N, self.n))
         self.blew_up = np.zeros(N, dtype=bool)
         self.time = np.zeros(N)
+        self.mus = np.full(N, self.mu)
+        """world friction of each world (``reset(mu=...)`` changes it)"""
+        self.masses = np.full(N, self.mass)
+        """object mass of each world [kg] (``reset(mass=...)`` changes it)"""
         self.reset()
 
     def __reduce__(self):
@@ -230,6 +239,10 @@ class BatchWorld:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
 
+    def _moment(self, mass: float) -> float:
+        """Moment of inertia of the uniform plate about its centre of mass [kg m^2]."""
+        return pymunk.moment_for_poly(mass, [tuple(v) for v in self.outline.tolist()])
+
     def _build(self) -> dict:
         """One world's space, bodies, shapes and constraints; :meth:`reset` (re)adds
         the shapes and constraints."""
@@ -239,7 +252,7 @@ class BatchWorld:
         space.collision_slop = 1e-5
         space.collision_persistence = PERSISTENCE
         vertices = [tuple(v) for v in self.outline.tolist()]
-        body = pymunk.Body(self.mass, pymunk.moment_for_poly(self.mass, vertices))
+        body = pymunk.Body(self.mass, self._moment(self.mass))
         box = pymunk.Poly(body, vertices)
         box.friction = self.mu
         box.elasticity = 0.0
@@ -279,9 +292,12 @@ class BatchWorld:
             "keep": (box, discs, constraints),
         }
 
-    def reset(self, mask=None) -> None:
+    def reset(self, mask=None, mu=None, mass=None) -> None:
         """Put the worlds where ``mask`` (all by default; a boolean array or
-        indices) back at rest in their initial pose, in exactly a new world's state.
+        indices) back at rest in their initial pose, in exactly a new world's
+        state, optionally with a new world friction ``mu`` and object
+        ``mass`` (a number, or one per reset world; the moment of inertia
+        follows: a uniform plate).
 
         A world's shapes and constraints leave its space (no arbiter, so no
         warm-start impulse, survives), each body's bias velocity is cleared
@@ -294,7 +310,11 @@ class BatchWorld:
         dt = self.dt
         cp = _cp
         zero = (0.0, 0.0)
-        for k in idx.tolist():
+        mus = None if mu is None else np.broadcast_to(np.asarray(mu, float), idx.shape).tolist()
+        masses = None if mass is None else np.broadcast_to(np.asarray(mass, float), idx.shape).tolist()
+        if mus is not None or masses is not None:
+            self.mus, self.masses = self.mus.copy(), self.masses.copy()
+        for j, k in enumerate(idx.tolist()):
             w = self._worlds[k]
             s = self._space_h[k]
             shapes, constraints = w["shapes"], w["constraints"]
@@ -303,6 +323,13 @@ class BatchWorld:
                     cp.cpSpaceRemoveShape(s, h)
                 for h in constraints:
                     cp.cpSpaceRemoveConstraint(s, h)
+            if mus is not None:  # arbiters take their friction from the shapes
+                self.mus[k] = _check_mu(mus[j])
+                cp.cpShapeSetFriction(shapes[0], self.mus[k])
+            if masses is not None:
+                self.masses[k] = _check_positive("mass", masses[j])
+                cp.cpBodySetMass(w["body"]._body, self.masses[k])
+                cp.cpBodySetMoment(w["body"]._body, self._moment(self.masses[k]))
             bodies = [w["body"]._body] + [f._body for f in w["fingers"]]
             places = [zero, *self._centres]
             for h, p in zip(bodies, places):
@@ -398,10 +425,11 @@ class GraspWorld:
         self._args = (grasp, kwargs)
         self._batch = BatchWorld(1, grasp, **kwargs)
         b = self._batch
-        for name in ("scale", "mass", "mu", "gravity", "dt", "substeps", "iterations", "outline"):
+        for name in ("scale", "gravity", "dt", "substeps", "iterations", "outline"):
             setattr(self, name, getattr(b, name))
         for name in ("contact_points", "normals", "tangents", "n", "grasp", "reach"):
             setattr(self, name, getattr(b, name))
+        self.mu, self.mass = b.mu, b.mass
         self.space, self.body, self.fingers = b.spaces[0], b.bodies[0], b.fingers[0]
 
     def __reduce__(self):
@@ -413,9 +441,18 @@ class GraspWorld:
         """Duration of one control step [s]."""
         return self._batch.control_dt
 
-    def reset(self) -> None:
-        """Put the object and fingers back at rest in their initial pose (a new world's state)."""
-        self._batch.reset()
+    def reset(self, mu: float | None = None, mass: float | None = None) -> None:
+        """Put the object and fingers back at rest in their initial pose,
+        optionally with a new world friction ``mu`` and object ``mass`` (its
+        moment of inertia follows: a uniform plate): a new world's state,
+        bitwise, for the same ``mu`` and ``mass``."""
+        b = self._batch
+        b.reset(mu=mu, mass=mass)
+        if mu is not None:
+            self.mu = float(b.mus[0])
+            self.grasp = self.grasp.with_mu(self.mu)
+        if mass is not None:
+            self.mass = float(b.masses[0])
 
     def step(self, normal_forces: np.ndarray, wrench: np.ndarray) -> None:
         """Advance one control step with the fingers pushing ``normal_forces``
