@@ -1,12 +1,27 @@
-"""Environment throughput: ThreeFinger-v0 against LunarLanderContinuous-v3.
+"""Environment throughput against LunarLanderContinuous-v3, measured in the same run.
 
-    python experiments/bench_env.py [--steps 5000]
+    python experiments/bench_env.py [--steps 6000] [--repeats 3] [--json out.json]
 
-Single-process steps per second with default settings (shaping on, random
-actions, resets included) for both environments in the same run, their
-ratio, and vectorized throughput (gym.make_vec, sync and async) for 2 and 4
-envs. LunarLander needs ``pip install "gymnasium[box2d]"``; without it the
-reference is skipped.
+Every figure is environment steps per second with random actions, resets
+included, the best of ``--repeats`` runs (the machine is shared; the best run
+is the least disturbed), and its ratio to ``LunarLanderContinuous-v3``'s
+single env measured the same way in the same run:
+
+* the single env ``gym.make("graspgym/ThreeFinger-v0")``;
+* the native vector env ``gym.make_vec(..., num_envs=N)`` for N = 1, 8, 64,
+  256, and gymnasium's ``SyncVectorEnv`` (``vectorization_mode="sync"``) for
+  N = 8, 64;
+* the pymunk floor: the Chipmunk calls alone of one control step of a world
+  (4 substeps: set the force and torque, step the space; the spring
+  commands), on a batch of 64 worlds driven by random forces with resets,
+  as steps per second, and each figure's share of it;
+* SB3 rollout collection: ``PPO("MlpPolicy")`` collecting 16 envs' rollouts
+  (``collect_rollouts``, the policy acting) through
+  :class:`agents.vec_env.SB3VecEnv` over the native vector env and through
+  ``make_vec_env``'s ``DummyVecEnv`` (each env in ``Monitor``).
+
+LunarLander needs Box2D (``pip install "gymnasium[box2d]"``); without it the
+ratios are skipped.
 """
 
 from __future__ import annotations
@@ -17,78 +32,163 @@ import time
 from dataclasses import asdict, dataclass
 
 import gymnasium as gym
+import numpy as np
 
 import graspgym  # noqa: F401
+
+ENV_ID = "graspgym/ThreeFinger-v0"
+REFERENCE = "LunarLanderContinuous-v3"
 
 
 @dataclass
 class Config:
-    steps: int = 5000
+    steps: int = 6000
     """environment steps per measurement"""
+    repeats: int = 3
+    """runs per measurement (the best is reported)"""
     seed: int = 0
     """seed of the envs and of the action sampler"""
 
 
-def single(env_id: str, cfg: Config, **kwargs) -> tuple[float, float]:
-    env = gym.make(env_id, **kwargs)
+def single(env_id: str, cfg: Config) -> float:
+    env = gym.make(env_id)
     env.reset(seed=cfg.seed)
     env.action_space.seed(cfg.seed)
-    episodes = 0
+    actions = [env.action_space.sample() for _ in range(cfg.steps)]
     t0 = time.perf_counter()
-    for _ in range(cfg.steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset()
-            episodes += 1
     sps = cfg.steps / (time.perf_counter() - t0)
     env.close()
-    return sps, cfg.steps / max(episodes, 1)
+    return sps
 
 
-def vector(env_id: str, n: int, mode: str, cfg: Config) -> float:
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode=mode)
+def vector(n: int, cfg: Config, mode: str | None = None) -> float:
+    kwargs = {} if mode is None else {"vectorization_mode": mode}
+    venv = gym.make_vec(ENV_ID, num_envs=n, **kwargs)
     venv.reset(seed=cfg.seed)
     venv.action_space.seed(cfg.seed)
-    steps = max(cfg.steps // n, 100)
+    steps = max(cfg.steps // n, 20)
+    actions = [venv.action_space.sample() for _ in range(steps)]
+    for a in actions[:3]:  # first calls compile and allocate
+        venv.step(a)
     t0 = time.perf_counter()
-    for _ in range(steps):
-        venv.step(venv.action_space.sample())
+    for a in actions:
+        venv.step(a)  # autoreset: ended sub-envs restart on their next step
     sps = steps * n / (time.perf_counter() - t0)
     venv.close()
     return sps
 
 
+def pymunk_floor(cfg: Config, n: int = 64) -> float:
+    """Steps per second of the Chipmunk calls alone (module docstring)."""
+    from pymunk._chipmunk import lib as cp
+
+    from graspgym.envs.world import SPRING_ANCHOR, SPRING_STIFFNESS, BatchWorld
+
+    world = BatchWorld(n)
+    rng = np.random.default_rng(cfg.seed)
+    steps = max(cfg.steps // n, 20)
+    spent = 0.0
+    set_rest, set_force, set_torque, step = (
+        cp.cpDampedSpringSetRestLength,
+        cp.cpBodySetForce,
+        cp.cpBodySetTorque,
+        cp.cpSpaceStep,
+    )
+    dt, substeps = world.dt, range(world.substeps)
+    for _ in range(steps):
+        F = rng.uniform(0.0, 6.0, (n, world.n))
+        W = np.column_stack([rng.uniform(-2.0, 2.0, (n, 2)), np.zeros(n)])
+        rest = (SPRING_ANCHOR + F / SPRING_STIFFNESS).tolist()
+        wl = W.tolist()
+        t0 = time.perf_counter()
+        for k in range(n):
+            b, s = world._body_h[k], world._space_h[k]
+            for h, r in zip(world._spring_h[k], rest[k]):
+                set_rest(h, r)
+            force, mz = (wl[k][0], wl[k][1]), wl[k][2]
+            for _ in substeps:
+                set_force(b, force)
+                set_torque(b, mz)
+                step(s, dt)
+        spent += time.perf_counter() - t0
+        pose = np.array([[b.position.x, b.position.y, b.angle] for b in world.bodies])
+        dropped = (np.hypot(pose[:, 0], pose[:, 1]) > 0.01) | (np.abs(pose[:, 2]) > 0.15)
+        if dropped.any():
+            world.reset(dropped)
+    return steps * n / spent
+
+
+def sb3_rollouts(kind: str, cfg: Config, n: int = 16, n_steps: int = 128) -> float:
+    """Steps per second of PPO's ``collect_rollouts`` over 16 envs."""
+    import torch as th
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from agents.vec_env import make_vec_env as native_vec_env
+
+    th.set_num_threads(1)
+    if kind == "adapter":
+        venv = native_vec_env(ENV_ID, n_envs=n, seed=cfg.seed)
+    else:
+        venv = make_vec_env(ENV_ID, n_envs=n, seed=cfg.seed)
+    model = PPO("MlpPolicy", venv, n_steps=n_steps, device="cpu", seed=cfg.seed)
+    rounds = max(cfg.steps // (n * n_steps), 1) + 1
+    _, callback = model._setup_learn(rounds * n * n_steps, callback=None)
+    callback.on_training_start(locals(), globals())
+    spent = 0.0
+    for r in range(rounds):
+        t0 = time.perf_counter()
+        model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=n_steps)
+        if r:  # the first round warms up
+            spent += time.perf_counter() - t0
+    venv.close()
+    return (rounds - 1) * n * n_steps / spent
+
+
+def best(fn, cfg: Config, *args) -> float:
+    return max(fn(*args) for _ in range(cfg.repeats))
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--steps", type=int, default=Config.steps)
+    p.add_argument("--repeats", type=int, default=Config.repeats)
     p.add_argument("--json", default=None)
     args = p.parse_args()
-    cfg = Config(steps=args.steps)
-    results = {"config": asdict(cfg)}
-    ours, length = single("graspgym/ThreeFinger-v0", cfg)
-    results["three_finger_sps"], results["three_finger_mean_episode_length"] = ours, length
-    print(f"ThreeFinger-v0            {ours:8.0f} steps/s  (random actions: episodes of {length:.1f} steps)")
+    cfg = Config(steps=args.steps, repeats=args.repeats)
+    rows: list[tuple[str, float]] = []
     try:
-        ref, ref_len = single("LunarLanderContinuous-v3", cfg)
+        ref = best(single, cfg, REFERENCE, cfg)
     except gym.error.DependencyNotInstalled:
         ref = float("nan")
-        print("LunarLanderContinuous-v3  skipped (pip install 'gymnasium[box2d]')")
-    else:
-        results["lunar_lander_sps"] = ref
-        print(f"LunarLanderContinuous-v3  {ref:8.0f} steps/s  (episodes of {ref_len:.1f} steps)")
-        print(f"ratio                     {ours / ref:8.2f}x")
-        results["ratio"] = ours / ref
-    holding, hold_len = single("graspgym/ThreeFinger-v0", cfg, action_mode="residual", residual_scale=0.01)
-    results["three_finger_holding_sps"] = holding
-    print(
-        f"ThreeFinger-v0, holding   {holding:8.0f} steps/s  (residual mode, small random residuals; "
-        f"episodes of {hold_len:.0f} steps)"
-    )
-    for mode in ("sync", "async"):
-        for n in (2, 4):
-            sps = vector("graspgym/ThreeFinger-v0", n, mode, cfg)
-            results[f"vector_{mode}_{n}_sps"] = sps
-            print(f"make_vec {mode:<5} x{n}         {sps:8.0f} steps/s")
+        print(f"{REFERENCE} skipped (pip install 'gymnasium[box2d]'): no ratios")
+    floor = best(pymunk_floor, cfg, cfg)
+    rows.append((f"{REFERENCE} (single env)", ref))
+    rows.append(("pymunk floor (Chipmunk calls alone)", floor))
+    rows.append(("ThreeFinger-v0 single env", best(single, cfg, ENV_ID, cfg)))
+    for n in (1, 8, 64, 256):
+        rows.append((f"native vector env x{n}", best(vector, cfg, n, cfg)))
+    for n in (8, 64):
+        rows.append((f"gymnasium SyncVectorEnv x{n}", best(vector, cfg, n, cfg, "sync")))
+    adapter = best(sb3_rollouts, cfg, "adapter", cfg)
+    dummy = best(sb3_rollouts, cfg, "dummy", cfg)
+    rows.append(("SB3 PPO rollouts x16, SB3VecEnv adapter", adapter))
+    rows.append(("SB3 PPO rollouts x16, make_vec_env DummyVecEnv", dummy))
+    print(f"{'':50s} {'steps/s':>9s} {'x ' + REFERENCE[:11]:>15s} {'of floor':>9s}")
+    results = {"config": asdict(cfg), "rows": {}}
+    for name, sps in rows:
+        print(f"{name:50s} {sps:9.0f} {sps / ref:14.2f}x {sps / floor:8.0%}")
+        results["rows"][name] = {
+            "steps_per_s": sps,
+            "ratio_to_reference": sps / ref,
+            "share_of_floor": sps / floor,
+        }
+    print(f"{'SB3 adapter / DummyVecEnv':50s} {adapter / dummy:9.2f}x")
+    results["sb3_adapter_over_dummy"] = adapter / dummy
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -38,6 +38,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..forces.kernels import all_finite, finish_batch
 from ..objectives import code
+from ..quality import pattern
 from .grasp_env import EPISODE_STEPS, OBS_BOUND, GraspEnv, _clip
 from .task import REWARD_TERMS
 from .world import BatchWorld
@@ -118,6 +119,11 @@ class GraspVectorEnv(VectorEnv):
         self._ended = np.zeros(N, dtype=bool)
         self._params = np.tile([env.mu, env.object_inertia()[0], 1.0], (N, 1))  # mu, mass, scale
         self._renderer = None
+        names = ("stick", "slip", "separate")
+        self._digit_weights = 3 ** np.arange(n)
+        rows = np.array(np.meshgrid(*[range(3)] * n, indexing="ij")).reshape(n, -1).T
+        rows = rows[np.argsort(rows @ self._digit_weights)]  # row r has digits @ weights == r
+        self._patterns = np.array([pattern([names[d] for d in row]) for row in rows], dtype=object)
 
     # -- seeding and the solver ------------------------------------------------------
     def _rng(self, i: int) -> np.random.Generator:
@@ -132,11 +138,15 @@ class GraspVectorEnv(VectorEnv):
         template = self._template
         X, hit = template.lookup_batch(W)
         if template.objective == "minimax":
-            hit &= np.array([template.answers_for(self._solvers[i]) for i in envs.tolist()], dtype=bool)
+            own = [self._solvers[i] for i in envs.tolist()]
+            hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
         fn, value = finish_batch(X, self.n, self._kind, self._f_ref)
         found = np.ones(len(W), dtype=bool)
         for j in np.flatnonzero(~hit).tolist():
-            sol = self._solvers[envs[j]].solve(W[j])
+            i = envs[j]
+            if self._solvers[i] is None:  # the episode's first miss: a copy of the template, as it is
+                self._solvers[i] = template.copy()
+            sol = self._solvers[i].solve(W[j])
             fn[j], value[j], found[j] = sol.normal, sol.objective, sol.found
         fn[~found], value[~found] = np.nan, np.inf
         return fn, value, found
@@ -239,7 +249,7 @@ class GraspVectorEnv(VectorEnv):
     def _reset(self, envs: np.ndarray, seeds, spec: dict) -> None:
         first = {k: spec[k] for k in ("theta", "magnitude", "torque") if k in spec}
         rest = {k: v for k, v in spec.items() if k not in first}
-        env, template = self.env, self._template
+        env = self.env
         mu_range, mass_range, magnitude_range = env.mu_range, env.mass_range, env.magnitude_range
         params = self._params
         for i in envs.tolist():  # the episode's draws, in the single env's order (its _reset_world)
@@ -257,11 +267,14 @@ class GraspVectorEnv(VectorEnv):
         else:
             self.world.reset(envs, mu=params[envs, 0], mass=params[envs, 1])
         for i in envs.tolist():
-            self._solvers[i] = template.copy()
-            process = env.disturbance.replaced(**rest)
-            if params[i, 2] != 1.0:
-                process = process.scaled(params[i, 2])
-            self._processes[i] = process
+            self._solvers[i] = None  # the template answers until this episode meets a new wrench
+            process = self._processes[i]
+            if rest or params[i, 2] != 1.0 or process is None or process.params != env.disturbance.params:
+                # the single env's fresh process; else this one: its reset sets its whole state
+                process = env.disturbance.replaced(**rest)
+                if params[i, 2] != 1.0:
+                    process = process.scaled(params[i, 2])
+                self._processes[i] = process
             self._wrench[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
@@ -342,7 +355,8 @@ class GraspVectorEnv(VectorEnv):
         N, w = self.num_envs, self.world
         value, ratio = quality
         mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent, w.mus[:, None])
-        patterns = np.array(["/".join(row) for row in states.tolist()], dtype=object)
+        digits = (states == "slip") + 2 * (states == "separate")  # the row's index in _PATTERNS' order
+        patterns = self._patterns[digits @ self._digit_weights]
         info = {
             "optimal_normal_forces": self._optimal.copy(),
             "normal_forces": np.asarray(forces, float).copy(),

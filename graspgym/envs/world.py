@@ -162,7 +162,7 @@ class BatchWorld:
         gravity: float = 0.0,
         dt: float = DEFAULT_DT,
         substeps: int = DEFAULT_SUBSTEPS,
-        iterations: int = 20,
+        iterations: int = 15,
     ):
         if int(num_worlds) != num_worlds or num_worlds < 1:
             raise ValueError(f"num_worlds must be a whole number >= 1, got {num_worlds!r}")
@@ -273,10 +273,15 @@ class BatchWorld:
             groove = pymunk.GrooveJoint(static, f, a, b, (0, 0))
             anchor = (cx - nx * SPRING_ANCHOR, cy - ny * SPRING_ANCHOR)
             spring = pymunk.DampedSpring(static, f, anchor, (0, 0), SPRING_ANCHOR, SPRING_STIFFNESS, 0.0)
-            grooves.append((_ffi.cast("cpGrooveJoint *", groove._constraint), a, b))
+            joint = _ffi.cast("cpGrooveJoint *", groove._constraint)
+            grooves.append((joint, static._body, f._body, a, b, (0, 0)))
             springs.append(spring)
-            constraints += [groove, spring]
-        # the shapes and constraints go in (and out) through Chipmunk directly: see reset
+            constraints.append(groove)
+        for (
+            spring
+        ) in springs:  # the springs stay (no state survives a step); reset re-adds the grooves after them
+            _cp.cpSpaceAddConstraint(space._space, spring._constraint)
+        # the shapes and the grooves go in (and out) through Chipmunk directly: see reset
         self.spaces.append(space)
         self.bodies.append(body)
         self.fingers.append(fingers)
@@ -287,9 +292,11 @@ class BatchWorld:
             "static": static,
             "shapes": [box._shape, *(d._shape for d in discs)],
             "constraints": [c._constraint for c in constraints],
-            "grooves": grooves,
+            "grooves": grooves,  # cpGrooveJointInit's arguments
             "springs": springs,
-            "keep": (box, discs, constraints),
+            "places": list(zip([body._body] + [f._body for f in fingers], [(0.0, 0.0), *self._centres])),
+            "added": False,
+            "keep": (box, discs, constraints, springs),
         }
 
     def reset(self, mask=None, mu=None, mass=None) -> None:
@@ -299,12 +306,13 @@ class BatchWorld:
         ``mass`` (a number, or one per reset world; the moment of inertia
         follows: a uniform plate).
 
-        A world's shapes and constraints leave its space (no arbiter, so no
+        A world's shapes and groove joints leave its space (no arbiter, so no
         warm-start impulse, survives), each body's bias velocity is cleared
         by a position update and its state set, the shape counter is rewound
         (so the shapes get their first ids again and the spatial index the
-        same layout), the groove joints are re-initialized in place (zero
-        accumulated impulse), and everything is re-added in the first order."""
+        same layout), the grooves are re-initialized in place (zero
+        accumulated impulse), and everything is re-added in the first order
+        (the springs, which keep no state, stay first)."""
         N = self.num_worlds
         idx = np.arange(N) if mask is None else np.arange(N)[np.asarray(mask)]
         dt = self.dt
@@ -314,15 +322,20 @@ class BatchWorld:
         masses = None if mass is None else np.broadcast_to(np.asarray(mass, float), idx.shape).tolist()
         if mus is not None or masses is not None:
             self.mus, self.masses = self.mus.copy(), self.masses.copy()
+        remove_shape, remove_constraint = cp.cpSpaceRemoveShape, cp.cpSpaceRemoveConstraint
+        add_shape, add_constraint = cp.cpSpaceAddShape, cp.cpSpaceAddConstraint
+        update, set_angle, set_position = cp.cpBodyUpdatePosition, cp.cpBodySetAngle, cp.cpBodySetPosition
+        set_velocity, set_spin = cp.cpBodySetVelocity, cp.cpBodySetAngularVelocity
+        set_force, set_torque, init_groove = cp.cpBodySetForce, cp.cpBodySetTorque, cp.cpGrooveJointInit
         for j, k in enumerate(idx.tolist()):
             w = self._worlds[k]
             s = self._space_h[k]
             shapes, constraints = w["shapes"], w["constraints"]
-            if cp.cpSpaceContainsShape(s, shapes[0]):
+            if w["added"]:
                 for h in shapes:
-                    cp.cpSpaceRemoveShape(s, h)
+                    remove_shape(s, h)
                 for h in constraints:
-                    cp.cpSpaceRemoveConstraint(s, h)
+                    remove_constraint(s, h)
             if mus is not None:  # arbiters take their friction from the shapes
                 self.mus[k] = _check_mu(mus[j])
                 cp.cpShapeSetFriction(shapes[0], self.mus[k])
@@ -330,27 +343,31 @@ class BatchWorld:
                 self.masses[k] = _check_positive("mass", masses[j])
                 cp.cpBodySetMass(w["body"]._body, self.masses[k])
                 cp.cpBodySetMoment(w["body"]._body, self._moment(self.masses[k]))
-            bodies = [w["body"]._body] + [f._body for f in w["fingers"]]
-            places = [zero, *self._centres]
-            for h, p in zip(bodies, places):
-                cp.cpBodyUpdatePosition(h, dt)  # clears the bias velocities
-                cp.cpBodySetAngle(h, 0.0)
-                cp.cpBodySetPosition(h, p)
-                cp.cpBodySetVelocity(h, zero)
-                cp.cpBodySetAngularVelocity(h, 0.0)
-                cp.cpBodySetForce(h, zero)
-                cp.cpBodySetTorque(h, 0.0)
+            places = w["places"]
+            for h, p in places if self.blew_up[k] else places[:1]:  # every state variable
+                update(h, dt)  # clears the bias velocities
+                set_angle(h, 0.0)
+                set_position(h, p)
+                set_velocity(h, zero)
+                set_spin(h, 0.0)
+                set_force(h, zero)
+                set_torque(h, 0.0)
+            if not self.blew_up[k]:
+                # finite fingers never turn (infinite moment: no spin, no bias spin) nor carry a
+                # force (the springs push by impulses), and Chipmunk zeroes forces every step
+                for h, p in places[1:]:
+                    update(h, dt)
+                    set_position(h, p)
+                    set_velocity(h, zero)
             cp.cpSpaceSetShapeIDCounter(s, 0)
             for h in shapes:
-                cp.cpSpaceAddShape(s, h)
-            static = w["static"]._body
-            for (g, a, b), f in zip(w["grooves"], w["fingers"]):
-                cp.cpGrooveJointInit(g, static, f._body, a, b, zero)
-            for h in w["springs"]:
-                cp.cpDampedSpringSetRestLength(h._constraint, SPRING_ANCHOR)
+                add_shape(s, h)
+            for args in w["grooves"]:
+                init_groove(*args)
             for h in constraints:
-                cp.cpSpaceAddConstraint(s, h)
+                add_constraint(s, h)
             cp.cpSpaceSetCurrentTimeStep(s, 0.0)  # a new space's: no warm start on the first step
+            w["added"] = True
         for a in ("pose_error", "velocity", "contact_normal", "contact_tangent", "time"):
             v = getattr(self, a).copy()
             v[idx] = 0.0
@@ -390,10 +407,15 @@ class BatchWorld:
             fx, fy, mz = wrenches[k]
             force = (fx, fy)
             b, s = body_h[k], space_h[k]
-            for _ in substeps:
-                set_force(b, force)
-                set_torque(b, mz)
-                step(s, dt)
+            if mz:
+                for _ in substeps:
+                    set_force(b, force)
+                    set_torque(b, mz)
+                    step(s, dt)
+            else:  # Chipmunk zeroes the torque after every step
+                for _ in substeps:
+                    set_force(b, force)
+                    step(s, dt)
             each_body(s, _BODY_GET, bdata)
             each_arbiter(s, _ARBITER_GET, adata)
         states = self._states[: 6 * len(live) * self._records].reshape(len(live), self._records, 6)
