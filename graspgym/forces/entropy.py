@@ -21,10 +21,11 @@ one Newton solve is the rule.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import product
 
 import numpy as np
 
-from .kernels import entropy_face, entropy_face_batch, nearest, nearest_batch
+from .kernels import entropy_active_set_batch, entropy_face, nearest, nearest_batch
 from .program import ForceProgram
 
 __all__ = ["EntropyActiveSet"]
@@ -32,6 +33,7 @@ __all__ = ["EntropyActiveSet"]
 _TOL = 1e-10  # relative KKT tolerance
 _MEMORY = 1024  # remembered (parameter, active set) pairs for the first guess
 _EPS = np.array([1e-3, 1e-6, 1e-9, 1e-12])  # quadratic continuation thresholds, tried in turn
+_MAX_PACKED = 729  # faces packed for the batch iteration (3^6: six planar contacts)
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,9 @@ class EntropyActiveSet:
         self._contact_of_row = self._row_contacts()
         self._seen_p = np.zeros((_MEMORY, program.m))
         self._seen_face: list[frozenset] = []
+        self._seen_mask = np.zeros(_MEMORY, dtype=np.int64)  # the same active sets as bit masks
         self._next = 0
+        self._packed = None
 
     def copy(self) -> EntropyActiveSet:
         """An independent solver that knows the faces and guesses of this one."""
@@ -72,6 +76,7 @@ class EntropyActiveSet:
         new._faces = dict(self._faces)
         new._seen_p = self._seen_p.copy()
         new._seen_face = list(self._seen_face)
+        new._seen_mask = self._seen_mask.copy()
         return new
 
     def _row_contacts(self) -> np.ndarray:
@@ -142,6 +147,7 @@ class EntropyActiveSet:
     def solve(self, p: np.ndarray, start: frozenset | None = None) -> np.ndarray | None:
         """The certified entropy solution at ``p = -w``, or ``None`` (use the
         interior-point path)."""
+        remember_any = start is not None  # a start from elsewhere: the nearest guess failed here
         if start is None:
             i = nearest(self._seen_p, len(self._seen_face), p)
             start = self._seen_face[i] if i >= 0 else frozenset()
@@ -154,7 +160,7 @@ class EntropyActiveSet:
             if x is None:
                 return None
             if violated.size == 0 and negative.size == 0:
-                if active != guess:
+                if active != guess or remember_any:
                     self._remember(p, active)
                 return x
             new = set(active) - set(negative.tolist())
@@ -167,37 +173,83 @@ class EntropyActiveSet:
                 return None
         return None
 
-    def solve_batch(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Solutions for the rows of ``P`` on their guessed faces, batched by
-        face: ``(X, ok)``; rows not ``ok`` need :meth:`solve`."""
-        N = P.shape[0]
-        X = np.full((N, self.program.nx), np.nan)
-        ok = np.zeros(N, dtype=bool)
-        if not self._seen_face:
-            return X, ok
-        guess = nearest_batch(self._seen_p, len(self._seen_face), P)
-        for g in np.unique(guess):
-            face = self.face(self._seen_face[g])
-            if face.consistency.size:
-                continue
-            rows = np.flatnonzero(guess == g)
-            out = np.empty((len(rows), self.program.nx))
-            codes = entropy_face_batch(
-                *face.arrays,
-                np.ascontiguousarray(P[rows]),
-                self.f_ref,
-                _EPS,
-                _TOL,
-                out,
-            )
-            good = codes == 0
-            X[rows[good]] = out[good]
-            ok[rows[good]] = True
+    def _pack(self):
+        """Every face with at most one cone side active per contact, packed in
+        padded arrays for :func:`graspgym.forces.kernels.entropy_active_set_batch`
+        (built once and shared by copies; ``None`` when there are too many)."""
+        if self._packed is not None:
+            return self._packed or None
+        pr = self.program
+        rows = self._contact_of_row
+        choices = [[None, *np.flatnonzero(rows == i).tolist()] for i in range(pr.n)]
+        if pr.C.shape[0] > 62 or np.prod([len(c) for c in choices]) > _MAX_PACKED:
+            self._packed = False
+            return None
+        sets = [frozenset(r for r in combo if r is not None) for combo in product(*choices)]
+        faces = [self.face(a) for a in sets]
+        F, n, m, nx = len(faces), pr.n, pr.m, pr.nx
+        rmax = max(f.B.shape[1] for f in faces)
+        cmax = max(max(len(f.inactive), len(f.active)) for f in faces)
+        packed = {
+            "A": np.zeros((F, n, m)),
+            "B": np.zeros((F, n, rmax)),
+            "Bpinv": np.zeros((F, rmax, n)),
+            "Q": np.zeros((F, nx, m)),
+            "X": np.zeros((F, nx, rmax)),
+            "Ci": np.zeros((F, cmax, nx)),
+            "W": np.zeros((F, cmax, n)),
+            "r": np.array([f.B.shape[1] for f in faces], dtype=np.int64),
+            "nci": np.array([len(f.inactive) for f in faces], dtype=np.int64),
+            "nw": np.array([len(f.active) for f in faces], dtype=np.int64),
+            "inactive": np.zeros((F, cmax), dtype=np.int64),
+            "active": np.zeros((F, cmax), dtype=np.int64),
+            "usable": np.array([f.consistency.size == 0 for f in faces]),
+            "face_of": np.full(1 << pr.C.shape[0], -1, dtype=np.int64),
+        }
+        for k, (a, f) in enumerate(zip(sets, faces)):
+            r, ci, wi = f.B.shape[1], len(f.inactive), len(f.active)
+            packed["A"][k], packed["Q"][k] = f.a, f.Q
+            packed["B"][k, :, :r], packed["Bpinv"][k, :r, :], packed["X"][k, :, :r] = f.B, f.Bpinv, f.X
+            packed["Ci"][k, :ci], packed["W"][k, :wi] = f.Ci, f.W
+            packed["inactive"][k, :ci], packed["active"][k, :wi] = f.inactive, f.active
+            packed["face_of"][sum(1 << r for r in a)] = k
+        self._packed = packed
+        return packed
+
+    def solve_batch(self, P: np.ndarray, learn: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` for the rows of ``P`` in one compiled call: ``(X,
+        ok)``, row ``X[k]`` bitwise what :meth:`solve` gives where ``ok`` (the
+        answer is the final face's Newton solution, whichever face the
+        iteration started from); rows not ``ok`` need :meth:`solve` (which
+        may need the interior point). ``learn`` remembers the final faces as
+        :meth:`solve` does."""
+        N, nx = P.shape[0], self.program.nx
+        X = np.full((N, nx), np.nan)
+        packed = self._pack()
+        if packed is None or N == 0:
+            return X, np.zeros(N, dtype=bool)
+        P = np.ascontiguousarray(P, dtype=float)
+        count = len(self._seen_face)
+        start = (
+            self._seen_mask[nearest_batch(self._seen_p, count, P)] if count else np.zeros(N, dtype=np.int64)
+        )
+        final = np.zeros(N, dtype=np.int64)
+        k = packed
+        codes = entropy_active_set_batch(
+            k["A"], k["B"], k["Bpinv"], k["Q"], k["X"], k["Ci"], k["W"], k["r"], k["nci"], k["nw"],
+            k["inactive"], k["active"], k["usable"], k["face_of"], self._contact_of_row.astype(np.int64),
+            self.program.k == 1, P, start, self.f_ref, _EPS, _TOL, 3 * self.program.n + 3, X, final,
+        )  # fmt: skip
+        ok = codes == 0
+        if learn:
+            for i in np.flatnonzero(ok & (final != start)).tolist():
+                self._remember(P[i], frozenset(np.flatnonzero((int(final[i]) >> np.arange(63)) & 1).tolist()))
         return X, ok
 
     def _remember(self, p: np.ndarray, active: frozenset) -> None:
         slot = self._next % _MEMORY
         self._seen_p[slot] = p
+        self._seen_mask[slot] = sum(1 << r for r in active)
         if slot < len(self._seen_face):
             self._seen_face[slot] = active
         else:

@@ -21,6 +21,7 @@ __all__ = [
     "finish_batch",
     "nearest",
     "entropy_face",
+    "entropy_active_set_batch",
 ]
 
 
@@ -165,9 +166,10 @@ def finish_batch(X, n, kind, f_ref):
 
 
 @njit(cache=True)
-def _chol_solve(H, g):
+def _chol_solve(H, g, L, z, x):
+    """Solve ``H x = g`` by Cholesky into ``x`` (``L``, ``z`` work arrays);
+    False when ``H`` is not positive definite."""
     r = H.shape[0]
-    L = np.zeros((r, r))
     for i in range(r):
         for j in range(i + 1):
             s = H[i, j]
@@ -175,23 +177,45 @@ def _chol_solve(H, g):
                 s -= L[i, k] * L[j, k]
             if i == j:
                 if s <= 0.0:
-                    return np.full(r, np.nan)
+                    return False
                 L[i, i] = np.sqrt(s)
             else:
                 L[i, j] = s / L[j, j]
-    z = np.empty(r)
     for i in range(r):
         s = g[i]
         for k in range(i):
             s -= L[i, k] * z[k]
         z[i] = s / L[i, i]
-    x = np.empty(r)
     for i in range(r - 1, -1, -1):
         s = z[i]
         for k in range(i + 1, r):
             s -= L[k, i] * x[k]
         x[i] = s / L[i, i]
-    return x
+    return True
+
+
+@njit(cache=True)
+def _mv(A, x):
+    """``A @ x`` as a plain loop (numba's ``@`` calls BLAS: slow for these sizes)."""
+    out = np.empty(A.shape[0])
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += A[i, j] * x[j]
+        out[i] = s
+    return out
+
+
+@njit(cache=True)
+def _affine(a, B, y):
+    """``a + B @ y``."""
+    out = a.copy()
+    for i in range(B.shape[0]):
+        s = 0.0
+        for j in range(B.shape[1]):
+            s += B[i, j] * y[j]
+        out[i] += s
+    return out
 
 
 @njit(cache=True)
@@ -208,16 +232,36 @@ def _phi(u, eps, leps):
 
 
 @njit(cache=True)
+def _affine_into(a, B, y, out):
+    """``out = a + B @ y``."""
+    for i in range(B.shape[0]):
+        s = 0.0
+        for j in range(B.shape[1]):
+            s += B[i, j] * y[j]
+        out[i] = a[i] + s
+
+
+@njit(cache=True)
 def _newton(a, B, Bpinv, eps_list):
+    """Damped Newton on ``y`` for ``sum phi_eps(a + B y)`` (module
+    :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``;
+    no allocation inside the iterations."""
     n, r = B.shape
-    y = Bpinv @ (1.0 - a)
-    u = a + B @ y
+    y, y_new = np.empty(r), np.empty(r)
+    u, u_new = np.empty(n), np.empty(n)
+    g_u, h_u = np.empty(n), np.empty(n)
+    g, dy, z = np.empty(r), np.empty(r), np.empty(r)
+    H, L = np.empty((r, r)), np.empty((r, r))
+    for j in range(r):
+        s = 0.0
+        for k in range(n):
+            s += Bpinv[j, k] * (1.0 - a[k])
+        y[j] = s
+    _affine_into(a, B, y, u)
     for eps in eps_list:
         leps = np.log(eps)
         fy = _phi(u, eps, leps)
         for _ in range(60):
-            g_u = np.empty(n)
-            h_u = np.empty(n)
             for i in range(n):
                 if u[i] >= eps:
                     g_u[i] = np.log(u[i])
@@ -225,11 +269,11 @@ def _newton(a, B, Bpinv, eps_list):
                 else:
                     g_u[i] = leps + (u[i] - eps) / eps
                     h_u[i] = 1.0 / eps
-            g = np.zeros(r)
             for j in range(r):
+                s = 0.0
                 for k in range(n):
-                    g[j] += B[k, j] * g_u[k]
-            H = np.zeros((r, r))
+                    s += B[k, j] * g_u[k]
+                g[j] = s
             for i in range(r):
                 for j in range(i + 1):
                     s = 0.0
@@ -237,26 +281,32 @@ def _newton(a, B, Bpinv, eps_list):
                         s += B[k, i] * h_u[k] * B[k, j]
                     H[i, j] = s
                     H[j, i] = s
-            dy = _chol_solve(H, g)
-            if np.isnan(dy[0]):
+            if not _chol_solve(H, g, L, z, dy):
                 return y, u, False
-            dec = g @ dy
+            dec = 0.0
+            for j in range(r):
+                dec += g[j] * dy[j]
             if dec < 1e-3:  # quadratic convergence region: full steps
-                y = y - dy
-                u = a + B @ y
+                for j in range(r):
+                    y[j] = y[j] - dy[j]
+                _affine_into(a, B, y, u)
                 fy = _phi(u, eps, leps)
                 if dec < 1e-24:
                     break
                 continue
             step = 1.0
+            f_new = fy
             for _ in range(50):
-                u_new = a + B @ (y - step * dy)
+                for j in range(r):
+                    y_new[j] = y[j] - step * dy[j]
+                _affine_into(a, B, y_new, u_new)
                 f_new = _phi(u_new, eps, leps)
                 if f_new <= fy - 0.25 * step * dec:
                     break
                 step *= 0.5
-            y = y - step * dy
-            u = a + B @ y
+            for j in range(r):
+                y[j] = y[j] - step * dy[j]
+            _affine_into(a, B, y, u)
             fy = f_new
         if u.min() > eps:
             return y, u, True
@@ -272,7 +322,7 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
     2 when Newton found no positive solution on the face.
     """
     n = A.shape[0]
-    a = A @ p
+    a = _mv(A, p)
     if B.shape[1] == 0:
         u = a.copy()
         y = np.zeros(0)
@@ -282,16 +332,16 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
         y, u, ok = _newton(a, B, Bpinv, eps_list)
         if not ok:
             return 2
-    x = Q @ p
+    x = _mv(Q, p)
     if X.shape[1] > 0:
-        x += X @ y
+        x = _affine(x, X, y)
     for i in range(n):
         x[i] = u[i] * f_ref
     x_out[:] = x
     bound = -tol * _scale(p)
     code = 0
     if Ci.shape[0] > 0:
-        s = Ci @ x
+        s = _mv(Ci, x)
         for i in range(s.shape[0]):
             violated[i] = s[i] < bound
             if violated[i]:
@@ -302,7 +352,7 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
         for v in lu:
             if abs(v) > big:
                 big = abs(v)
-        nu = W @ lu
+        nu = _mv(W, lu)
         for i in range(nu.shape[0]):
             negative[i] = nu[i] < -tol * big
             if negative[i]:
@@ -311,13 +361,63 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
 
 
 @njit(cache=True)
-def entropy_face_batch(A, B, Bpinv, Q, X, Ci, W, P, f_ref, eps_list, tol, X_out):
-    """:func:`entropy_face` for every row of ``P``; returns the codes."""
-    codes = np.empty(P.shape[0], dtype=np.int64)
-    violated = np.zeros(Ci.shape[0], dtype=np.bool_)
-    negative = np.zeros(W.shape[0], dtype=np.bool_)
-    for k in range(P.shape[0]):
-        codes[k] = entropy_face(
-            A, B, Bpinv, Q, X, Ci, W, P[k], f_ref, eps_list, tol, X_out[k], violated, negative
-        )
+def entropy_active_set_batch(
+    A, B, Bpinv, Q, X, Ci, W, r, nci, nw, inactive, active, usable, face_of, contact, planar,
+    P, start, f_ref, eps_list, tol, max_iter, X_out, final,
+):  # fmt: skip
+    """The active-set iteration of :meth:`graspgym.forces.entropy.EntropyActiveSet.solve`
+    for every row of ``P``, on faces packed in padded arrays (face ``f``'s
+    arrays are the first ``r[f]``, ``nci[f]``, ``nw[f]`` columns or rows;
+    ``face_of`` maps an active set, a bit mask of cone rows, to its face).
+    From the active set ``start[k]``: Newton on the face
+    (:func:`entropy_face`), then drop the rows with negative multipliers and
+    add the violated ones (in a planar program, dropping the other side of
+    their contact), until the KKT conditions hold. Returns a code per row:
+    0 solved (``X_out[k]``, final active set ``final[k]``), 1 for the caller's
+    own path (a face not packed or not usable, no positive Newton solution,
+    a cycle or too many iterations: where the single solve also stops or
+    needs its interior-point path)."""
+    N, nx = P.shape[0], Q.shape[1]
+    codes = np.ones(N, dtype=np.int64)
+    x = np.empty(nx)
+    violated = np.zeros(Ci.shape[1], dtype=np.bool_)
+    negative = np.zeros(W.shape[1], dtype=np.bool_)
+    seen = np.empty(max_iter, dtype=np.int64)
+    for k in range(N):
+        mask = start[k]
+        for it in range(max_iter):
+            seen[it] = mask
+            f = face_of[mask] if mask < face_of.shape[0] else -1
+            if f < 0 or not usable[f]:
+                break
+            rf, ci, wi = r[f], nci[f], nw[f]
+            c = entropy_face(
+                A[f], B[f, :, :rf], Bpinv[f, :rf, :], Q[f], X[f, :, :rf], Ci[f, :ci, :], W[f, :wi, :],
+                P[k], f_ref, eps_list, tol, x, violated[:ci], negative[:wi],
+            )  # fmt: skip
+            if c == 2:
+                break
+            if c == 0:
+                X_out[k] = x
+                final[k] = mask
+                codes[k] = 0
+                break
+            new = mask
+            for j in range(wi):
+                if negative[j]:
+                    new &= ~(1 << active[f, j])
+            for j in range(ci):
+                if violated[j]:
+                    row = inactive[f, j]
+                    if planar:  # a planar contact slips one way at a time
+                        for q in range(contact.shape[0]):
+                            if contact[q] == contact[row]:
+                                new &= ~(1 << q)
+                    new |= 1 << row
+            cycle = False
+            for j in range(it + 1):
+                cycle = cycle or seen[j] == new
+            if cycle:
+                break
+            mask = new
     return codes

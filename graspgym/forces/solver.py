@@ -297,11 +297,12 @@ class ForceSolver:
             raise ValueError("wrenches must be finite; found NaN or inf")
         return W
 
-    def lookup_batch(self, wrenches) -> tuple[np.ndarray, np.ndarray]:
+    def lookup_batch(self, wrenches, learn: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """``(X, hit)`` for N wrenches (N, m) from what this solver already
-        knows, learning nothing: where ``hit``, row ``X[i]`` is bitwise what
-        :meth:`solve` gives (and what any copy of this solver gives, however
-        much more it has learned); the other rows need :meth:`solve`."""
+        knows, learning nothing (entropy: unless ``learn``, which remembers
+        faces as :meth:`solve` does): where ``hit``, row ``X[i]`` is bitwise
+        what :meth:`solve` gives (and what any copy of this solver gives,
+        however much more it has learned); the other rows need :meth:`solve`."""
         W = self._check_wrenches(wrenches)
         N, n = W.shape[0], self.program.n
         P = -W
@@ -312,7 +313,7 @@ class ForceSolver:
                 with_level_batch(self._duals, np.ascontiguousarray(P), _LEVEL_MARGIN)
             )
         elif self._fast and self.objective == "entropy":
-            X, hit = self._entropy.solve_batch(P)
+            X, hit = self._entropy.solve_batch(P, learn=learn)
         else:
             X, hit = np.full((N, self.program.nx), np.nan), np.zeros(N, dtype=bool)
         if self._tie is not None and hit.any():
@@ -332,7 +333,7 @@ class ForceSolver:
         """Solve for N wrenches (array (N, m)); bitwise equal to N calls of :meth:`solve`."""
         W = self._check_wrenches(wrenches)
         N, n, k = W.shape[0], self.program.n, self.program.k
-        X, hit = self.lookup_batch(W)
+        X, hit = self.lookup_batch(W, learn=True)
         status = np.full(N, "optimal", dtype=object)
         for i in np.flatnonzero(~hit):
             p = -W[i]
