@@ -86,7 +86,7 @@ def test_time_limit_truncates_like_the_single_env():
     single = gym.make(ENV_ID, **kwargs)
     venv.reset(seed=1)
     single.reset(seed=1)
-    for t in range(12):
+    for _ in range(12):
         _, r, term, trunc, _ = venv.step(np.zeros((2, 3), np.float32))
         _, r1, term1, trunc1, _ = single.step(np.zeros(3, np.float32))
         assert (r[0], term[0], trunc[0]) == (r1, term1, trunc1)

@@ -25,7 +25,7 @@ from itertools import product
 
 import numpy as np
 
-from .kernels import entropy_active_set_batch, entropy_face, nearest, nearest_batch
+from .kernels import entropy_active_set_batch, entropy_face, entropy_work, nearest, nearest_batch
 from .program import ForceProgram
 
 __all__ = ["EntropyActiveSet"]
@@ -68,6 +68,7 @@ class EntropyActiveSet:
         self._seen_mask = np.zeros(_MEMORY, dtype=np.int64)  # the same active sets as bit masks
         self._next = 0
         self._packed = None
+        self._work = entropy_work(program.n, program.nx)
 
     def copy(self) -> EntropyActiveSet:
         """An independent solver that knows the faces and guesses of this one."""
@@ -139,6 +140,7 @@ class EntropyActiveSet:
             x,
             violated,
             negative,
+            *self._work,
         )
         if code == 2:
             return None, none, none
@@ -216,13 +218,18 @@ class EntropyActiveSet:
         self._packed = packed
         return packed
 
-    def solve_batch(self, P: np.ndarray, learn: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def solve_batch(
+        self, P: np.ndarray, learn: bool = False, iterate: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`solve` for the rows of ``P`` in one compiled call: ``(X,
         ok)``, row ``X[k]`` bitwise what :meth:`solve` gives where ``ok`` (the
         answer is the final face's Newton solution, whichever face the
         iteration started from); rows not ``ok`` need :meth:`solve` (which
         may need the interior point). ``learn`` remembers the final faces as
-        :meth:`solve` does."""
+        :meth:`solve` does. ``iterate=False`` accepts only rows whose guessed
+        face is optimal: where several faces are (grasps whose tangential
+        forces are not unique), the answer then does not depend on how the
+        iteration would walk."""
         N, nx = P.shape[0], self.program.nx
         X = np.full((N, nx), np.nan)
         packed = self._pack()
@@ -238,7 +245,8 @@ class EntropyActiveSet:
         codes = entropy_active_set_batch(
             k["A"], k["B"], k["Bpinv"], k["Q"], k["X"], k["Ci"], k["W"], k["r"], k["nci"], k["nw"],
             k["inactive"], k["active"], k["usable"], k["face_of"], self._contact_of_row.astype(np.int64),
-            self.program.k == 1, P, start, self.f_ref, _EPS, _TOL, 3 * self.program.n + 3, X, final,
+            self.program.k == 1, P, start, self.f_ref, _EPS, _TOL, 3 * self.program.n + 3 if iterate else 1,
+            iterate, X, final,
         )  # fmt: skip
         ok = codes == 0
         if learn:

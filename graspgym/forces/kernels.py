@@ -195,30 +195,6 @@ def _chol_solve(H, g, L, z, x):
 
 
 @njit(cache=True)
-def _mv(A, x):
-    """``A @ x`` as a plain loop (numba's ``@`` calls BLAS: slow for these sizes)."""
-    out = np.empty(A.shape[0])
-    for i in range(A.shape[0]):
-        s = 0.0
-        for j in range(A.shape[1]):
-            s += A[i, j] * x[j]
-        out[i] = s
-    return out
-
-
-@njit(cache=True)
-def _affine(a, B, y):
-    """``a + B @ y``."""
-    out = a.copy()
-    for i in range(B.shape[0]):
-        s = 0.0
-        for j in range(B.shape[1]):
-            s += B[i, j] * y[j]
-        out[i] += s
-    return out
-
-
-@njit(cache=True)
 def _phi(u, eps, leps):
     """Entropy ``u log u - u`` continued quadratically below ``eps``."""
     total = 0.0
@@ -242,16 +218,14 @@ def _affine_into(a, B, y, out):
 
 
 @njit(cache=True)
-def _newton(a, B, Bpinv, eps_list):
+def _newton(a, B, Bpinv, eps_list, work, work2):
     """Damped Newton on ``y`` for ``sum phi_eps(a + B y)`` (module
-    :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``;
-    no allocation inside the iterations."""
+    :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``, in
+    the work arrays (rows 0-8 of ``work``, ``work2``): returns views ``(y, u, ok)``."""
     n, r = B.shape
-    y, y_new = np.empty(r), np.empty(r)
-    u, u_new = np.empty(n), np.empty(n)
-    g_u, h_u = np.empty(n), np.empty(n)
-    g, dy, z = np.empty(r), np.empty(r), np.empty(r)
-    H, L = np.empty((r, r)), np.empty((r, r))
+    y, y_new, u, u_new = work[0, :r], work[1, :r], work[2, :n], work[3, :n]
+    g_u, h_u, g, dy, z = work[4, :n], work[5, :n], work[6, :r], work[7, :r], work[8, :r]
+    H, L = work2[0, :r, :r], work2[1, :r, :r]
     for j in range(r):
         s = 0.0
         for k in range(n):
@@ -313,48 +287,71 @@ def _newton(a, B, Bpinv, eps_list):
     return y, u, False
 
 
+def entropy_work(program_n: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
+    """Work arrays for :func:`entropy_face` (any face of a program with ``n``
+    normal forces and ``nx`` variables)."""
+    size = max(program_n, nx)
+    return np.empty((11, size)), np.empty((2, nx, nx))
+
+
 @njit(cache=True)
-def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, violated, negative):
+def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, violated, negative, work, work2):
     """Newton on one face of the entropy program (see :mod:`graspgym.forces.entropy`).
 
     Writes the solution into ``x_out`` and flags violated inactive cone rows
     and negative multipliers; returns 0 when KKT holds, 1 when they do not,
-    2 when Newton found no positive solution on the face.
+    2 when Newton found no positive solution on the face. ``work``, ``work2``:
+    :func:`entropy_work`'s arrays.
     """
-    n = A.shape[0]
-    a = _mv(A, p)
+    n, nx = A.shape[0], Q.shape[0]
+    a = work[9, :n]
+    for i in range(n):
+        s = 0.0
+        for j in range(p.shape[0]):
+            s += A[i, j] * p[j]
+        a[i] = s
     if B.shape[1] == 0:
-        u = a.copy()
-        y = np.zeros(0)
+        u = a
+        y = work[0, :0]
         if u.min() <= 0.0:
             return 2
     else:
-        y, u, ok = _newton(a, B, Bpinv, eps_list)
+        y, u, ok = _newton(a, B, Bpinv, eps_list, work, work2)
         if not ok:
             return 2
-    x = _mv(Q, p)
-    if X.shape[1] > 0:
-        x = _affine(x, X, y)
+    for i in range(nx):
+        s = 0.0
+        for j in range(p.shape[0]):
+            s += Q[i, j] * p[j]
+        if X.shape[1] > 0:
+            t = 0.0
+            for j in range(X.shape[1]):
+                t += X[i, j] * y[j]
+            s = s + t
+        x_out[i] = s
     for i in range(n):
-        x[i] = u[i] * f_ref
-    x_out[:] = x
+        x_out[i] = u[i] * f_ref
     bound = -tol * _scale(p)
     code = 0
-    if Ci.shape[0] > 0:
-        s = _mv(Ci, x)
-        for i in range(s.shape[0]):
-            violated[i] = s[i] < bound
-            if violated[i]:
-                code = 1
+    for i in range(Ci.shape[0]):
+        s = 0.0
+        for j in range(nx):
+            s += Ci[i, j] * x_out[j]
+        violated[i] = s < bound
+        if violated[i]:
+            code = 1
     if W.shape[0] > 0:
-        lu = np.log(u)
+        lu = work[10, :n]
         big = 1.0
-        for v in lu:
-            if abs(v) > big:
-                big = abs(v)
-        nu = _mv(W, lu)
-        for i in range(nu.shape[0]):
-            negative[i] = nu[i] < -tol * big
+        for i in range(n):
+            lu[i] = np.log(u[i])
+            if abs(lu[i]) > big:
+                big = abs(lu[i])
+        for i in range(W.shape[0]):
+            s = 0.0
+            for j in range(n):
+                s += W[i, j] * lu[j]
+            negative[i] = s < -tol * big
             if negative[i]:
                 code = 1
     return code
@@ -363,7 +360,7 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
 @njit(cache=True)
 def entropy_active_set_batch(
     A, B, Bpinv, Q, X, Ci, W, r, nci, nw, inactive, active, usable, face_of, contact, planar,
-    P, start, f_ref, eps_list, tol, max_iter, X_out, final,
+    P, start, f_ref, eps_list, tol, max_iter, retry, X_out, final,
 ):  # fmt: skip
     """The active-set iteration of :meth:`graspgym.forces.entropy.EntropyActiveSet.solve`
     for every row of ``P``, on faces packed in padded arrays (face ``f``'s
@@ -372,52 +369,60 @@ def entropy_active_set_batch(
     From the active set ``start[k]``: Newton on the face
     (:func:`entropy_face`), then drop the rows with negative multipliers and
     add the violated ones (in a planar program, dropping the other side of
-    their contact), until the KKT conditions hold. Returns a code per row:
-    0 solved (``X_out[k]``, final active set ``final[k]``), 1 for the caller's
-    own path (a face not packed or not usable, no positive Newton solution,
-    a cycle or too many iterations: where the single solve also stops or
-    needs its interior-point path)."""
+    their contact), until the KKT conditions hold; where that stops (a face
+    not packed or not usable, no positive Newton solution, a cycle or too
+    many iterations) once more from the empty active set if ``retry`` (the
+    single solve asks the interior point for a start there: the answer is
+    the final face's, whichever start reached it). ``max_iter = 1`` and no
+    ``retry`` accept only a start face that satisfies the KKT conditions.
+    Returns a code per row: 0 solved (``X_out[k]``, final active set
+    ``final[k]``), 1 for the caller's own path."""
     N, nx = P.shape[0], Q.shape[1]
     codes = np.ones(N, dtype=np.int64)
     x = np.empty(nx)
     violated = np.zeros(Ci.shape[1], dtype=np.bool_)
     negative = np.zeros(W.shape[1], dtype=np.bool_)
     seen = np.empty(max_iter, dtype=np.int64)
+    size = max(A.shape[1], nx)
+    work, work2 = np.empty((11, size)), np.empty((2, nx, nx))
     for k in range(N):
-        mask = start[k]
-        for it in range(max_iter):
-            seen[it] = mask
-            f = face_of[mask] if mask < face_of.shape[0] else -1
-            if f < 0 or not usable[f]:
+        for attempt in range(2):  # from the guess, then (where that fails) from no active side
+            if attempt == 1 and (codes[k] == 0 or start[k] == 0 or not retry):
                 break
-            rf, ci, wi = r[f], nci[f], nw[f]
-            c = entropy_face(
-                A[f], B[f, :, :rf], Bpinv[f, :rf, :], Q[f], X[f, :, :rf], Ci[f, :ci, :], W[f, :wi, :],
-                P[k], f_ref, eps_list, tol, x, violated[:ci], negative[:wi],
-            )  # fmt: skip
-            if c == 2:
-                break
-            if c == 0:
-                X_out[k] = x
-                final[k] = mask
-                codes[k] = 0
-                break
-            new = mask
-            for j in range(wi):
-                if negative[j]:
-                    new &= ~(1 << active[f, j])
-            for j in range(ci):
-                if violated[j]:
-                    row = inactive[f, j]
-                    if planar:  # a planar contact slips one way at a time
-                        for q in range(contact.shape[0]):
-                            if contact[q] == contact[row]:
-                                new &= ~(1 << q)
-                    new |= 1 << row
-            cycle = False
-            for j in range(it + 1):
-                cycle = cycle or seen[j] == new
-            if cycle:
-                break
-            mask = new
+            mask = start[k] if attempt == 0 else 0
+            for it in range(max_iter):
+                seen[it] = mask
+                f = face_of[mask] if mask < face_of.shape[0] else -1
+                if f < 0 or not usable[f]:
+                    break
+                rf, ci, wi = r[f], nci[f], nw[f]
+                c = entropy_face(
+                    A[f], B[f, :, :rf], Bpinv[f, :rf, :], Q[f], X[f, :, :rf], Ci[f, :ci, :], W[f, :wi, :],
+                    P[k], f_ref, eps_list, tol, x, violated[:ci], negative[:wi], work, work2,
+                )  # fmt: skip
+                if c == 2:
+                    break
+                if c == 0:
+                    X_out[k] = x
+                    final[k] = mask
+                    codes[k] = 0
+                    break
+                new = mask
+                for j in range(wi):
+                    if negative[j]:
+                        new &= ~(1 << active[f, j])
+                for j in range(ci):
+                    if violated[j]:
+                        row = inactive[f, j]
+                        if planar:  # a planar contact slips one way at a time
+                            for q in range(contact.shape[0]):
+                                if contact[q] == contact[row]:
+                                    new &= ~(1 << q)
+                        new |= 1 << row
+                cycle = False
+                for j in range(it + 1):
+                    cycle = cycle or seen[j] == new
+                if cycle:
+                    break
+                mask = new
     return codes

@@ -299,10 +299,12 @@ class ForceSolver:
 
     def lookup_batch(self, wrenches, learn: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """``(X, hit)`` for N wrenches (N, m) from what this solver already
-        knows, learning nothing (entropy: unless ``learn``, which remembers
-        faces as :meth:`solve` does): where ``hit``, row ``X[i]`` is bitwise
-        what :meth:`solve` gives (and what any copy of this solver gives,
-        however much more it has learned); the other rows need :meth:`solve`."""
+        knows: where ``hit``, row ``X[i]`` is bitwise what :meth:`solve`
+        gives (and what any copy of this solver gives, however much more it
+        has learned); the other rows need :meth:`solve`. Without ``learn``
+        nothing is learned and entropy accepts only guessed faces that are
+        optimal; ``learn`` (:meth:`solve_batch`) runs entropy's whole
+        active-set iteration and remembers faces as :meth:`solve` does."""
         W = self._check_wrenches(wrenches)
         N, n = W.shape[0], self.program.n
         P = -W
@@ -313,7 +315,7 @@ class ForceSolver:
                 with_level_batch(self._duals, np.ascontiguousarray(P), _LEVEL_MARGIN)
             )
         elif self._fast and self.objective == "entropy":
-            X, hit = self._entropy.solve_batch(P, learn=learn)
+            X, hit = self._entropy.solve_batch(P, learn=learn, iterate=learn)
         else:
             X, hit = np.full((N, self.program.nx), np.nan), np.zeros(N, dtype=bool)
         if self._tie is not None and hit.any():
