@@ -50,6 +50,9 @@ SLIP_TOL = 1e-6
 """A friction ratio within this of 1 counts as slipping."""
 
 
+_STATE_NAMES = np.array(["stick", "slip", "separate"])
+
+
 def contact_names(n: int) -> list[str]:
     """``A, B, C, ...`` (the paper's names for the contacts)."""
     return list(string.ascii_uppercase[:n]) if n <= 26 else [f"c{i + 1}" for i in range(n)]
@@ -68,9 +71,10 @@ def friction_ratio(normal, tangential, mu, scale=1.0, separation_tol=SEPARATION_
     t = np.abs(tangential) if tangential.ndim == normal.ndim else np.linalg.norm(tangential, axis=-1)
     sep = _separated(normal, scale, separation_tol)
     mu = np.asarray(mu, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = t / (mu * normal)
-    return np.where(sep | (mu == 0), np.nan, r)
+    d = mu * normal
+    bad = sep | (mu == 0)
+    r = np.divide(t, d, out=np.full(np.broadcast(t, d).shape, np.nan), where=~bad)
+    return r
 
 
 def limit_states(normal, ratio, scale=1.0, separation_tol=SEPARATION_TOL, slip_tol=SLIP_TOL) -> np.ndarray:
@@ -78,8 +82,11 @@ def limit_states(normal, ratio, scale=1.0, separation_tol=SEPARATION_TOL, slip_t
     ratio ``>= 1 - slip_tol``) / ``stick`` per contact (same shape as ``normal``)."""
     normal = np.asarray(normal, float)
     sep = _separated(normal, scale, separation_tol)
-    slip = np.nan_to_num(np.asarray(ratio, float), nan=0.0) >= 1.0 - slip_tol
-    return np.where(sep, "separate", np.where(slip, "slip", "stick"))
+    ratio, limit = np.asarray(ratio, float), 1.0 - slip_tol
+    slip = ratio >= limit  # NaN (no ratio) counts as 0
+    if limit <= 0.0:
+        slip |= np.isnan(ratio)
+    return _STATE_NAMES[np.where(sep, 2, slip.astype(np.intp))]
 
 
 def pattern(states) -> str:
