@@ -2,6 +2,12 @@
 
     python -m agents.evaluate --policy expert --policy experiments/policies/norm.zip \
         --objective norm --episodes 100 --seed 0 --json results.json
+    python -m agents.evaluate --policy expert --env graspgym/ThreeFingerUncertain-v0 \
+        --env-kwargs '{"mu_range": [0.2, 0.3]}'
+
+``--env`` is any registered id (:data:`graspgym.ENV_IDS`); ``--env-kwargs``
+a JSON object merged into the env's arguments (over ``--objective`` and
+``--disturbance``; a saved policy's action mode goes over it).
 
 Per policy, over ``episodes`` seeded episodes (seeds ``seed, seed+1, ...``):
 
@@ -21,19 +27,21 @@ level holds these keys; with several, one entry per policy.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 import time
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 
-import graspgym  # noqa: F401 - registers the environments
+from graspgym import ENV_IDS  # importing graspgym registers the environments
 from graspgym.objectives import OBJECTIVES
 
 from .policies import BASELINES, load_policy, policy_env_kwargs
 
-__all__ = ["evaluate", "evaluate_specs", "markdown_table", "main", "METRICS"]
+__all__ = ["evaluate", "evaluate_specs", "make_env", "parse_env_kwargs", "markdown_table", "main", "METRICS"]
 
 ENV_ID = "graspgym/ThreeFinger-v0"
 METRICS = (
@@ -105,12 +113,35 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
     }
 
 
-def evaluate_specs(specs, objective="norm", episodes=20, seed=0, env_kwargs=None, progress=False) -> dict:
-    """Evaluate every policy in ``specs`` (names or model paths) on fresh envs."""
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if it is one of :data:`graspgym.ENV_IDS`, else ``ValueError``."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"unknown env id {env_id!r}; choose from {', '.join(ENV_IDS)}")
+    return env_id
+
+
+def make_env(env_id: str = ENV_ID, **kwargs):
+    """``gym.make(env_id, **kwargs)`` with bad ids and unknown arguments as ``ValueError``."""
+    check_env_id(env_id)
+    params = inspect.signature(load_env_creator(gym.spec(env_id).entry_point)).parameters
+    unknown = sorted(set(kwargs) - set(params))
+    if unknown:
+        raise ValueError(f"unknown env arguments {unknown} for {env_id}; choose from {', '.join(params)}")
+    try:
+        return gym.make(env_id, **kwargs)
+    except TypeError as exc:  # an argument of the wrong type
+        raise ValueError(f"bad env arguments for {env_id}: {exc}") from None
+
+
+def evaluate_specs(
+    specs, objective="norm", episodes=20, seed=0, env_kwargs=None, progress=False, env_id=ENV_ID
+) -> dict:
+    """Evaluate every policy in ``specs`` (names or model paths) on fresh
+    ``env_id`` envs with ``env_kwargs`` merged into the env's arguments."""
     out = {}
     for spec in specs:
         kwargs = {"objective": objective, **(env_kwargs or {}), **policy_env_kwargs(spec)}
-        env = gym.make(ENV_ID, **kwargs)
+        env = make_env(env_id, **kwargs)
         policy = load_policy(spec, env, seed)
         out[spec] = evaluate(policy, env, episodes, seed, progress)
         env.close()
@@ -138,6 +169,19 @@ def markdown_table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def parse_env_kwargs(text: str | None) -> dict:
+    """The env arguments in a JSON object (``ValueError`` if malformed)."""
+    if text is None:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r} ({exc})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    return value
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
     p.add_argument(
@@ -150,12 +194,17 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--disturbance", default=None, help="disturbance process (default: the env's)")
+    p.add_argument("--env", default=ENV_ID, help=f"env id: {', '.join(ENV_IDS)} (default {ENV_ID})")
+    p.add_argument(
+        "--env-kwargs", default=None, help="JSON object of env arguments, e.g. '{\"sensor_delay\": 5}'"
+    )
     p.add_argument("--json", help="write the metrics as JSON")
     args = p.parse_args(argv)
     env_kwargs = {"disturbance": args.disturbance} if args.disturbance else {}
     try:
+        env_kwargs.update(parse_env_kwargs(args.env_kwargs))
         results = evaluate_specs(
-            args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True
+            args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True, env_id=args.env
         )
     except ValueError as exc:
         print(f"agents.evaluate: error: {exc}", file=sys.stderr)

@@ -19,10 +19,10 @@ ENV_KWARGS: dict[str, dict] = {
         "disturbance": {
             "process": "walk_impulse",
             "magnitude": (0.5, 2.0),
-            "walk_angle": 0.15,
-            "walk_magnitude": 0.1,
+            "walk_angle": 0.3,
+            "walk_magnitude": 0.2,
             "impulse_prob": 0.05,
-            "impulse_scale": 0.5,
+            "impulse_scale": 1.0,
             "impulse_steps": 3,
         },
     },

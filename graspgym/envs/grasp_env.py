@@ -89,10 +89,11 @@ the observation.
   inverts, one step late. ``residual`` actions need the sensor.
 * ``graspgym/ThreeFingerDelay-v0`` (``sensor_delay=3``, ``obs_noise=0.05``,
   ``disturbance`` ``walk_impulse``): the wrench reading is 3 steps (60 ms) old
-  and noisy (Gaussian, 0.05 of the wrench scale) while the wrench changes
-  fast: a random walk (``walk_angle=0.15`` rad and ``walk_magnitude=0.1`` of
-  the magnitude range per step, over 0.5-2 N) plus kicks (probability 0.05
-  per step, up to 0.5 times the largest magnitude, lasting 3 steps).
+  and noisy (Gaussian, 0.05 of the wrench scale ``F_max`` = 4 N) while the
+  wrench changes fast: a random walk (``walk_angle=0.3`` rad and
+  ``walk_magnitude=0.2`` of the magnitude range per step, over 0.5-2 N) plus
+  kicks (probability 0.05 per step, up to the largest magnitude, lasting 3
+  steps).
 * ``graspgym/ThreeFingerUncertain-v0``: per episode, at reset and from the
   env's ``np_random`` (in this order; each only where it has a range), the
   world friction ``mu ~ U[mu_range]`` (default [0.25, 0.5]), the object mass
