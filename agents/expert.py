@@ -75,7 +75,7 @@ class WrenchEstimator:
         self.inertia = np.array([mass, mass, inertia])
         G_n, G_t = u.design_grasp.normal_tangent_matrices()  # geometry only: friction does not enter
         self.G_n, self.G_t = G_n, G_t
-        self.dt = u.world.control_dt
+        self.dt = u.control_dt
         self._v = None
 
     def reset(self) -> None:

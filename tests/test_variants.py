@@ -160,12 +160,13 @@ def test_uncertain_draws_stay_in_their_ranges_change_per_episode_and_reach_the_w
         draws.append(p)
         assert kw["mu_range"][0] <= p["mu"] <= kw["mu_range"][1]
         assert kw["mass_range"][0] <= p["mass"] <= kw["mass_range"][1]
-        F = p["scale"] * env.disturbance.hi
+        F = p["magnitude"]
         assert kw["magnitude_range"][0] <= F <= kw["magnitude_range"][1]
-        assert env._episode_disturbance.hi == pytest.approx(F)
+        d = env._episode_disturbance
+        assert d.hi == pytest.approx(F) and d.lo == pytest.approx(F * env.disturbance.lo / env.disturbance.hi)
         assert env.world._box.friction == p["mu"] and env.world.body.mass == p["mass"]
         assert env.object_inertia()[0] == 0.5  # controllers are told the nominal mass
-    for key in ("mu", "mass", "scale"):
+    for key in ("mu", "mass", "magnitude"):
         assert len({d[key] for d in draws}) == len(draws)
     # the next episode without a seed draws again
     env.reset()
@@ -205,8 +206,8 @@ def test_bad_variant_arguments_raise_naming_the_argument(kwargs, name):
 
 def test_evaluate_runs_any_id_with_env_kwargs(tmp_path):
     out = tmp_path / "one.json"
-    assert main(["--policy", "expert", "--episodes", "2", "--env", DELAY, "--env-kwargs",
-                 '{"sensor_delay": 1, "obs_noise": 0.0}', "--json", str(out)]) == 0  # fmt: skip
+    args = ["--policy", "expert", "--episodes", "2", "--env", DELAY, "--json", str(out)]
+    assert main([*args, "--env-kwargs", '{"sensor_delay": 1, "obs_noise": 0.0}']) == 0
     one = json.loads(out.read_text())
     assert one["episodes"] == 2 and "success_rate" in one  # one policy: metrics at the top level
     direct = evaluate_specs(
@@ -216,8 +217,8 @@ def test_evaluate_runs_any_id_with_env_kwargs(tmp_path):
     other = evaluate_specs(["expert"], episodes=2, env_id=DELAY)["expert"]
     assert other["mean_objective_ratio"] != one["mean_objective_ratio"]  # the kwargs took effect
     out2 = tmp_path / "two.json"
-    assert main(["--policy", "expert", "--policy", "random", "--episodes", "1", "--env", BLIND,
-                 "--json", str(out2)]) == 0  # fmt: skip
+    args = ["--policy", "expert", "--policy", "random", "--episodes", "1", "--env", BLIND]
+    assert main([*args, "--json", str(out2)]) == 0
     assert set(json.loads(out2.read_text())) == {"expert", "random"}
 
 

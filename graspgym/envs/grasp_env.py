@@ -171,8 +171,9 @@ class GraspEnv(gym.Env):
 
     Controllers (the expert, baselines) read the env through
     :attr:`design_grasp`, :attr:`objective`, :attr:`max_force`, :attr:`n`,
-    :attr:`disturbance`, :meth:`object_inertia`, :meth:`design_solver`,
-    :meth:`residual_base`, :meth:`decode_observation`,
+    :attr:`disturbance`, :attr:`observe_wrench`, :attr:`control_dt`,
+    :meth:`object_inertia`, :meth:`design_solver`, :meth:`residual_base`,
+    :meth:`decode_observation`, :meth:`decode_contacts`,
     :meth:`action_to_force` and :meth:`force_to_action`.
     """
 
@@ -273,11 +274,11 @@ class GraspEnv(gym.Env):
         self._unscale = np.concatenate(
             [self._wrench_scale, [pos_tol, pos_tol, ang_tol], [VEL_SCALE, VEL_SCALE, SPIN_SCALE]]
         )
-        self._obs_scale = np.concatenate([1 / self._unscale, np.full(2 * n, 1 / self.max_force)])[
-            3 - self._k0 :
-        ]
-        self.episode_params = {"mu": self.world.mu, "mass": self.world.mass, "scale": 1.0}
-        """this episode's world friction, object mass and disturbance scale (drawn at reset where ranged)"""
+        obs_scale = np.concatenate([1 / self._unscale, np.full(2 * n, 1 / self.max_force)])
+        self._obs_scale = obs_scale[3 - self._k0 :]
+        self.episode_params = {"mu": self.mu, "mass": self.world.mass, "magnitude": self.disturbance.hi}
+        """this episode's world friction, object mass and largest disturbance force
+        (the process's ``hi``; drawn at reset where ranged)"""
         self._renderer = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
@@ -286,6 +287,11 @@ class GraspEnv(gym.Env):
         self._base = None
 
     # -- what controllers read -----------------------------------------------------------
+    @property
+    def control_dt(self) -> float:
+        """Duration of one control step [s]."""
+        return self.world.control_dt
+
     def object_inertia(self) -> tuple[float, float]:
         """Nominal mass [kg] and moment of inertia about the centre of mass
         [kg m^2] of the held object (the ``mass`` argument: with
@@ -349,8 +355,9 @@ class GraspEnv(gym.Env):
         self._solver = self._template.copy()
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
         self._episode_disturbance = self.disturbance.replaced(**spec)
-        if self.episode_params["scale"] != 1.0:
-            self._episode_disturbance = self._episode_disturbance.scaled(self.episode_params["scale"])
+        if self.magnitude_range is not None:
+            scale = self.episode_params["magnitude"] / self._episode_disturbance.hi
+            self._episode_disturbance = self._episode_disturbance.scaled(scale)
         self._wrench = self._episode_disturbance.reset(self.np_random, **first)
         self._sense(first=True)
         self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(self.n)
@@ -384,15 +391,16 @@ class GraspEnv(gym.Env):
     # -- parts of reset and step --------------------------------------------------------
     def _reset_world(self) -> None:
         """Draw this episode's ranged parameters from ``np_random``, in the
-        order friction, mass, disturbance scale (each only where it has a
-        range), and reset the world with them."""
-        p = {"mu": self.mu, "mass": self._nominal_inertia[0], "scale": 1.0}
-        if self.mu_range is not None:
-            p["mu"] = float(self.np_random.uniform(*self.mu_range))
-        if self.mass_range is not None:
-            p["mass"] = float(self.np_random.uniform(*self.mass_range))
-        if self.magnitude_range is not None:
-            p["scale"] = float(self.np_random.uniform(*self.magnitude_range)) / self.disturbance.hi
+        order friction, mass, largest disturbance force (each only where it
+        has a range), and reset the world with them."""
+        p = {"mu": self.mu, "mass": self._nominal_inertia[0], "magnitude": self.disturbance.hi}
+        for key, bounds in (
+            ("mu", self.mu_range),
+            ("mass", self.mass_range),
+            ("magnitude", self.magnitude_range),
+        ):
+            if bounds is not None:
+                p[key] = float(self.np_random.uniform(*bounds))
         self.episode_params = p
         if self.mu_range is None and self.mass_range is None:
             self.world.reset()
