@@ -5,11 +5,27 @@ Per contact (PAPER.md sections 1 and 4):
 * normalized friction coefficient ``mu_i / mu_s = |f_t| / (mu_s f_n)`` in
   ``[0, 1]``, NaN where ``f_n = 0`` (separating) or the contact is frictionless;
 * limit state: ``separate`` (``f_n = 0``), ``slip`` (ratio 1), ``stick``;
-* the pattern of states and the impending motion it implies: the rigid
-  twists ``(v, omega)`` that keep every sticking contact fixed and every
-  slipping one on the surface (``n . v_c = 0``); none but zero is ``static``,
-  a single one is a translation or a rotation about a point (named when it is
-  a contact), several are ``free`` (the pattern does not decide).
+* the pattern of states and the impending motion it implies, in one of two
+  finger models (``fingers``):
+
+  - ``force`` (the default; the fingers the world simulates): the normal
+    forces are commanded, so when friction falls slightly below its design
+    value every contact at its limit slides; the initial twist solves the
+    rigid-body contact problem of the object and the fingers with their
+    masses (:func:`graspgym.motion.initial_twist`), and is ``static`` only
+    where it is zero;
+  - ``held`` (the paper's kinematics: rigid fingers held in place): the rigid
+    twists ``(v, omega)`` that keep every sticking contact fixed and every
+    slipping one on the surface (``n . v_c = 0``); none but zero is
+    ``static``, a single one is named, several are ``free`` (the pattern does
+    not decide).
+
+  A twist is named by :func:`motion_label`: ``translate along (+dx, +dy)``
+  (unit direction) when ``|omega| * reach <= TRANSLATE_TOL * |v|``, else
+  ``rotate about A`` when its instantaneous centre ``c + (-vy, vx) / omega``
+  lies within ``CONTACT_TOL * reach`` of contact A, else
+  ``rotate about (x, y)``; ``reach`` is the largest distance of a contact
+  from the centre.
 
 Scalar measures beside them: the input/output ratio ``f.f / F.F``, the
 minimum singular value and the volume (product of singular values) of ``G``,
@@ -26,6 +42,7 @@ import string
 import numpy as np
 
 from .grasp import Grasp, grasp_matrix
+from .motion import initial_twist
 
 __all__ = [
     "SEPARATION_TOL",
@@ -35,6 +52,13 @@ __all__ = [
     "limit_states",
     "pattern",
     "impending_motion",
+    "impending_twist",
+    "check_fingers",
+    "motion_label",
+    "reach",
+    "FINGER_MODELS",
+    "CONTACT_TOL",
+    "TRANSLATE_TOL",
     "arcs",
     "input_output_ratio",
     "min_singular_value",
@@ -48,6 +72,13 @@ SEPARATION_TOL = 1e-9
 """A normal force at or below this fraction of the wrench size counts as zero."""
 SLIP_TOL = 1e-6
 """A friction ratio within this of 1 counts as slipping."""
+FINGER_MODELS: tuple[str, ...] = ("force", "held")
+"""Finger models of :func:`impending_motion`: force-controlled (default) or held in place."""
+CONTACT_TOL = 0.05
+"""An instantaneous centre within this fraction of the reach of a contact is named after it."""
+TRANSLATE_TOL = 1e-3
+"""A twist whose rotation moves points at the reach by at most this fraction of
+its translation is a translation (its centre lies beyond 1000 reaches)."""
 
 
 def contact_names(n: int) -> list[str]:
@@ -83,16 +114,41 @@ def pattern(states) -> str:
     return "/".join(str(s) for s in states)
 
 
-def impending_motion(grasp: Grasp, states) -> str:
-    """Name the motion a pattern of limit states allows (planar grasps; see
-    module docstring). Spatial grasps get ``static`` or ``moving``."""
-    states = list(states)
-    if len(states) != grasp.n:
-        raise ValueError(f"states must have one entry per contact ({grasp.n}), got {len(states)}")
-    if all(s == "stick" for s in states):
+def check_fingers(fingers: str) -> str:
+    """``fingers`` itself if it names a finger model, else ValueError."""
+    if fingers not in FINGER_MODELS:
+        raise ValueError(f"unknown fingers {fingers!r}; choose from {', '.join(FINGER_MODELS)}")
+    return fingers
+
+
+def reach(grasp: Grasp) -> float:
+    """Largest distance of a contact from the grasp centre (the length of its twists)."""
+    return max(float(np.linalg.norm(c.position - grasp.center)) for c in grasp.contacts)
+
+
+def _num(v: float, signed: bool) -> str:
+    text = f"{v:+.2f}" if signed else f"{v:.2f}"
+    return text.replace("-0.00", "+0.00" if signed else "0.00")
+
+
+def motion_label(grasp: Grasp, twist) -> str:
+    """Name a planar twist ``(vx, vy, omega)`` about ``grasp.center`` (module
+    docstring); a zero twist is ``static``."""
+    vx, vy, om = (float(v) for v in np.asarray(twist, float).reshape(3))
+    L = reach(grasp)
+    speed = np.hypot(vx, vy)
+    if speed == 0.0 and om == 0.0:
         return "static"
-    if grasp.dim != 2:
-        return "static" if sum(s == "stick" for s in states) >= 3 else "moving"
+    if abs(om) * L <= TRANSLATE_TOL * speed:
+        return f"translate along ({_num(vx / speed, True)}, {_num(vy / speed, True)})"
+    centre = grasp.center + np.array([-vy / om, vx / om])
+    for name, c in zip(contact_names(grasp.n), grasp.contacts):
+        if np.linalg.norm(centre - c.position) <= CONTACT_TOL * L:
+            return f"rotate about {name}"
+    return f"rotate about ({_num(centre[0], False)}, {_num(centre[1], False)})"
+
+
+def _held_twist(grasp: Grasp, states: list[str]) -> np.ndarray | None:
     rows = []
     for c, s in zip(grasp.contacts, states):
         r = c.position - grasp.center
@@ -105,17 +161,56 @@ def impending_motion(grasp: Grasp, states) -> str:
     _, sv, Vt = np.linalg.svd(A) if len(A) else (None, np.zeros(0), np.eye(3))
     rank = int(np.sum(sv > 1e-9))
     if rank == 3:
-        return "static"
+        return np.zeros(3)
     if rank < 2:
-        return "free"
-    vx, vy, om = Vt[-1]
-    if abs(om) < 1e-9:
-        return f"translate along ({vx:+.2f}, {vy:+.2f})".replace("+0.00", "0.00").replace("-0.00", "0.00")
-    centre = grasp.center + np.array([-vy / om, vx / om])
-    for name, c in zip(contact_names(grasp.n), grasp.contacts):
-        if np.linalg.norm(centre - c.position) < 1e-6:
-            return f"rotate about {name}"
-    return f"rotate about ({centre[0]:.2f}, {centre[1]:.2f})"
+        return None
+    return Vt[-1]
+
+
+def impending_twist(
+    grasp: Grasp, states, normal=None, tangential=None, *, fingers: str = "force"
+) -> np.ndarray | None:
+    """The planar twist ``(vx, vy, omega)`` about the centre that a pattern
+    starts (module docstring): ``force``: the initial acceleration of
+    :func:`graspgym.motion.initial_twist` (per unit friction deficit; zero
+    where the grasp holds), needing the design forces ``normal`` and
+    ``tangential``; ``held``: the one rigid twist the pattern allows (its sign
+    and size arbitrary), zero when none does, None when several do."""
+    check_fingers(fingers)
+    states = [str(s) for s in states]
+    if len(states) != grasp.n:
+        raise ValueError(f"states must have one entry per contact ({grasp.n}), got {len(states)}")
+    if grasp.dim != 2:
+        raise ValueError(f"impending_twist takes planar grasps, got a grasp of dimension {grasp.dim}")
+    if all(s == "stick" for s in states):
+        return np.zeros(3)
+    if fingers == "held":
+        return _held_twist(grasp, states)
+    if normal is None or tangential is None:
+        raise ValueError("fingers='force' needs the contact forces: pass normal and tangential")
+    acc = initial_twist(grasp, states, normal, tangential).acc
+    scale = max(float(np.abs(np.asarray(normal, float)).max()), 1e-300)
+    return np.where(np.abs(acc) <= 1e-9 * scale, 0.0, acc)  # round-off of a zero twist
+
+
+def impending_motion(grasp: Grasp, states, normal=None, tangential=None, *, fingers: str = "force") -> str:
+    """Name the motion a pattern of limit states starts: the
+    :func:`motion_label` of its :func:`impending_twist` (``free`` where the
+    held pattern allows several). Spatial grasps get ``static`` or
+    ``moving`` (held: fewer than three sticking contacts; force: a contact
+    slips)."""
+    check_fingers(fingers)
+    states = [str(s) for s in states]
+    if len(states) != grasp.n:
+        raise ValueError(f"states must have one entry per contact ({grasp.n}), got {len(states)}")
+    if grasp.dim != 2:
+        if all(s == "stick" for s in states):
+            return "static"
+        if fingers == "held":
+            return "static" if sum(s == "stick" for s in states) >= 3 else "moving"
+        return "moving" if "slip" in states else "static"
+    twist = impending_twist(grasp, states, normal, tangential, fingers=fingers)
+    return "free" if twist is None else motion_label(grasp, twist)
 
 
 def arcs(theta_deg, patterns) -> list[tuple[float, float, str]]:

@@ -31,13 +31,13 @@ from pymunk._chipmunk import lib as _cp  # direct calls in the substep loop (no 
 
 from .. import presets
 from ..grasp import Contact, Grasp
+from ..motion import FINGER_MASS, OBJECT_MASS  # one source for the bodies the statics' motion model uses
 
-__all__ = ["GraspWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS"]
+__all__ = ["GraspWorld", "DEFAULT_DT", "DEFAULT_SUBSTEPS", "OBJECT_MASS", "FINGER_MASS"]
 
 DEFAULT_DT = 1.0 / 200.0  # physics substep [s]
 DEFAULT_SUBSTEPS = 4  # substeps per control step: 50 Hz control
 FINGER_RADIUS = 0.004  # finger tip disc [m]
-FINGER_MASS = 0.02  # [kg]
 FINGER_TRAVEL = 0.03  # groove half-length along the normal [m]
 SPRING_STIFFNESS = 0.01  # [N/m] of the force-applying springs
 SPRING_ANCHOR = 0.5  # distance of the spring anchor behind the finger [m]
@@ -64,7 +64,7 @@ class GraspWorld:
         self,
         grasp: str | Grasp = "paper",
         scale: float = 0.04,
-        mass: float = 0.5,
+        mass: float = OBJECT_MASS,
         mu: float = 0.4,
         gravity: float = 0.0,
         dt: float = DEFAULT_DT,
@@ -102,6 +102,16 @@ class GraspWorld:
         self._normals_distinct = bool(cos.max() < math.cos(0.2))
         self._build()
         self.reset()
+
+    @property
+    def finger_mass(self) -> float:
+        """Mass of each finger [kg] (``FINGER_MASS``; rotation locked, infinite moment)."""
+        return float(self.fingers[0].mass)
+
+    @property
+    def moment(self) -> float:
+        """Moment of inertia of the object about its centre of mass [kg m^2]."""
+        return float(self.body.moment)
 
     @property
     def control_dt(self) -> float:

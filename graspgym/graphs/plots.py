@@ -3,7 +3,8 @@
 For a sweep of one criterion: the normal force of every finger, the
 objective value with the force norm, and the normalized friction coefficient
 of every contact against the disturbance direction, with the arcs of equal
-limit pattern shaded and labelled by the impending motion they predict. A
+limit pattern shaded by the impending motion of the sweep's finger model
+(one colour per motion label) and labelled with it and the pattern. A
 comparison figure overlays the three criteria; an ``overlay`` (a policy's
 settled forces, for example) is drawn as markers over the optimal curves.
 """
@@ -69,7 +70,7 @@ def _shade_arcs(ax, sweep: Sweep, label: bool = True, min_width: float = 12.0):
     colors = {}
     for arc in sweep.arcs():
         key = arc["pattern"]
-        color = colors.setdefault(key, _ARC_COLORS[len(colors) % len(_ARC_COLORS)])
+        color = colors.setdefault(arc["motion"], _ARC_COLORS[len(colors) % len(_ARC_COLORS)])
         for a, b in ((arc["start"], arc["end"]), (arc["start"] + 360, arc["end"] + 360)):
             lo, hi = max(a, 0.0), min(b, 360.0)
             if hi > lo:
@@ -159,7 +160,7 @@ def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
     ax.set_ylim(0, 1.9)
     ax.set_yticks(np.arange(0, 1.01, 0.25))
     ax.set_ylabel("normalized friction μ_i / μ_s  (gap: f_n = 0)")
-    ax.set_title(_title(sweep, "normalized friction and impending motion"))
+    ax.set_title(_title(sweep, f"normalized friction and impending motion ({sweep.fingers} fingers)"))
     ax.legend(fontsize=7, ncol=3, loc="lower left")
     fig.tight_layout()
     return fig

@@ -7,7 +7,10 @@ the direction. With ``plane=("fx", "mz")`` (or ``("fy", "mz")``) the
 direction turns in a plane of wrench space that contains the pure moment:
 ``w(theta) = F (cos theta e_fx + sin theta L e_mz)``, ``L = torque_scale``,
 so theta = 90 and 270 deg are pure torques. The result holds every array the
-paper's graphs need and writes them as CSV.
+paper's graphs need and writes them as CSV. Its arcs (runs of equal limit
+pattern) are labelled by the impending motion of its finger model
+(``fingers``, :func:`graspgym.quality.impending_motion`), read at the arc's
+middle direction: its design forces decide the force-controlled twist.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 from ..forces.solver import BatchSolution, solve_forces_batch
 from ..grasp import Grasp
 from ..objectives import check_objective
-from ..quality import arcs, contact_names, impending_motion
+from ..quality import arcs, check_fingers, contact_names, impending_motion
 
 __all__ = ["Sweep", "SphereSweep", "sweep", "sphere_sweep", "directions", "csv_header"]
 
@@ -55,6 +58,10 @@ class Sweep:
     theta_deg: np.ndarray
     solution: BatchSolution = field(repr=False)
     plane: tuple[str, str] = ("fx", "fy")
+    fingers: str = "force"
+
+    def __post_init__(self) -> None:
+        check_fingers(self.fingers)
 
     @property
     def normal(self) -> np.ndarray:
@@ -81,11 +88,22 @@ class Sweep:
         return self.solution.patterns
 
     def arcs(self) -> list[dict]:
-        """Runs of equal limit pattern: ``start``/``end`` (deg), ``pattern``, ``motion``."""
+        """Runs of equal limit pattern: ``start``/``end`` (deg), ``pattern``,
+        ``motion`` (of ``fingers``), ``mid``: the sample direction (deg) nearest
+        the arc's middle, whose forces label it."""
         out = []
-        for a, b, p in arcs(self.theta_deg, self.patterns):
-            motion = "infeasible" if p == "infeasible" else impending_motion(self.grasp, p.split("/"))
-            out.append({"start": a, "end": b, "pattern": p, "motion": motion})
+        theta = self.theta_deg
+        patterns = self.patterns
+        for a, b, p in arcs(theta, patterns):
+            gap = np.abs((theta - (a + b) / 2 + 180.0) % 360.0 - 180.0)
+            i = int(np.argmin(np.where([q == p for q in patterns], gap, np.inf)))
+            if p == "infeasible":
+                motion = "infeasible"
+            else:
+                motion = impending_motion(
+                    self.grasp, p.split("/"), self.normal[i], self.tangential[i], fingers=self.fingers
+                )
+            out.append({"start": a, "end": b, "pattern": p, "motion": motion, "mid": float(theta[i])})
         return out
 
     def describe_arcs(self) -> str:
@@ -96,7 +114,7 @@ class Sweep:
             who = (
                 ", ".join(f"{n} {s}" for n, s in zip(names, states)) if arc["pattern"] != "infeasible" else ""
             )
-            lines.append(f"{arc['start']:7.1f} .. {arc['end']:7.1f} deg  {arc['motion']:<22} {who}")
+            lines.append(f"{arc['start']:7.1f} .. {arc['end']:7.1f} deg  {arc['motion']:<30} {who}")
         return "\n".join(lines)
 
     def rows(self) -> list[list]:
@@ -138,13 +156,16 @@ def sweep(
     plane: tuple[str, str] = ("fx", "fy"),
     torque_scale: float = 1.0,
     f_ref: float = 1.0,
+    fingers: str = "force",
 ) -> Sweep:
     """Solve ``objective`` for every direction (see module docstring).
 
     ``moment`` adds a constant moment; ``offset`` applies the force at that
     point (relative to the centre) instead, so the moment varies with theta.
+    ``fingers`` (``force`` or ``held``) is the finger model of the arcs' motions.
     """
     check_objective(objective)
+    check_fingers(fingers)
     if grasp.dim != 2:
         raise ValueError("sweep() sweeps planar grasps; use sphere_sweep() for spatial ones")
     if not np.isfinite(magnitude) or magnitude <= 0:
@@ -167,7 +188,9 @@ def sweep(
         W[:, 2] = r[0] * W[:, 1] - r[1] * W[:, 0]
     elif "mz" not in plane:
         W[:, 2] = float(moment)
-    return Sweep(grasp, objective, theta, solve_forces_batch(grasp, W, objective, f_ref=f_ref), plane)
+    return Sweep(
+        grasp, objective, theta, solve_forces_batch(grasp, W, objective, f_ref=f_ref), plane, fingers
+    )
 
 
 @dataclass(frozen=True, eq=False)
