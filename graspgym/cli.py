@@ -5,6 +5,7 @@
     graspgym figures --grasp paper --out DIR
     graspgym quality --grasp paper
     graspgym compare --grasp two_finger --grasp paper --grasp four_finger --out DIR
+    graspgym motion  --grasp paper --objective norm [--fingers held] [--json F] [--out DIR]
     graspgym bench   [--calls 2000]
     graspgym demo    --out DIR     (added by the ``agents`` package, see COMMANDS_GROUP)
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from . import presets
 from .objectives import OBJECTIVES
+from .quality import FINGER_MODELS
 
 __all__ = ["main", "COMMANDS_GROUP"]
 
@@ -104,6 +106,7 @@ def _cmd_sweep(args) -> int:
         magnitude=args.magnitude,
         moment=args.moment,
         plane=args.plane,
+        fingers=args.fingers,
     )
     if args.out:
         s.to_csv(args.out)
@@ -131,7 +134,9 @@ def _cmd_figures(args) -> int:
             print(save(figure_sphere(ss), f"{args.out}/{args.grasp.name}_{o}_sphere.png"))
         return 0
     sweeps = [
-        sweep(args.grasp, o, step_deg=args.step_deg, moment=args.moment, plane=args.plane)
+        sweep(
+            args.grasp, o, step_deg=args.step_deg, moment=args.moment, plane=args.plane, fingers=args.fingers
+        )
         for o in args.objective
     ]
     prefix = "" if args.plane == ("fx", "fy") else f"{args.plane[0]}_{args.plane[1]}_"
@@ -184,6 +189,33 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _cmd_motion(args) -> int:
+    from .envs.motion_check import check_motion
+
+    given = {k: v for k, v in (("eps", args.eps), ("duration", args.duration)) if v is not None}
+    checks = [check_motion(args.grasp, o, fingers=args.fingers, **given) for o in args.objective]
+    for c in checks:
+        print(c.table() + "\n")
+    print("agreement per criterion: " + ", ".join(f"{c.criterion} {100 * c.agreement:.0f}%" for c in checks))
+    if args.json:
+        from pathlib import Path
+
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps([c.as_dict() for c in checks], indent=2))
+        print(f"wrote {path}")
+    if args.out:
+        from .graphs.plots import figure_motion, save
+
+        for c in checks:
+            print(
+                save(
+                    figure_motion(c, args.grasp), f"{args.out}/motion_{c.grasp}_{c.criterion}_{c.fingers}.png"
+                )
+            )
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from .graphs.bench import main as bench_main
 
@@ -214,6 +246,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--out", help="CSV path (default: standard output)")
     s.add_argument("--arcs", action="store_true", help="also print the motion arcs to standard error")
+    s.add_argument(
+        "--fingers",
+        choices=FINGER_MODELS,
+        default="force",
+        help="finger model of the motion arcs (held: the paper's)",
+    )
     s.set_defaults(func=_cmd_sweep)
 
     s = sub.add_parser("figures", help="the paper's graphs as PNG")
@@ -223,6 +261,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--moment", type=float, default=0.0)
     s.add_argument(
         "--plane", type=_plane, default=("fx", "fy"), help="wrench plane swept, e.g. fx,mz (torques)"
+    )
+    s.add_argument(
+        "--fingers",
+        choices=FINGER_MODELS,
+        default="force",
+        help="finger model of the motion arcs (held: the paper's)",
     )
     s.add_argument("--out", required=True, help="output directory")
     s.set_defaults(func=_cmd_figures)
@@ -238,6 +282,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--moment", type=float, default=0.0)
     s.add_argument("--out", help="output directory for compare_<objective>.png and .md")
     s.set_defaults(func=_cmd_compare)
+
+    s = sub.add_parser("motion", help="each arc's impending motion checked in the world")
+    s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
+    s.add_argument("--objective", type=_objective, nargs="+", default=list(OBJECTIVES))
+    s.add_argument(
+        "--fingers",
+        choices=FINGER_MODELS,
+        default="force",
+        help="finger model of the motion arcs (held: the paper's)",
+    )
+    s.add_argument("--eps", type=float, help="world friction is (1 - eps) x design (default 0.05)")
+    s.add_argument("--duration", type=float, help="seconds after which the twist is measured (default 0.1)")
+    s.add_argument("--json", help="write the checks as JSON to this file")
+    s.add_argument("--out", help="directory for motion_<grasp>_<objective>_<fingers>.png")
+    s.set_defaults(func=_cmd_motion)
 
     s = sub.add_parser("bench", help="solver speed against the cvxpy path")
     s.add_argument("--calls", type=int, default=2000)

@@ -99,6 +99,7 @@ class MotionCheck:
     eps: float
     duration: float
     arcs: tuple[ArcCheck, ...]
+    tol_deg: float = TWIST_TOL_DEG
 
     @property
     def agreement(self) -> float:

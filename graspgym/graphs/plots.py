@@ -7,6 +7,8 @@ limit pattern shaded by the impending motion of the sweep's finger model
 (one colour per motion label) and labelled with it and the pattern. A
 comparison figure overlays the three criteria; an ``overlay`` (a policy's
 settled forces, for example) is drawn as markers over the optimal curves.
+A motion figure sets predicted against measured initial twists arc by arc
+(:mod:`graspgym.envs.motion_check`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ __all__ = [
     "figure_criteria",
     "figure_grasps",
     "figure_sphere",
+    "figure_motion",
     "save_all",
 ]
 
@@ -295,6 +298,72 @@ def figure_sphere(ss):
         a.set_xlabel("azimuth [deg]", fontsize=8)
         a.set_ylabel("elevation [deg]", fontsize=8)
     fig.suptitle(f"{ss.grasp.name}: unit force over the sphere — {ss.criterion} criterion")
+    fig.tight_layout()
+    return fig
+
+
+def figure_motion(check, grasp):
+    """Predicted against measured initial twists, arc by arc (``check`` a
+    :class:`graspgym.envs.motion_check.MotionCheck` of ``grasp``). Left: the
+    object with each arc's instantaneous centre, predicted (x) and measured
+    (o); a centre beyond three reaches is drawn as the direction of the
+    centre's velocity instead (predicted solid, measured dashed). Right: the
+    angle between the twists against the disturbance direction, with the
+    tolerance; static predictions sit at 0 (filled: the world held)."""
+    plt = _pyplot()
+    tol_deg = check.tol_deg
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1, 1.4]})
+    c0 = grasp.center
+    L = max(float(np.linalg.norm(c.position - c0)) for c in grasp.contacts)
+    if grasp.outline is not None:
+        V = np.vstack([grasp.outline, grasp.outline[:1]])
+        ax.plot(V[:, 0], V[:, 1], color="#444444", lw=1.5)
+    for name, c in zip(contact_names(grasp.n), grasp.contacts):
+        ax.plot(*c.position, "ks", ms=5)
+        ax.annotate(name, c.position, xytext=(4, 4), textcoords="offset points", fontsize=9)
+    window = 3.0 * L
+
+    def draw(twist, color, marker, ls):
+        vx, vy, om = twist
+        if abs(om) > 1e-12 and np.hypot(vy / om, vx / om) <= window:
+            ax.plot(c0[0] - vy / om, c0[1] + vx / om, marker, color=color, ms=8, mfc="none", mew=1.8)
+        elif np.hypot(vx, vy) > 0:
+            d = np.array([vx, vy]) / np.hypot(vx, vy) * 0.8 * L
+            ax.annotate("", c0 + d, c0, arrowprops={"arrowstyle": "->", "color": color, "ls": ls, "lw": 1.6})
+
+    for k, a in enumerate(check.arcs):
+        color = _COLORS[k % len(_COLORS)]
+        mid, half = a.mid, (a.end - a.start) / 2
+        if a.predicted_twist is not None and any(a.predicted_twist):
+            draw(a.predicted_twist, color, "x", "-")
+            if a.measured != "static":
+                draw(a.measured_twist, color, "o", "--")
+            y = a.angle if np.isfinite(a.angle) else tol_deg * 1.5
+            bx.errorbar(mid, y, xerr=half, fmt="o" if a.agree else "x", color=color, ms=6, capsize=3)
+            if np.isfinite(a.control):
+                bx.plot(mid, a.control, "_", color=color, ms=12, mew=2)
+        else:
+            bx.errorbar(
+                mid, 0.0, xerr=half, fmt="s", color=color, ms=6, capsize=3, mfc=color if a.agree else "none"
+            )
+    ax.set_aspect("equal")
+    ax.set_xlim(c0[0] - window, c0[0] + window)
+    ax.set_ylim(c0[1] - window, c0[1] + window)
+    ax.grid(alpha=0.3)
+    ax.set_title("instantaneous centres: x predicted, o measured", fontsize=9)
+    bx.axhline(tol_deg, color="k", ls=":", lw=1)
+    bx.set_xlim(-45, 360)
+    bx.set_xticks(np.arange(-45, 361, 45))
+    bx.set_xlabel("disturbance direction θ of the arc [deg] (bar: the arc)")
+    bx.set_ylabel("angle between predicted and measured twist [deg]")
+    bx.set_ylim(bottom=-2)
+    bx.grid(alpha=0.3)
+    bx.set_title("o agrees, x not; dash: minus the control run; squares: static (filled: held)", fontsize=9)
+    n = sum(a.agree for a in check.arcs)
+    fig.suptitle(
+        f"{check.grasp}, {check.criterion} criterion, {check.fingers} fingers: {n}/{len(check.arcs)} arcs "
+        f"agree (world friction {1 - check.eps:.2f} x design, twist after {check.duration:g} s)"
+    )
     fig.tight_layout()
     return fig
 
