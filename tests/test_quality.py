@@ -92,14 +92,48 @@ def test_input_output_ratio():
         quality.input_output_ratio(sol.forces, [0, 0, 0])
 
 
-def test_motion_labels_of_the_paper_example():
+def test_held_motion_labels_of_the_paper_example():
+    """The paper's kinematics (fingers held in place) reads the pattern alone."""
     g = presets.paper()
-    assert quality.impending_motion(g, ["stick", "slip", "separate"]) == "rotate about A"
-    assert quality.impending_motion(g, ["slip", "stick", "separate"]) == "rotate about B"
-    assert quality.impending_motion(g, ["stick", "stick", "stick"]) == "static"
-    assert quality.impending_motion(g, ["slip", "slip", "separate"]) == "free"
+    held = {"fingers": "held"}
+    assert quality.impending_motion(g, ["stick", "slip", "separate"], **held) == "rotate about A"
+    assert quality.impending_motion(g, ["slip", "stick", "separate"], **held) == "rotate about B"
+    assert quality.impending_motion(g, ["stick", "stick", "stick"], **held) == "static"
+    assert quality.impending_motion(g, ["slip", "slip", "separate"], **held) == "free"
+    assert quality.impending_motion(g, ["slip", "slip", "stick"], **held) == "static"
+    assert quality.impending_motion(g, ["separate", "slip", "slip"], **held) == "rotate about (0.00, 0.00)"
     with pytest.raises(ValueError, match="one entry per contact"):
-        quality.impending_motion(g, ["stick"])
+        quality.impending_motion(g, ["stick"], **held)
+
+
+def test_force_motion_labels_of_the_paper_example():
+    """The default, force-controlled fingers: the same patterns with their
+    design forces; a contact at its limit slides, the fingers follow."""
+    g = presets.paper()
+
+    def label(deg, objective="norm"):
+        sol = gg.solve_forces(g, (np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0), objective)
+        return quality.impending_motion(g, sol.states, sol.normal, sol.tangential)
+
+    assert label(225) == "rotate about A" and label(315) == "rotate about B"
+    assert label(90) == "translate along (+0.00, +1.00)"  # held: static
+    assert label(90, "entropy") == "static"
+    assert label(20).startswith("rotate about (1.00, ")  # held: static; B sticks, so the centre is on x = 1
+    with pytest.raises(ValueError, match="one entry per contact"):
+        quality.impending_motion(g, ["stick"], [1.0], [0.0])
+
+
+def test_motion_label_formats():
+    g = presets.paper()
+    assert quality.motion_label(g, (0.0, 0.0, 0.0)) == "static"
+    assert quality.motion_label(g, (-1e-17, 2.0, 0.0)) == "translate along (+0.00, +1.00)"
+    assert quality.motion_label(g, (-3.0, -4.0, 1e-9)) == "translate along (-0.60, -0.80)"
+    assert quality.motion_label(g, (0.0, 0.0, 1.0)) == "rotate about (0.00, 0.00)"
+    assert quality.motion_label(g, (-1e-17, 1e-17, 1.0)) == "rotate about (0.00, 0.00)"
+    assert quality.motion_label(g, (0.0, 1.0, 1.0)) == "rotate about A"  # centre (-vy, vx) / omega = (-1, 0)
+    tol = quality.CONTACT_TOL * quality.reach(g)
+    assert quality.motion_label(g, (0.9 * tol, 1.0, 1.0)) == "rotate about A"
+    assert quality.motion_label(g, (2 * tol, 1.0, 1.0)) == "rotate about (-1.00, 0.10)"
 
 
 def test_arcs_join_across_360():

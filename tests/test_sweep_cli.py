@@ -20,6 +20,11 @@ def test_sweep_matches_single_solves_and_motion_arcs():
         )
     motions = {a["motion"] for a in s.arcs()}
     assert "rotate about A" in motions and "rotate about B" in motions
+    assert s.fingers == "force" and "translate along (+0.00, +1.00)" in motions
+    held = sweep(presets.paper(), "norm", step_deg=5, fingers="held")
+    assert [a["pattern"] for a in held.arcs()] == [a["pattern"] for a in s.arcs()]
+    held_motions = {a["pattern"]: a["motion"] for a in held.arcs()}
+    assert held_motions["slip/slip/stick"] == "static" and held_motions["stick/slip/separate"] == "rotate about A"
     # entropy never separates a finger
     assert all("separate" not in a["pattern"] for a in sweep(presets.paper(), "entropy", step_deg=5).arcs())
 
@@ -34,6 +39,9 @@ def test_sweep_cli_writes_the_documented_csv(tmp_path):
         "theta_deg,fn1,fn2,fn3,ft1,ft2,ft3,objective,norm,mu_ratio1,mu_ratio2,mu_ratio3,pattern"
     ).split(",")
     assert len(rows) == 361
+    held = tmp_path / "held.csv"
+    assert main(["sweep", "--step-deg", "1", "--fingers", "held", "--out", str(held)]) == 0
+    assert held.read_text() == out.read_text()  # the finger model labels arcs, not rows
     row0 = dict(zip(rows[0], rows[1]))
     assert float(row0["fn2"]) == pytest.approx(1.0) and row0["mu_ratio1"] == "" and row0["mu_ratio3"] == ""
     assert row0["pattern"] == "separate/stick/separate"
@@ -57,6 +65,7 @@ def test_solve_cli_json(capsys):
         (["solve", "--wrench", "0,a,1"], "malformed wrench"),
         (["solve", "--wrench", "1,0"], "shape (3,)"),
         (["sweep", "--objective", "max"], "choose from norm, minimax, entropy"),
+        (["sweep", "--fingers", "rigid"], "invalid choice: 'rigid' (choose from 'force', 'held')"),
     ],
 )
 def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
