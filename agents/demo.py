@@ -62,7 +62,7 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
 
     stages.set_postfix_str("paper graphs")
     grasp = presets.paper()
-    sweeps = [sweep(grasp, o, step_deg=0.5) for o in graspgym.OBJECTIVES]
+    sweeps = [sweep(grasp, o, step_deg=0.5, fingers="force") for o in graspgym.OBJECTIVES]
     paper_pngs = save_all(sweeps, out / "paper", csv=True)
     arcs = {s.criterion: s.describe_arcs() for s in sweeps}
     stages.update()
@@ -115,7 +115,9 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
         "## 1. The paper's graphs (three-fingered square, unit force disturbance)",
         "",
         "Optimal normal forces, objective and normalized friction against the disturbance direction for each",
-        "criterion; shaded arcs share one pattern of contact limit states, labelled by the impending motion.",
+        "criterion; shaded arcs share one pattern of contact limit states, labelled by the impending motion",
+        "of the force-controlled fingers the world simulates (the initial twist when friction falls slightly",
+        "below design; `graspgym motion` checks it in the world; `--fingers held`: the paper's kinematics).",
         "",
     ]
     for p in paper_pngs:

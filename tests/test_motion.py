@@ -123,7 +123,9 @@ def test_random_directions_agree_with_the_world():
         objective = gg.OBJECTIVES[checked % 3]
         sol = solve(rng.uniform(0, 360), objective)
         r = np.nan_to_num(sol.mu_ratio)
-        if np.any((sol.states == "stick") & (r > 1 - 2 * mc.EPS)) or np.any((sol.normal > 0) & (sol.normal < 0.05)):
+        if np.any((sol.states == "stick") & (r > 1 - 2 * mc.EPS)) or np.any(
+            (sol.normal > 0) & (sol.normal < 0.05)
+        ):
             continue
         checked += 1
         pred = quality.impending_twist(g, sol.states, sol.normal, sol.tangential)

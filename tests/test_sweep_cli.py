@@ -24,7 +24,10 @@ def test_sweep_matches_single_solves_and_motion_arcs():
     held = sweep(presets.paper(), "norm", step_deg=5, fingers="held")
     assert [a["pattern"] for a in held.arcs()] == [a["pattern"] for a in s.arcs()]
     held_motions = {a["pattern"]: a["motion"] for a in held.arcs()}
-    assert held_motions["slip/slip/stick"] == "static" and held_motions["stick/slip/separate"] == "rotate about A"
+    assert (
+        held_motions["slip/slip/stick"] == "static"
+        and held_motions["stick/slip/separate"] == "rotate about A"
+    )
     # entropy never separates a finger
     assert all("separate" not in a["pattern"] for a in sweep(presets.paper(), "entropy", step_deg=5).arcs())
 
