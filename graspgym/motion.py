@@ -22,8 +22,11 @@ and tangential forces (all of order ``eps``; below, ``eps = 1``):
     stick:    J_t,i a = 0                                 (tangentially rigid)
     slip (f_t,i = s_i mu F_i):  0 <= -s_i J_t,i a  _|_  mu (dn_i - F_i) - s_i dt_i >= 0
 
-a linear complementarity problem solved exactly by enumerating the modes of
-the contacts at a limit (two per slipping contact, four per separated one).
+(a frictionless contact has ``dt_i = 0`` and no sliding condition), a linear
+complementarity problem solved exactly by enumerating the modes of the
+contacts at a limit (two per slipping contact, four per separated one).
+Masses are in kg and lengths in grasp units; the direction of the twist does
+not depend on the world's metres per unit.
 Its object part ``a[:3] = (ax, ay, alpha)`` is the initial twist's direction;
 it is positively homogeneous in ``eps``, so its direction is the limit
 ``eps -> 0+``. Where several modes are consistent (frictional LCPs need not
@@ -130,14 +133,18 @@ def initial_twist(
     sign = np.sign(ft)
     scale = max(float(np.abs(F).max()), 1e-300)
     choices = []
-    for s in states:
-        choices.append(
-            {"stick": [("closed", "stick")], "slip": [("closed", "slide"), ("closed", "stick")]}.get(
-                s, [("open", "-"), ("closed", "stick"), ("closed", "slide+"), ("closed", "slide-")]
-            )
-        )
+    for s, mu_i in zip(states, mu):
+        if mu_i == 0:  # frictionless: no tangential force, free to slide
+            choices.append([("closed", "free")] if s != "separate" else [("open", "-"), ("closed", "free")])
+        elif s == "stick":
+            choices.append([("closed", "stick")])
+        elif s == "slip":
+            choices.append([("closed", "slide"), ("closed", "stick")])
+        else:
+            choices.append([("open", "-"), ("closed", "stick"), ("closed", "slide+"), ("closed", "slide-")])
     m = 3 + n
     if "slip" not in states:  # no deficit anywhere: rest (a = 0, dn = dt = 0) solves the problem
+        # (a frictionless contact is never at a friction limit: its design tangential force is zero)
         return Twist(
             np.zeros(3), np.zeros(n), tuple("closed/stick" if s == "stick" else "open" for s in states), True
         )
@@ -156,7 +163,9 @@ def initial_twist(
                 A[rt, m + n + i] = 1.0  # dt_i = 0
                 continue
             A[rn, :m] = Jn[i]
-            if tangent_mode == "stick":
+            if tangent_mode == "free":
+                A[rt, m + n + i] = 1.0  # dt_i = 0
+            elif tangent_mode == "stick":
                 A[rt, :m] = Jt[i]
             elif s == "slip":  # s_i dt_i = mu (dn_i - F_i)
                 A[rt, m + n + i] = sign[i]
@@ -174,7 +183,8 @@ def initial_twist(
         tol = _TOL * scale
         ok = True
         for i, ((normal_mode, tangent_mode), s) in enumerate(zip(combo, states)):
-            if s == "stick":
+            if s == "stick" or tangent_mode == "free":
+                ok &= normal_mode == "open" or s != "separate" or dn[i] >= -tol
                 continue
             if s == "slip":
                 ok &= (
