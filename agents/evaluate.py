@@ -143,6 +143,12 @@ def evaluate_specs(
         kwargs = {"objective": objective, **(env_kwargs or {}), **policy_env_kwargs(spec)}
         env = make_env(env_id, **kwargs)
         policy = load_policy(spec, env, seed)
+        space = getattr(getattr(policy, "model", policy), "observation_space", None)
+        if space is not None and space.shape != env.observation_space.shape:
+            raise ValueError(
+                f"policy {spec!r} takes observations of shape {space.shape}, "
+                f"{env_id} gives {env.observation_space.shape}"
+            )
         out[spec] = evaluate(policy, env, episodes, seed, progress)
         env.close()
     return out

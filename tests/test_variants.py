@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import graspgym
+from agents.assets import shipped_policy
 from agents.evaluate import evaluate, evaluate_specs, main
 from agents.expert import OptimalForceExpert, WrenchEstimator
 from graspgym.envs import ENV_KWARGS
@@ -36,13 +37,15 @@ def expert_rollout(env, seed, steps=80):
 
 
 @pytest.mark.parametrize("env_id", VARIANTS)
-def test_registered_and_passes_gymnasiums_checker(env_id):
+def test_registered_and_passes_the_gymnasium_and_sb3_checkers(env_id):
     from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     assert env_id in graspgym.ENV_IDS and env_id in gym.registry
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(gym.make(env_id).unwrapped)
+        sb3_check_env(gym.make(env_id).unwrapped, warn=True)
     assert not [str(w.message) for w in caught]
 
 
@@ -236,3 +239,10 @@ def test_evaluate_bad_env_input_prints_one_line_and_exits_2(args, capsys):
     assert main(["--policy", "expert", "--episodes", "1", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("agents.evaluate: error:") and "\n" not in err
+
+
+def test_evaluate_refuses_a_policy_trained_on_another_observation(capsys):
+    args = ["--policy", str(shipped_policy("norm.zip")), "--episodes", "1", "--env", BLIND]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "(18,)" in err and "(15,)" in err and "\n" not in err

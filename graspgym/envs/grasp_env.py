@@ -243,7 +243,7 @@ class GraspEnv(gym.Env):
         self.action_mode, self.residual_scale = action_mode, float(residual_scale)
         self.render_mode = render_mode
         self.world = GraspWorld(grasp, scale=scale, mass=mass, mu=mu, gravity=gravity)
-        self._nominal_inertia = (self.world.mass, float(self.world.body.moment))
+        self._nominal_inertia = (self.world.mass, self.world.moment)
         self.task = GraspTask(
             objective,
             pos_tol=float(pos_tol),
