@@ -108,12 +108,30 @@ class OptimalForceExpert(_Policy):
     documents for controllers (:class:`graspgym.envs.grasp_env.GraspEnv`):
     its design-friction solver, the observation's decoding and the action
     mapping. Without the wrist sensor it reads the wrench from its
-    :class:`WrenchEstimator` (:attr:`estimator`, None with the sensor).
+    :class:`WrenchEstimator` (:attr:`estimator`, None when it reads the
+    sensor); ``estimate_wrench=True`` uses the estimator even with a sensor
+    (on ThreeFingerDelay-v0 a fresh estimate beats the late, noisy reading).
     """
 
-    def __init__(self, env, natural_frequency: float = 15.0, damping_ratio: float = 1.0):
+    def __init__(
+        self,
+        env,
+        natural_frequency: float = 15.0,
+        damping_ratio: float = 1.0,
+        estimate_wrench: bool | None = None,
+    ):
         super().__init__(env)
-        self.estimator = None if self.env.observe_wrench else WrenchEstimator(self.env)
+        if estimate_wrench is None:
+            estimate_wrench = not self.env.observe_wrench
+        if not estimate_wrench and not self.env.observe_wrench:
+            raise ValueError(
+                "estimate_wrench=False needs an env that observes the wrench (observe_wrench=True)"
+            )
+        if estimate_wrench and self.env.action_mode == "residual":
+            raise ValueError(
+                "estimate_wrench=True needs action_mode='absolute' (residual actions use the sensor)"
+            )
+        self.estimator = WrenchEstimator(self.env) if estimate_wrench else None
         mass, inertia = self.env.object_inertia()
         self.solver = self.env.design_solver()
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency

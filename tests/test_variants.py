@@ -116,6 +116,20 @@ def test_wrench_estimator_batches_like_single_observations():
     assert not np.allclose(got[1], expected[2])  # a new episode: no previous velocity
 
 
+def test_an_estimating_expert_with_a_sensor_acts_as_the_blind_expert_bitwise():
+    """With ``estimate_wrench=True`` the expert ignores the sensor: on the
+    nominal env it commands exactly what the blind expert does on the blind one."""
+    full, blind = gym.make("graspgym/ThreeFinger-v0"), gym.make(BLIND)
+    ef, eb = OptimalForceExpert(full, estimate_wrench=True), OptimalForceExpert(blind)
+    of, ob = full.reset(seed=3)[0], blind.reset(seed=3)[0]
+    for _ in range(60):
+        af, ab = ef.predict(of)[0], eb.predict(ob)[0]
+        assert af.tobytes() == ab.tobytes()
+        of, ob = full.step(af)[0], blind.step(ab)[0]
+    with pytest.raises(ValueError, match="estimate_wrench"):
+        OptimalForceExpert(blind, estimate_wrench=False)
+
+
 @pytest.mark.parametrize(("env_id", "rate"), [(BLIND, 0.95), (DELAY, 0.7), (UNCERTAIN, 0.95)])
 def test_expert_holds_on_the_registered_settings(env_id, rate):
     """Over 20 seeded episodes (100 episodes, seed 0: Blind 1.00, Delay 0.85,
