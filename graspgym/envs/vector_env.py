@@ -117,7 +117,7 @@ class GraspVectorEnv(VectorEnv):
         self._potential = np.zeros(N)
         self._steps = np.zeros(N, dtype=np.int64)
         self._ended = np.zeros(N, dtype=bool)
-        self._params = np.tile([env.mu, env.object_inertia()[0], 1.0], (N, 1))  # mu, mass, scale
+        self._params = np.tile([env.mu, env.object_inertia()[0], env.disturbance.hi], (N, 1))  # mu, mass, F
         self._renderer = None
         names = ("stick", "slip", "separate")
         self._digit_weights = 3 ** np.arange(n)
@@ -242,7 +242,7 @@ class GraspVectorEnv(VectorEnv):
         """The single env's reset info for ``envs``, with ``episode_params``."""
         info = self._info(envs, self._command, self.task.quality(self._command, self._objective), None)
         p = self._params
-        info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "scale": p[:, 2].copy()}
+        info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "magnitude": p[:, 2].copy()}
         info["_episode_params"] = info["_pose_error"].copy()
         return info
 
@@ -261,7 +261,7 @@ class GraspVectorEnv(VectorEnv):
             if mass_range is not None:
                 params[i, 1] = float(rng.uniform(*mass_range))
             if magnitude_range is not None:
-                params[i, 2] = float(rng.uniform(*magnitude_range)) / env.disturbance.hi
+                params[i, 2] = float(rng.uniform(*magnitude_range))
         if mu_range is None and mass_range is None:
             self.world.reset(envs)
         else:
@@ -269,11 +269,16 @@ class GraspVectorEnv(VectorEnv):
         for i in envs.tolist():
             self._solvers[i] = None  # the template answers until this episode meets a new wrench
             process = self._processes[i]
-            if rest or params[i, 2] != 1.0 or process is None or process.params != env.disturbance.params:
+            if (
+                rest
+                or magnitude_range is not None
+                or process is None
+                or process.params != env.disturbance.params
+            ):
                 # the single env's fresh process; else this one: its reset sets its whole state
                 process = env.disturbance.replaced(**rest)
-                if params[i, 2] != 1.0:
-                    process = process.scaled(params[i, 2])
+                if magnitude_range is not None:
+                    process = process.scaled(params[i, 2] / process.hi)
                 self._processes[i] = process
             self._wrench[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
