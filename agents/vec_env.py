@@ -140,8 +140,8 @@ def make_vec_env(
     where the id has one) with same-step autoreset, as an SB3 ``VecEnv``
     seeded ``seed + i`` per sub-env on its first reset."""
     mode, kwargs = AutoresetMode.SAME_STEP, dict(env_kwargs or {})
-    if gym.spec(env_id).vector_entry_point is not None:
-        venv = gym.make_vec(env_id, num_envs=int(n_envs), autoreset_mode=mode, **kwargs)
+    if gym.spec(env_id).vector_entry_point is not None:  # the native env, with the infos SB3 reads
+        venv = gym.make_vec(env_id, num_envs=int(n_envs), autoreset_mode=mode, full_info=False, **kwargs)
     else:
         venv = gym.make_vec(env_id, num_envs=int(n_envs), vector_kwargs={"autoreset_mode": mode}, **kwargs)
     out = SB3VecEnv(venv, info_keys=())

@@ -25,8 +25,9 @@ the last observation and info in ``info["final_obs"]`` and
 ``info["final_info"]``; ``DISABLED``: reset ended sub-envs with
 ``reset(options={"reset_mask": mask})``. Infos follow gymnasium's vector
 convention: every key holds an array over the sub-envs and ``"_key"`` marks
-the sub-envs that set it. ``max_episode_steps`` (the registered time limit)
-truncates.
+the sub-envs that set it; ``full_info=False`` keeps only ``is_success``
+(and the final observation and info of ``SAME_STEP``), which is all a
+learner reads. ``max_episode_steps`` (the registered time limit) truncates.
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ class GraspVectorEnv(VectorEnv):
         max_episode_steps: int | None = EPISODE_STEPS,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        full_info: bool = True,
         **env_kwargs,
     ):
         if int(num_envs) != num_envs or num_envs < 1:
@@ -91,6 +93,7 @@ class GraspVectorEnv(VectorEnv):
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.render_mode = render_mode
+        self.full_info = bool(full_info)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         grasp, world_kwargs = env.world._args
         self.world = BatchWorld(N, grasp, **world_kwargs)
@@ -240,6 +243,8 @@ class GraspVectorEnv(VectorEnv):
 
     def _reset_info(self, envs: np.ndarray) -> dict:
         """The single env's reset info for ``envs``, with ``episode_params``."""
+        if not self.full_info:
+            return {}
         info = self._info(envs, self._command, self.task.quality(self._command, self._objective), None)
         p = self._params
         info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "magnitude": p[:, 2].copy()}
@@ -356,7 +361,10 @@ class GraspVectorEnv(VectorEnv):
         return obs
 
     def _info(self, envs: np.ndarray, forces, quality, terms) -> dict:
-        """The single env's info for every sub-env, as arrays; ``_key`` marks ``envs``."""
+        """The single env's info for every sub-env, as arrays; ``_key`` marks
+        ``envs`` (nothing without ``full_info``)."""
+        if not self.full_info:
+            return {}
         N, w = self.num_envs, self.world
         value, ratio = quality
         mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent, w.mus[:, None])
@@ -374,17 +382,12 @@ class GraspVectorEnv(VectorEnv):
             "disturbance": self._wrench.copy(),
             "blew_up": w.blew_up,
         }
-        if terms is not None:
-            info["reward_terms"] = {
-                k: np.broadcast_to(np.asarray(terms[k], float), (N,)).copy() for k in REWARD_TERMS
-            }
-            info["_reward_terms"] = np.zeros(N, dtype=bool)
-            info["_reward_terms"][envs] = True
+        if terms is not None:  # the task's terms are new arrays over the sub-envs
+            info["reward_terms"] = {k: np.asarray(terms[k], float) for k in REWARD_TERMS}
         mask = np.zeros(N, dtype=bool)
         mask[envs] = True
-        for key in list(info):
-            if not key.startswith("_"):
-                info.setdefault("_" + key, mask.copy())
+        for key in list(info):  # one mask for all keys: infos replace masks, never write into them
+            info["_" + key] = mask
         return info
 
     @staticmethod
