@@ -108,6 +108,7 @@ class GraspVectorEnv(VectorEnv):
         self._rngs: list = [None] * N
         self._solvers: list = [None] * N
         self._processes: list = [None] * N
+        self._plain = [False] * N  # the process is the env's own (no reset options changed it)
         self._history: list = [None] * N
         self._wrench = np.zeros((N, 3))
         self._measured = np.zeros((N, 3))
@@ -145,6 +146,8 @@ class GraspVectorEnv(VectorEnv):
             hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
         fn, value = finish_batch(X, self.n, self._kind, self._f_ref)
         found = np.ones(len(W), dtype=bool)
+        if hit.all():
+            return fn, value, found
         for j in np.flatnonzero(~hit).tolist():
             i = envs[j]
             if self._solvers[i] is None:  # the episode's first miss: a copy of the template, as it is
@@ -161,7 +164,9 @@ class GraspVectorEnv(VectorEnv):
         env = self.env
         delay, noise, scale = env.sensor_delay, env.obs_noise, env._wrench_scale
         same = np.ones(len(envs), dtype=bool)
-        for j, i in enumerate(envs.tolist()):
+        if not (delay or noise):
+            self._measured[envs] = self._wrench[envs]
+        for j, i in enumerate(envs.tolist() if delay or noise else ()):
             wrench = self._wrench[i]
             if delay:
                 if first:
@@ -176,7 +181,7 @@ class GraspVectorEnv(VectorEnv):
         fn, value, found = self._solve(self._wrench[envs], envs)
         self._optimal[envs], self._objective[envs], self._found[envs] = fn, value, found
         base_fn, base_found = fn, found
-        if not same.all():
+        if delay or noise:
             other = envs[~same]
             bfn, _, bfound = self._solve(self._measured[other], other)
             base_fn, base_found = fn.copy(), found.copy()
@@ -274,17 +279,14 @@ class GraspVectorEnv(VectorEnv):
         for i in envs.tolist():
             self._solvers[i] = None  # the template answers until this episode meets a new wrench
             process = self._processes[i]
-            if (
-                rest
-                or magnitude_range is not None
-                or process is None
-                or process.params != env.disturbance.params
-            ):
-                # the single env's fresh process; else this one: its reset sets its whole state
+            if rest or magnitude_range is not None or process is None or not self._plain[i]:
+                # the single env's fresh process; else the last one, made as replaced() without
+                # changes makes it: its reset sets its whole state
                 process = env.disturbance.replaced(**rest)
                 if magnitude_range is not None:
                     process = process.scaled(params[i, 2] / process.hi)
                 self._processes[i] = process
+                self._plain[i] = not rest and magnitude_range is None
             self._wrench[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
