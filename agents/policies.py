@@ -67,7 +67,7 @@ def load_policy(spec: str, env, seed: int = 0):
     if algo is not None:
         model = algos[algo].load(path, device="cpu")
         stats = path.with_suffix(".vecnormalize.pkl")
-        if meta.get("config", {}).get("normalize") and stats.exists():
+        if meta.get("normalize") and stats.exists():
             with stats.open("rb") as fh:
                 return NormalizedPolicy(model, pickle.load(fh))
         return model

@@ -3,19 +3,26 @@
     python -m agents.train --algo ppo --objective norm --timesteps 20000 --seed 0 \
         --out experiments/policies/norm.zip
 
-Hyperparameters come from ``experiments/configs/{algo}_{objective}.yaml``
-(RL-Zoo style; ``--config`` picks another file). The run:
+RL Zoo (``rl_zoo3``'s ``ExperimentManager``) does what it already does: it
+reads the ``--env`` entry of ``experiments/configs/rlzoo.yml`` (SAC:
+``rlzoo_sac.yml``, TD3: ``rlzoo_td3.yml``; ``--conf-file`` picks another)
+with its own loader, builds the vectorized (with ``normalize``, normalized)
+envs and the model, and logs under ``--log-dir/<algo>/<env>_<run>/`` (Monitor
+files, ``config.yml``, ``args.yml``, the last model; TensorBoard under
+``--log-dir/tb``). ``--objective`` is layered on the entry's ``env_kwargs``.
+agents.train adds what RL Zoo does not have, configured per algorithm in
+``experiments/configs/warmstart.yml`` (``--warm-config`` picks another):
 
 1. warm start: behaviour cloning and DAgger from the optimal-force expert
    (:mod:`agents.imitation`), with a progress bar;
-2. RL fine-tuning with stable-baselines3 for ``--timesteps`` steps (0 skips
-   it), logging to TensorBoard and CSV under ``runs/<name>/``, with periodic
-   evaluation by :func:`agents.evaluate.evaluate`; the best model (the clone
-   included) is kept;
-3. the best model is written to ``--out`` with a ``.json`` sidecar: the
-   algorithm, env arguments, config, evaluation, training wall time and
+2. the paper's evaluation (:func:`agents.evaluate.evaluate`) after the warm
+   start, every ``eval.freq`` RL steps and after ``--timesteps`` RL steps (0
+   skips RL); the best model by (success rate, -objective ratio), the clone
+   included, is written to ``--out``;
+3. a ``.json`` sidecar beside ``--out``: the algorithm, env id and arguments,
+   hyperparameters, warm-start config, evaluation, training wall time and
    environment steps per second (and ``VecNormalize`` statistics beside it
-   when ``normalize: true``).
+   when ``normalize`` is set).
 """
 
 from __future__ import annotations
@@ -33,28 +40,85 @@ import graspgym  # noqa: F401 - registers the environments
 from graspgym.objectives import OBJECTIVES
 
 from .assets import config_file
+from .cli import Parser, check_env_id, fail
 from .evaluate import ENV_ID, evaluate
 from .expert import OptimalForceExpert
 from .imitation import BCConfig, dagger
 from .policies import ALGOS, NormalizedPolicy
 
-__all__ = ["train", "main", "load_config"]
+__all__ = ["train", "main", "zoo_conf_file", "load_warm_start", "warm_start"]
+
+ZOO_FILES = {"ppo": "rlzoo.yml", "sac": "rlzoo_sac.yml", "td3": "rlzoo_td3.yml"}
 
 
-def load_config(algo: str, objective: str, path: str | None = None) -> dict:
-    """The YAML config for ``algo`` and ``objective`` (or the file ``path``)."""
-    try:
-        file = Path(path) if path else config_file(f"{algo}_{objective}.yaml")
-    except FileNotFoundError as exc:
-        raise ValueError(str(exc)) from None
-    if not file.exists():
-        raise ValueError(f"no config file {file}")
-    return yaml.safe_load(file.read_text()) or {}
+def _check_algo(algo: str) -> str:
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; choose from {', '.join(ALGOS)}")
+    return algo
+
+
+def zoo_conf_file(algo: str, path: str | None = None) -> str:
+    """The RL Zoo hyperparameter file for ``algo`` (or the file ``path``)."""
+    file = Path(path) if path else config_file(ZOO_FILES[_check_algo(algo)])
+    if not file.is_file():
+        raise ValueError(f"no RL Zoo config file {file}")
+    return str(file)
+
+
+def load_warm_start(algo: str, path: str | None = None) -> dict:
+    """The ``algo`` section (``bc``, ``eval``) of the warm-start config."""
+    file = Path(path) if path else config_file("warmstart.yml")
+    if not file.is_file():
+        raise ValueError(f"no warm-start config file {file}")
+    sections = yaml.safe_load(file.read_text()) or {}
+    if _check_algo(algo) not in sections:
+        raise ValueError(f"no {algo!r} section in {file}")
+    return sections[algo]
+
+
+def warm_start(model, env, cfg: dict, seed: int, progress: bool = True, normalizer=None) -> list[float]:
+    """Start ``model`` from the optimal-force expert by BC + DAgger (``cfg``'s
+    :class:`~agents.imitation.BCConfig` fields); returns the action error
+    after each fit."""
+    return dagger(model, env, OptimalForceExpert(env), BCConfig(**cfg), seed, progress, normalizer)
 
 
 def _score(metrics: dict) -> tuple:
     """Higher is better: success first, then closeness to the optimal forces."""
     return (round(metrics["success_rate"], 3), -metrics["mean_objective_ratio"])
+
+
+def _experiment(algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress):
+    """RL Zoo's ExperimentManager with ``objective`` layered on the entry's env_kwargs."""
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    class Experiment(ExperimentManager):
+        def read_hyperparameters(self):
+            params, saved = super().read_hyperparameters()
+            env_kwargs = {**(params.get("env_kwargs") or {}), "objective": objective}
+            params["env_kwargs"] = saved["env_kwargs"] = self.eval_env_kwargs = env_kwargs
+            self.args.env_kwargs = env_kwargs  # args.yml: what rl_zoo3.enjoy reads back
+            return params, saved
+
+    args = argparse.Namespace(
+        algo=algo, env=env_id, objective=objective, seed=seed, n_timesteps=timesteps, env_kwargs=None
+    )
+    return Experiment(
+        args,
+        algo,
+        env_id,
+        log_dir,
+        tensorboard_log=str(Path(log_dir) / "tb") if _has("tensorboard") else "",
+        n_timesteps=timesteps or 0,
+        eval_freq=-1,  # the paper's evaluation below replaces RL Zoo's mean-reward one
+        hyperparams=dict(hyperparams or {}),
+        seed=seed,
+        log_interval=-1,  # SB3's default
+        verbose=0,
+        device="cpu",
+        config=zoo_conf_file(algo, conf_file),
+        show_progress=progress and _has("rich") and _has("tqdm"),
+    )
 
 
 def train(
@@ -63,48 +127,44 @@ def train(
     timesteps: int | None,
     seed: int,
     out: str,
-    config: dict,
+    *,
+    env_id: str = ENV_ID,
+    conf_file: str | None = None,
+    hyperparams: dict | None = None,
+    warm: dict | None = None,
     log_dir: str = "runs",
     progress: bool = True,
 ) -> dict:
-    import torch as th
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import VecNormalize
+    """Warm-start and fine-tune ``algo`` on ``env_id`` with criterion ``objective``.
 
-    if algo not in ALGOS:
-        raise ValueError(f"unknown algo {algo!r}; choose from {', '.join(ALGOS)}")
+    ``hyperparams`` override the RL Zoo entry (as ``rl_zoo3.train -params``);
+    ``warm`` replaces the algorithm's section of ``warmstart.yml``; ``timesteps``
+    None takes the entry's ``n_timesteps``. Returns the sidecar's metadata."""
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.utils import set_random_seed
+
+    _check_algo(algo)
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose from {', '.join(OBJECTIVES)}")
-    th.manual_seed(seed)
-    th.set_num_threads(max(1, int(config.get("torch_threads", 1))))
-    env_kwargs = {"objective": objective, **config.get("env", {})}
-    timesteps = int(config.get("timesteps", 0) if timesteps is None else timesteps)
-    name = f"{algo}_{objective}_seed{seed}"
-    run_dir = Path(log_dir) / name
-    run_dir.mkdir(parents=True, exist_ok=True)
-    venv = make_vec_env(ENV_ID, n_envs=int(config.get("n_envs", 1)), seed=seed, env_kwargs=env_kwargs)
-    if config.get("normalize"):
-        venv = VecNormalize(venv, norm_reward=False)
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
-    model = cls("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **config.get("algo_kwargs", {}))
-    formats = ["csv"] + (["tensorboard"] if _has_tensorboard() else [])
-    model.set_logger(configure(str(run_dir), formats))
+    check_env_id(env_id)
+    warm = load_warm_start(algo) if warm is None else warm
+    set_random_seed(seed)
+    th.set_num_threads(1)
+    exp = _experiment(algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress)
+    model, saved_hyperparams = exp.setup_experiment()
+    timesteps = exp.n_timesteps if timesteps is None else int(timesteps)
+    env_kwargs = dict(exp.env_kwargs)
+    normalizer = model.get_vec_normalize_env()
+    acting = NormalizedPolicy(model, normalizer) if normalizer is not None else model
 
-    eval_env = gym.make(ENV_ID, **env_kwargs)
-    eval_cfg = config.get("eval", {})
+    eval_env = gym.make(env_id, **env_kwargs)
+    eval_cfg = warm.get("eval", {})
     eval_episodes, eval_seed = int(eval_cfg.get("episodes", 20)), int(eval_cfg.get("seed", 1000))
     t_start = time.perf_counter()
-
-    bc_env = gym.make(ENV_ID, **env_kwargs)
-    bc_cfg = BCConfig(**config.get("bc", {}))
-    normalizer = venv if config.get("normalize") else None
-    errors = dagger(
-        model, bc_env, OptimalForceExpert(bc_env), bc_cfg, seed=seed, progress=progress, normalizer=normalizer
-    )
-    acting = NormalizedPolicy(model, venv) if normalizer is not None else model
+    bc_env = gym.make(env_id, **env_kwargs)
+    bc_cfg = BCConfig(**warm.get("bc", {}))
+    errors = warm_start(model, bc_env, warm.get("bc", {}), seed, progress, normalizer)
     bc_time = time.perf_counter() - t_start
     best = {"metrics": evaluate(acting, eval_env, eval_episodes, eval_seed), "step": 0}
     out_path = Path(out)
@@ -113,25 +173,29 @@ def train(
     def save_best() -> None:  # the model and, when used, the normalization it was evaluated with
         model.save(out_path)
         if normalizer is not None:
-            venv.save(str(out_path.with_suffix(".vecnormalize.pkl")))
+            normalizer.save(str(out_path.with_suffix(".vecnormalize.pkl")))
 
     save_best()
-    model.logger.record("eval/success_rate", best["metrics"]["success_rate"])
-    model.logger.record("eval/mean_objective_ratio", best["metrics"]["mean_objective_ratio"])
-    model.logger.dump(0)
 
     class KeepBest(BaseCallback):
+        """The paper's evaluation every ``every`` steps; keeps the best model."""
+
         def __init__(self, every: int):
             super().__init__()
-            self.every = every
-            self.next = every
+            self.every, self.next = every, every
+
+        def _record(self, m: dict) -> None:
+            self.logger.record("eval/success_rate", m["success_rate"])
+            self.logger.record("eval/mean_objective_ratio", m["mean_objective_ratio"])
+
+        def _on_training_start(self) -> None:
+            self._record(best["metrics"])
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next:
                 self.next += self.every
                 m = evaluate(acting, eval_env, eval_episodes, eval_seed)
-                self.logger.record("eval/success_rate", m["success_rate"])
-                self.logger.record("eval/mean_objective_ratio", m["mean_objective_ratio"])
+                self._record(m)
                 if _score(m) > _score(best["metrics"]):
                     best.update(metrics=m, step=self.num_timesteps)
                     save_best()
@@ -139,25 +203,28 @@ def train(
 
     rl_time, rl_sps = 0.0, float("nan")
     if timesteps > 0:
+        exp.callbacks.append(KeepBest(int(eval_cfg.get("freq", 10000))))
         t0 = time.perf_counter()
-        model.learn(
-            total_timesteps=timesteps,
-            callback=KeepBest(int(eval_cfg.get("freq", 10000))),
-            progress_bar=progress and _has_rich(),
-        )
+        exp.learn(model)
         rl_time = time.perf_counter() - t0
-        rl_sps = timesteps / rl_time
+        rl_sps = model.num_timesteps / rl_time
         final = evaluate(acting, eval_env, eval_episodes, eval_seed)
         if _score(final) > _score(best["metrics"]):
-            best.update(metrics=final, step=timesteps)
+            best.update(metrics=final, step=model.num_timesteps)
             save_best()
+    else:
+        model.env.close()
+    exp.save_trained_model(model)  # the last model, where rl_zoo3.enjoy finds it
     wall = time.perf_counter() - t_start
     meta = {
         "algo": algo,
         "objective": objective,
         "seed": seed,
+        "env_id": env_id,
         "env_kwargs": env_kwargs,
-        "config": config,
+        "hyperparams": dict(saved_hyperparams),
+        "normalize": normalizer is not None,
+        "warm_start": warm,
         "timesteps": timesteps,
         "bc_action_mse": errors,
         "best_step": best["step"],
@@ -167,53 +234,58 @@ def train(
         "bc_env_steps": bc_cfg.expert_steps + bc_cfg.dagger_iterations * bc_cfg.dagger_steps,
         "rl_wall_time_s": rl_time,
         "rl_env_steps_per_s": rl_sps,
+        "zoo_run": exp.save_path,
         "command": " ".join(["python -m agents.train", *sys.argv[1:]])
         if sys.argv[0].endswith("train.py")
         else "",
     }
-    out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=float))
-    model.logger.close()
-    for env in (venv, eval_env, bc_env):
+    out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
+    for env in (eval_env, bc_env):
         env.close()
     return meta
 
 
-def _has_tensorboard() -> bool:
-    try:
-        import tensorboard  # noqa: F401
-    except ImportError:
-        return False
-    return True
+def _has(module: str) -> bool:
+    import importlib.util
 
-
-def _has_rich() -> bool:
-    try:
-        import rich  # noqa: F401
-        import tqdm  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return importlib.util.find_spec(module) is not None
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m agents.train", description=__doc__.split("\n")[0])
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--objective", choices=OBJECTIVES, default="norm")
-    p.add_argument("--timesteps", type=int, default=None, help="RL fine-tuning steps (default: the config's)")
+    p.add_argument("--env", default=ENV_ID, help=f"Gymnasium id (default {ENV_ID})")
+    p.add_argument("--timesteps", type=int, default=None, help="RL fine-tuning steps (default: the entry's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="model path (default: experiments/policies/<objective>.zip)")
-    p.add_argument(
-        "--config", default=None, help="YAML config (default: experiments/configs/<algo>_<objective>.yaml)"
-    )
+    p.add_argument("--conf-file", default=None, help="RL Zoo hyperparameters (default: configs/rlzoo*.yml)")
+    p.add_argument("--warm-config", default=None, help="warm start (default: configs/warmstart.yml)")
     p.add_argument("--log-dir", default="runs")
     args = p.parse_args(argv)
+    if not _has("rl_zoo3"):
+        fail(p.prog, "training needs rl_zoo3: pip install 'graspgym[zoo]'")
     try:
-        config = load_config(args.algo, args.objective, args.config)
+        check_env_id(args.env)
+        zoo_conf_file(args.algo, args.conf_file)
+        warm = load_warm_start(args.algo, args.warm_config)
     except ValueError as exc:
-        print(f"agents.train: error: {exc}", file=sys.stderr)
-        return 2
+        fail(p.prog, exc)
     out = args.out or f"experiments/policies/{args.objective}.zip"
-    meta = train(args.algo, args.objective, args.timesteps, args.seed, out, config, args.log_dir)
+    try:
+        meta = train(
+            args.algo,
+            args.objective,
+            args.timesteps,
+            args.seed,
+            out,
+            env_id=args.env,
+            conf_file=args.conf_file,
+            warm=warm,
+            log_dir=args.log_dir,
+        )
+    except ValueError as exc:  # e.g. no entry for --env in the RL Zoo file
+        fail(p.prog, exc)
     m = meta["eval"]
     print(
         f"saved {out}: success {m['success_rate']:.3f}, objective ratio {m['mean_objective_ratio']:.3f}, "

@@ -3,6 +3,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 
 import graspgym  # noqa: F401
 from agents.assets import shipped_policy
@@ -13,11 +14,8 @@ from agents.imitation import BCConfig, action_error, collect, fit
 from graspgym.envs.disturbances import PROCESSES
 
 ENV_ID = "graspgym/ThreeFinger-v0"
-TINY = {
-    "timesteps": 256,
-    "n_envs": 2,
-    "env": {"disturbance": "piecewise"},
-    "algo_kwargs": {"n_steps": 64, "batch_size": 64, "n_epochs": 1, "policy_kwargs": {"net_arch": [32, 32]}},
+TINY_PPO = {"n_timesteps": 256, "n_envs": 2, "n_steps": 64, "batch_size": 64, "n_epochs": 1}
+TINY_WARM = {
     "bc": {"expert_steps": 400, "dagger_iterations": 1, "dagger_steps": 200, "epochs": 2},
     "eval": {"freq": 128, "episodes": 1},
 }
@@ -89,17 +87,26 @@ def test_off_policy_algorithms_train_from_the_clone(tmp_path, algo):
     from agents.policies import load_policy
     from agents.train import train
 
-    cfg = {
-        "timesteps": 300,
-        "env": {"disturbance": "constant"},
-        "algo_kwargs": {"learning_starts": 100, "batch_size": 32, "policy_kwargs": {"net_arch": [32, 32]}},
+    params = {
+        "n_timesteps": 300,
+        "env_kwargs": {"disturbance": "constant"},
+        "learning_starts": 100,
+        "batch_size": 32,
+        "policy_kwargs": "dict(net_arch=[32, 32])",
+    }
+    if algo == "sac":
+        params["normalize"] = "dict(norm_obs=True, norm_reward=False)"
+    warm = {
         "bc": {"expert_steps": 300, "dagger_iterations": 1, "dagger_steps": 100, "epochs": 2},
         "eval": {"freq": 150, "episodes": 1},
-        "normalize": algo == "sac",
     }
     out = tmp_path / f"{algo}.zip"
-    meta = train(algo, "entropy", None, 0, str(out), cfg, log_dir=str(tmp_path / "runs"), progress=False)
-    assert meta["algo"] == algo and out.exists()
+    meta = train(
+        algo, "entropy", None, 0, str(out), hyperparams=params, warm=warm, log_dir=str(tmp_path), progress=0
+    )
+    assert meta["algo"] == algo and out.exists() and meta["timesteps"] == 300
+    assert meta["env_kwargs"] == {"disturbance": "constant", "objective": "entropy"}
+    assert meta["normalize"] == (algo == "sac")
     if algo == "sac":
         assert out.with_suffix(".vecnormalize.pkl").exists()
     env = gym.make(ENV_ID)
@@ -111,10 +118,16 @@ def test_tiny_end_to_end_training_save_load_evaluate(tmp_path, capsys):
     from agents.train import train
 
     out = tmp_path / "tiny.zip"
-    meta = train("ppo", "norm", None, 0, str(out), TINY, log_dir=str(tmp_path / "runs"), progress=False)
+    meta = train(
+        "ppo", "norm", None, 0, str(out), hyperparams=TINY_PPO, warm=TINY_WARM, log_dir=str(tmp_path / "runs")
+    )
     assert out.exists() and out.with_suffix(".json").exists()
     assert meta["train_wall_time_s"] > 0 and meta["timesteps"] == 256
-    assert list((tmp_path / "runs").rglob("progress.csv"))
+    # RL Zoo's run folder: Monitor logs and the hyperparameters it read from rlzoo.yml
+    run = tmp_path / "runs" / "ppo" / "graspgym-ThreeFinger-v0_1"
+    assert meta["zoo_run"] == str(run) and list(run.glob("*monitor.csv"))
+    saved = yaml.load((run / "graspgym-ThreeFinger-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
+    assert dict(saved)["n_steps"] == 64 and dict(saved)["policy_kwargs"] == "dict(net_arch=[128, 128])"
     assert evaluate_main(["--policy", str(out), "--episodes", "2", "--json", str(tmp_path / "r.json")]) == 0
     data = json.loads((tmp_path / "r.json").read_text())
     assert set(METRICS) <= set(data)
@@ -131,6 +144,22 @@ def test_shipped_policy_loads_and_holds(objective):
     assert result["success_rate"] >= 0.8
 
 
+def test_train_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
+    from agents.train import main as train_main
+
+    bad = (
+        (["--env", "graspgym/Nope-v0"], "unknown env id 'graspgym/Nope-v0'"),
+        (["--algo", "dqn"], "invalid choice: 'dqn'"),
+        (["--conf-file", str(tmp_path / "missing.yml")], "no RL Zoo config file"),
+        (["--warm-config", str(tmp_path / "missing.yml")], "no warm-start config file"),
+    )
+    for argv, message in bad:
+        with pytest.raises(SystemExit) as exit_:
+            train_main(argv)
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and message in err and err.count("\n") == 1, err
+
+
 def test_unknown_policy_is_a_clear_error(capsys):
     assert evaluate_main(["--policy", "nope.zip", "--episodes", "1"]) == 2
     assert "neither one of expert, random, squeeze" in capsys.readouterr().err
@@ -139,10 +168,10 @@ def test_unknown_policy_is_a_clear_error(capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("objective", ["norm"])
 def test_full_training_reaches_the_targets(tmp_path, objective):
-    from agents.train import load_config, train
+    from agents.train import train
 
     out = tmp_path / f"{objective}.zip"
-    meta = train("ppo", objective, None, 1, str(out), load_config("ppo", objective), log_dir=str(tmp_path))
+    meta = train("ppo", objective, None, 1, str(out), log_dir=str(tmp_path))
     result = evaluate_specs([str(out)], objective, episodes=100, seed=0)[str(out)]
     assert result["success_rate"] >= 0.98 and result["mean_objective_ratio"] <= 1.15
     assert meta["train_wall_time_s"] < 15 * 60
