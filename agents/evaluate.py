@@ -143,7 +143,7 @@ def main(argv=None) -> int:
         "--policy",
         action="append",
         required=True,
-        help=f"{', '.join(BASELINES)} or a saved model path (repeatable)",
+        help=f"{', '.join(BASELINES)}, a saved model path or an RLlib checkpoint directory (repeatable)",
     )
     p.add_argument("--objective", choices=OBJECTIVES, default="norm")
     p.add_argument("--episodes", type=int, default=20)

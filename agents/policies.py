@@ -1,6 +1,8 @@
-"""Loading any policy by name or path: ``expert``, ``random``, ``squeeze`` or
-a saved stable-baselines3 model (``.zip``) with its ``.json`` sidecar (the
-algorithm, the env arguments it was trained with, training wall time)."""
+"""Loading any policy by name or path: ``expert``, ``random``, ``squeeze``, a
+saved stable-baselines3 model (``.zip``) with its ``.json`` sidecar (the
+algorithm, the env arguments it was trained with, training wall time), or an
+RLlib checkpoint directory (:mod:`agents.rllib`, needs ray) with its
+``checkpoint.json`` sidecar."""
 
 from __future__ import annotations
 
@@ -61,6 +63,10 @@ def load_policy(spec: str, env, seed: int = 0):
         raise ValueError(
             f"policy {spec!r} is neither one of {', '.join(BASELINES)} nor an existing model file"
         )
+    if path.is_dir():
+        from .rllib import RLlibPolicy
+
+        return RLlibPolicy(path)
     meta = sidecar(path)
     algo = meta.get("algo")
     algos = _algos()
