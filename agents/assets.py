@@ -32,5 +32,5 @@ def shipped_policy(name: str) -> Path:
 
 
 def config_file(name: str) -> Path:
-    """Path of a shipped training config, e.g. ``config_file("ppo_norm.yaml")``."""
+    """Path of a shipped training config, e.g. ``config_file("rlzoo.yml")``."""
     return _packaged("agents.configs", name, "training config")

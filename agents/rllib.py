@@ -10,14 +10,17 @@ Every Ray worker imports graspgym when it starts (``worker_process_setup_hook``
 registers the Gymnasium ids), so each env runner builds its envs with
 ``gym.make_vec`` on the id itself: the id's native vector env where it has a
 ``vector_entry_point``, else Gymnasium's ``SyncVectorEnv`` over
-``--envs-per-runner`` copies. The learner runs in this process.
+``--envs-per-runner`` copies (RLlib's per-step cost, about 3 ms here, is
+shared by the runner's envs: more envs per runner sample faster). The learner
+runs in this process.
 
 Writes under ``--out``: ``checkpoint/`` (RLlib's: algorithm, learner,
 RLModule), ``checkpoint.json`` (env id and arguments, read when evaluating)
 and ``summary.json``: ``env_steps_sampled``, ``episode_return_mean`` (of the
-last iteration), ``iterations``, ``wall_time_s``, ``env_steps_per_s``
-(sampled steps over the time spent sampling), the config and one record per
-iteration. Evaluate the checkpoint by the paper's measures with
+last iteration), ``iterations``, ``wall_time_s`` (of the training
+iterations), ``env_steps_per_s`` (sampled steps over that wall time, learner
+updates included), ``sample_steps_per_s`` (over RLlib's sampling timer), the
+config and one record per iteration. Evaluate the checkpoint by the paper's measures with
 ``python -m agents.evaluate --policy DIR/checkpoint`` (:class:`RLlibPolicy`:
 SB3-style ``predict``, the Gaussian's mean as the deterministic action).
 """
@@ -50,7 +53,7 @@ def _need_ray() -> None:
 def ppo_config(
     env_id: str,
     env_runners: int = 2,
-    envs_per_runner: int = 1,
+    envs_per_runner: int = 4,
     train_batch: int = 4000,
     minibatch: int = 500,
     epochs: int = 10,
@@ -112,7 +115,7 @@ def train_rllib(
     out: str,
     *,
     address: str | None = None,
-    envs_per_runner: int = 1,
+    envs_per_runner: int = 4,
     train_batch: int = 4000,
     minibatch: int = 500,
     epochs: int = 10,
@@ -174,7 +177,8 @@ def train_rllib(
         "env_steps_sampled": last["env_steps_sampled"],
         "episode_return_mean": last["episode_return_mean"],
         "wall_time_s": wall,
-        "env_steps_per_s": last["env_steps_sampled"] / sample_time if sample_time > 0 else math.nan,
+        "env_steps_per_s": last["env_steps_sampled"] / wall,
+        "sample_steps_per_s": last["env_steps_sampled"] / sample_time if sample_time > 0 else math.nan,
         "env_runners": env_runners,
         "envs_per_runner": envs_per_runner,
         "train_batch": train_batch,
@@ -244,7 +248,7 @@ def main(argv=None) -> int:
     p.add_argument("--env", required=True, help="Gymnasium id, e.g. graspgym/ThreeFinger-v0")
     p.add_argument("--iterations", type=int, required=True)
     p.add_argument("--env-runners", type=int, default=2, help="Ray actors sampling in parallel")
-    p.add_argument("--envs-per-runner", type=int, default=1, help="num_envs of each runner's gym.make_vec")
+    p.add_argument("--envs-per-runner", type=int, default=4, help="num_envs of each runner's gym.make_vec")
     p.add_argument("--address", default=None, help="a running Ray cluster ('auto'); default: a local Ray")
     p.add_argument("--out", required=True, help="directory for the checkpoint and summary.json")
     p.add_argument("--objective", default=None, help="the env's criterion (default: the env's)")
@@ -279,7 +283,8 @@ def main(argv=None) -> int:
         fail(p.prog, exc)
     print(
         f"{s['iterations']} iterations, {s['env_steps_sampled']} env steps in {s['wall_time_s']:.1f} s "
-        f"({s['env_steps_per_s']:.0f} steps/s sampling), episode return {s['episode_return_mean']:.2f}; "
+        f"({s['env_steps_per_s']:.0f} steps/s, {s['sample_steps_per_s']:.0f} while sampling), "
+        f"episode return {s['episode_return_mean']:.2f}; "
         f"checkpoint {s['checkpoint']}"
     )
     return 0

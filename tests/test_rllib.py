@@ -33,7 +33,7 @@ def run(tmp_path_factory):
     from agents.rllib import train_rllib
 
     out = tmp_path_factory.mktemp("rllib")
-    summary = train_rllib(ENV_ID, 2, 2, str(out), train_batch=400, minibatch=200, epochs=1)
+    summary = train_rllib(ENV_ID, 2, 2, str(out), envs_per_runner=2, train_batch=400, minibatch=200, epochs=1)
     return out, summary
 
 
@@ -46,7 +46,11 @@ def test_two_iterations_on_two_env_runners_write_checkpoint_and_summary(run):
     assert summary["env_steps_sampled"] >= 2 * 400
     assert summary["history"][0]["env_steps_sampled"] < summary["env_steps_sampled"]
     assert np.isfinite(summary["episode_return_mean"]) and summary["wall_time_s"] > 0
-    assert summary["env_runners"] == 2 and (out / "checkpoint" / "rllib_checkpoint.json").is_file()
+    assert (
+        summary["env_steps_per_s"] > 0
+        and summary["env_runners"] == 2
+        and (out / "checkpoint" / "rllib_checkpoint.json").is_file()
+    )
 
 
 def test_checkpoint_evaluates_by_the_papers_measures_deterministically(run, tmp_path):
