@@ -19,7 +19,7 @@ RLModule), ``checkpoint.json`` (env id and arguments, read when evaluating)
 and ``summary.json``: ``env_steps_sampled``, ``episode_return_mean`` (of the
 last iteration), ``iterations``, ``wall_time_s`` (of the training
 iterations), ``env_steps_per_s`` (sampled steps over that wall time, learner
-updates included), ``sample_steps_per_s`` (over RLlib's sampling timer), the
+updates included; ``experiments/bench_rllib.py`` times sampling alone), the
 config and one record per iteration. Evaluate the checkpoint by the paper's measures with
 ``python -m agents.evaluate --policy DIR/checkpoint`` (:class:`RLlibPolicy`:
 SB3-style ``predict``, the Gaussian's mean as the deterministic action).
@@ -158,7 +158,6 @@ def train_rllib(
                         _get(result, "env_runners", "num_env_steps_sampled_lifetime", default=0)
                     ),
                     "episode_return_mean": float(_get(result, "env_runners", "episode_return_mean")),
-                    "sample_time_s": float(_get(result, "timers", "env_runner_sampling_timer")),
                     "wall_time_s": time.perf_counter() - t_iter,
                 }
             )
@@ -168,7 +167,6 @@ def train_rllib(
         algo.stop()
     finally:
         ray.shutdown()
-    sample_time = sum(h["sample_time_s"] for h in history)
     last = history[-1]
     summary = {
         "env_id": env_id,
@@ -178,7 +176,6 @@ def train_rllib(
         "episode_return_mean": last["episode_return_mean"],
         "wall_time_s": wall,
         "env_steps_per_s": last["env_steps_sampled"] / wall,
-        "sample_steps_per_s": last["env_steps_sampled"] / sample_time if sample_time > 0 else math.nan,
         "env_runners": env_runners,
         "envs_per_runner": envs_per_runner,
         "train_batch": train_batch,
@@ -283,7 +280,7 @@ def main(argv=None) -> int:
         fail(p.prog, exc)
     print(
         f"{s['iterations']} iterations, {s['env_steps_sampled']} env steps in {s['wall_time_s']:.1f} s "
-        f"({s['env_steps_per_s']:.0f} steps/s, {s['sample_steps_per_s']:.0f} while sampling), "
+        f"({s['env_steps_per_s']:.0f} steps/s), "
         f"episode return {s['episode_return_mean']:.2f}; "
         f"checkpoint {s['checkpoint']}"
     )
