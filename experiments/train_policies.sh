@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Train the shipped policies (experiments/policies/{norm,minimax,entropy}.zip).
-# Each run: BC + DAgger from the optimal-force expert, then a short PPO
-# fine-tune; the best evaluated model is kept. Wall times land in the .json
-# sidecars. About 3-4 minutes per criterion on a 2-core machine.
+# Each run: BC + DAgger from the optimal-force expert (experiments/configs/
+# warmstart.yml), then a short PPO fine-tune through RL Zoo (rlzoo.yml); the
+# best model by the paper's evaluation is kept. Wall times land in the .json
+# sidecars. About 3-4 minutes per criterion on a 2-core machine. Needs the
+# zoo extra (pip install -e ".[zoo]").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python}
