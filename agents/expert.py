@@ -9,6 +9,10 @@ margin)::
     f = argmin J(f_n)  s.t.  G f = -(w - w_pd),  |f_t| <= safety mu f_n,
     w_pd = -(K_p e + K_d v)
 
+Without the wrist sensor (``observe_wrench=False``, ThreeFingerBlind-v0)
+the expert estimates ``w`` with :class:`WrenchEstimator` from the measured
+contact forces and the velocity.
+
 Every controller here speaks stable-baselines3's
 ``predict(observation, state=None, episode_start=None, deterministic=True)``
 and accepts one observation or a batch, so the same evaluation code runs
@@ -19,9 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspgym.forces.solver import ForceSolver
-
-__all__ = ["OptimalForceExpert", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
+__all__ = ["OptimalForceExpert", "WrenchEstimator", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
 
 
 class _Policy:
@@ -44,45 +46,126 @@ class _Policy:
         )
 
 
+class WrenchEstimator:
+    """The disturbance wrench from what a blind controller observes.
+
+    Newton-Euler for the object over one control step ``dt`` (world frame,
+    ``M = diag(m, m, I)`` the nominal inertia, ``R(phi)`` the object's
+    rotation, ``G`` the grasp matrix in the object frame)::
+
+        M (v_k - v_{k-1}) / dt = w_ext + R(phi) G f_meas
+
+    where ``f_meas`` holds the measured normal and tangential contact forces,
+    so ``w_est = M (v_k - v_{k-1}) / dt - R(phi) G f_meas`` (``R`` rotates the
+    force rows; the moment row is frame-free). The estimate is the wrench of
+    the step just taken (one step old), and exact up to the contact forces'
+    change within the step (they are measured on its last physics substep).
+
+    Stateful (the last velocity) and batched over leading axes. A new
+    episode starts where ``episode_start`` says so or, when that is not
+    given, where the observation is the reset one (pose error, velocity and
+    contact forces all exactly zero); there the previous velocity is taken
+    as zero.
+    """
+
+    def __init__(self, env):
+        u = env.unwrapped
+        self.env = u
+        mass, inertia = u.object_inertia()
+        self.inertia = np.array([mass, mass, inertia])
+        G_n, G_t = u.design_grasp.normal_tangent_matrices()  # geometry only: friction does not enter
+        self.G_n, self.G_t = G_n, G_t
+        self.dt = u.control_dt
+        self._v = None
+
+    def reset(self) -> None:
+        self._v = None
+
+    def __call__(self, observation, episode_start=None) -> np.ndarray:
+        """``w_est`` (shape ``(..., 3)``) for observations ``(..., d)``."""
+        u = self.env
+        _, pose, v = u.decode_observation(observation)
+        fn, ft = u.decode_contacts(observation)
+        start = np.all(pose == 0, -1) & np.all(v == 0, -1) & np.all(fn == 0, -1) & np.all(ft == 0, -1)
+        if episode_start is not None:
+            start = np.asarray(episode_start, bool).reshape(start.shape)
+        prev = self._v if self._v is not None and self._v.shape == v.shape else np.zeros_like(v)
+        prev = np.where(start[..., None], 0.0, prev)
+        self._v = v.copy()
+        body = fn @ self.G_n.T + ft @ self.G_t.T  # contact wrench, object frame
+        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        contact = np.stack(
+            [c * body[..., 0] - s * body[..., 1], s * body[..., 0] + c * body[..., 1], body[..., 2]], -1
+        )
+        return self.inertia * (v - prev) / self.dt - contact
+
+
 class OptimalForceExpert(_Policy):
     """Solver forces for the sensed wrench plus PD correction (module docstring).
 
     ``natural_frequency`` [rad/s] and ``damping_ratio`` set the PD gains from
-    the object's mass and inertia; ``safety`` defaults to the env's.
+    the object's mass and inertia. The expert reads only what the env
+    documents for controllers (:class:`graspgym.envs.grasp_env.GraspEnv`):
+    its design-friction solver, the observation's decoding and the action
+    mapping. Without the wrist sensor it reads the wrench from its
+    :class:`WrenchEstimator` (:attr:`estimator`, None when it reads the
+    sensor); ``estimate_wrench=True`` uses the estimator even with a sensor
+    (on ThreeFingerDelay-v0 a fresh estimate beats the late, noisy reading).
     """
 
     def __init__(
-        self, env, natural_frequency: float = 15.0, damping_ratio: float = 1.0, safety: float | None = None
+        self,
+        env,
+        natural_frequency: float = 15.0,
+        damping_ratio: float = 1.0,
+        estimate_wrench: bool | None = None,
     ):
         super().__init__(env)
-        u = self.env
-        world = u.world
-        safety = u.safety if safety is None else float(safety)
-        if not 0 < safety <= 1:
-            raise ValueError(f"safety must be in (0, 1], got {safety!r}")
-        self.solver = ForceSolver(world.grasp.with_mu(u.design_mu * safety), u.objective)
-        inertia = world.body.moment
+        if estimate_wrench is None:
+            estimate_wrench = not self.env.observe_wrench
+        if not estimate_wrench and not self.env.observe_wrench:
+            raise ValueError(
+                "estimate_wrench=False needs an env that observes the wrench (observe_wrench=True)"
+            )
+        if estimate_wrench and self.env.action_mode == "residual":
+            raise ValueError(
+                "estimate_wrench=True needs action_mode='absolute' (residual actions use the sensor)"
+            )
+        self.estimator = WrenchEstimator(self.env) if estimate_wrench else None
+        mass, inertia = self.env.object_inertia()
+        self.solver = self.env.design_solver()
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
-        self.kp = np.array([world.mass * w2, world.mass * w2, inertia * w2])
-        self.kd = np.array([world.mass * zw, world.mass * zw, inertia * zw])
+        self.kp = np.array([mass * w2, mass * w2, inertia * w2])
+        self.kd = np.array([mass * zw, mass * zw, inertia * zw])
 
-    def forces(self, obs: np.ndarray) -> np.ndarray:
-        """Commanded normal forces [N] for one observation."""
-        w, e, v = self.env.decode_observation(obs)
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self.estimator is None:
+            return super().predict(observation, state, episode_start, deterministic)
+        obs = np.asarray(observation, dtype=np.float64)
+        shape = self.observation_space.shape
+        if obs.shape != shape and not (obs.ndim == 2 and obs.shape[1:] == shape):
+            raise ValueError(f"observation must have shape {shape} or (N, ...), got {obs.shape}")
+        w = self.estimator(obs, episode_start)
+        if obs.ndim == 1:
+            return self.env.force_to_action(self.forces(obs, w)), state
+        return np.stack([self.env.force_to_action(self.forces(o, wi)) for o, wi in zip(obs, w)]), state
+
+    def forces(self, obs: np.ndarray, wrench=None) -> np.ndarray:
+        """Commanded normal forces [N] for one observation (``wrench``: the
+        disturbance to design for, default the sensed one)."""
+        u = self.env
+        w, e, v = u.decode_observation(obs)
+        w = w if wrench is None else wrench
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
-        if not sol.found:
-            return np.full(self.env.n, self.env.max_force)
-        return np.clip(sol.normal, 0.0, self.env.max_force)
+        return u.residual_base(sol) if sol.found else np.full(u.n, u.max_force)
 
     def _act(self, obs):
         u = self.env
-        f = self.forces(obs)
         if u.action_mode == "absolute":
-            return u.force_to_action(f)
-        base = self.solver.solve(u.decode_observation(obs)[0])  # the env's residual base, recomputed
-        base_f = np.clip(base.normal, 0.0, u.max_force) if base.found else np.zeros(u.n)
-        return np.clip((f - base_f) / (u.residual_scale * u.max_force), -1, 1).astype(np.float32)
+            return u.force_to_action(self.forces(obs))
+        base = u.residual_base(self.solver.solve(u.decode_observation(obs)[0]))  # as the env computes it
+        return u.force_to_action(self.forces(obs), base)
 
 
 class RandomPolicy(_Policy):
@@ -115,11 +198,7 @@ class ConstantSqueeze(_Policy):
         from scipy.sparse import lil_matrix
 
         u = self.env
-        d = u.disturbance
-        t = np.radians(np.arange(0.0, 360.0, 2.0))
-        W = d.max_magnitude * np.column_stack([np.cos(t), np.sin(t), np.zeros_like(t)])
-        if d.torque:
-            W = np.concatenate([W + [0, 0, s * d.torque] for s in (-1, 1)])
+        W = u.disturbance.grid()
         G_n, G_t = u.design_grasp.normal_tangent_matrices()
         n, K, mu = G_n.shape[1], len(W), u.design_grasp.mu
         nv = n + K * n

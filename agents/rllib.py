@@ -225,6 +225,7 @@ class RLlibPolicy:
         torch.set_num_threads(1)  # one observation per call: a single thread is ~10x faster on 2 cores
         self.module = RLModule.from_checkpoint(Path(checkpoint).resolve().joinpath(*parts))
         self.module.eval()
+        self.observation_space = self.module.observation_space  # agents.evaluate checks its shape
         self.dist_cls = self.module.get_inference_action_dist_cls()
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
