@@ -4,7 +4,8 @@
 
 On a cluster (``ray start --head`` on one machine, ``ray start --address
 HEAD:6379`` on the others, graspgym installed on each), the same command with
-``--address auto`` joins it instead of starting a local Ray instance.
+``--address auto`` joins it; without ``--address`` a new local Ray instance
+is started (even when a cluster is running).
 
 Every Ray worker imports graspgym when it starts (``worker_process_setup_hook``
 registers the Gymnasium ids), so each env runner builds its envs with
@@ -137,7 +138,7 @@ def train_rllib(
     runtime_env = {"worker_process_setup_hook": SETUP_HOOK}
     local = {} if address else {"num_cpus": env_runners + 1, "object_store_memory": 200 * 2**20}
     ray.init(
-        address=address,
+        address=address or "local",  # "local": a new instance, never a cluster found by chance
         runtime_env=runtime_env,
         include_dashboard=False,
         log_to_driver=False,

@@ -75,6 +75,7 @@ def main(argv=None) -> int:
     from agents.rllib import SETUP_HOOK
 
     ray.init(
+        address="local",
         runtime_env={"worker_process_setup_hook": SETUP_HOOK},
         num_cpus=max(args.env_runners) + 1,
         include_dashboard=False,
