@@ -16,8 +16,6 @@ pytest.importorskip("rl_zoo3", reason="RL Zoo is the optional extra 'zoo'")
 
 ROOT = Path(__file__).resolve().parent.parent
 ZOO_FILES = {"ppo": "rlzoo.yml", "sac": "rlzoo_sac.yml", "td3": "rlzoo_td3.yml"}
-# ids another branch adds; rl_zoo3 reads only the --env entry, so they may wait in the files
-PENDING = {"graspgym/ThreeFingerBlind-v0", "graspgym/ThreeFingerDelay-v0", "graspgym/ThreeFingerUncertain-v0"}
 TINY = ["-params", "n_envs:2", "n_steps:64", "batch_size:64", "n_epochs:1"]
 
 
@@ -33,7 +31,7 @@ def test_every_registered_id_reads_through_rl_zoo3s_loader(algo, tmp_path):
 
     path = config_file(ZOO_FILES[algo])
     ids = set(yaml.safe_load(path.read_text()))
-    assert set(graspgym.ENV_IDS) <= ids and ids <= set(graspgym.ENV_IDS) | PENDING
+    assert ids == set(graspgym.ENV_IDS)  # every id, the variants included
     for env_id in graspgym.ENV_IDS:
         exp = ExperimentManager(None, algo, env_id, str(tmp_path), config=str(path))
         params, _ = exp.read_hyperparameters()

@@ -5,7 +5,8 @@
 # (through rl_zoo3's loader) and adds the BC + DAgger warm start (warmstart.yml):
 # these are fine-tuning hyperparameters (small learning rate and clip range),
 # so rl_zoo3.train alone, from scratch, learns slowly with them.
-# Ids not registered (yet) are ignored by rl_zoo3: only the --env entry is read.
+# Every graspgym id has an entry (the variants share PPO's); rl_zoo3 reads only
+# the --env entry, so an id the installed graspgym lacks is harmless here.
 # No env_kwargs here (the env's defaults: norm criterion, piecewise disturbance,
 # absolute action mode): rl_zoo3 gives a file's env_kwargs to the training envs
 # but not to its evaluation env; --env-kwargs on the command line reaches both,
