@@ -2,7 +2,8 @@
 (``experiments/policies`` in the repository, package ``agents.shipped`` when
 installed) and the training configs (``experiments/configs``,
 ``agents.configs``). Found through :mod:`importlib.resources`, so they work
-from a checkout, an editable install and a wheel alike."""
+from an editable install and a wheel alike, and never through paths relative
+to the repository."""
 
 from __future__ import annotations
 
@@ -25,5 +26,5 @@ def shipped_policy(name: str) -> Path:
 
 
 def config_file(name: str) -> Path:
-    """Path of a shipped training config, e.g. ``config_file("ppo_norm.yaml")``."""
+    """Path of a shipped training config, e.g. ``config_file("rlzoo.yml")``."""
     return _packaged("agents.configs", name, "training config")

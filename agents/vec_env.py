@@ -13,7 +13,9 @@ Per sub-env infos carry what SB3 reads: on the step an episode ends,
 env reports it) and ``episode = {"r", "l", "t"}`` as ``Monitor`` writes it
 (return, length, seconds since the adapter was made), so the logger's
 ``rollout/ep_rew_mean`` and ``EvalCallback`` work unchanged, and
-``env_is_wrapped(Monitor)`` says so. ``info_keys`` copies more keys of the
+``env_is_wrapped(Monitor)`` says so; with ``monitor_dir`` it also writes
+``Monitor``'s CSV files (``<monitor_dir>/<i>.monitor.csv``), as RL Zoo's
+runs keep them. ``info_keys`` copies more keys of the
 vector info into the per-env dicts. ``get_attr`` and ``env_method`` reach the
 vector env's ``env`` attribute (for :class:`graspgym.envs.vector_env.GraspVectorEnv`,
 the configuration every sub-env shares) or else the vector env itself.
@@ -21,12 +23,13 @@ the configuration every sub-env shares) or else the vector env itself.
 
 from __future__ import annotations
 
+import os
 import time
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv
 
 __all__ = ["SB3VecEnv", "make_vec_env"]
@@ -35,7 +38,12 @@ __all__ = ["SB3VecEnv", "make_vec_env"]
 class SB3VecEnv(VecEnv):
     """A stable-baselines3 ``VecEnv`` over a Gymnasium vector env (module docstring)."""
 
-    def __init__(self, vector_env: gym.vector.VectorEnv, info_keys: tuple[str, ...] = ()):
+    def __init__(
+        self,
+        vector_env: gym.vector.VectorEnv,
+        info_keys: tuple[str, ...] = (),
+        monitor_dir: str | None = None,
+    ):
         mode = vector_env.metadata.get("autoreset_mode")
         if mode not in (AutoresetMode.SAME_STEP, AutoresetMode.DISABLED):
             raise ValueError(
@@ -51,6 +59,13 @@ class SB3VecEnv(VecEnv):
         self._lengths = np.zeros(self.num_envs, dtype=np.int64)
         self._t_start = time.time()
         self._actions = None
+        self._writers = None
+        if monitor_dir is not None:  # Monitor's files, one per sub-env: <monitor_dir>/<i>.monitor.csv
+            spec = getattr(vector_env, "spec", None)
+            header = {"t_start": self._t_start, "env_id": str(spec.id if spec else None)}
+            self._writers = [
+                ResultsWriter(os.path.join(monitor_dir, str(i)), header=header) for i in range(self.num_envs)
+            ]
 
     # -- VecEnv ------------------------------------------------------------------------
     def reset(self):
@@ -84,6 +99,8 @@ class SB3VecEnv(VecEnv):
                 if "is_success" in final:
                     d["is_success"] = bool(final["is_success"][i])
                 d["episode"] = {"r": round(float(self._returns[i]), 6), "l": int(self._lengths[i]), "t": now}
+                if self._writers is not None:
+                    self._writers[i].write_row(d["episode"])
                 self._returns[i], self._lengths[i] = 0.0, 0
             if self._mode == AutoresetMode.DISABLED:
                 fresh, _ = self.venv.reset(options={"reset_mask": done})
@@ -98,6 +115,8 @@ class SB3VecEnv(VecEnv):
         return out
 
     def close(self) -> None:
+        for w in self._writers or ():
+            w.close()
         self.venv.close()
 
     def render(self, mode: str | None = None):
@@ -134,17 +153,22 @@ class SB3VecEnv(VecEnv):
 
 
 def make_vec_env(
-    env_id: str, n_envs: int = 1, seed: int | None = None, env_kwargs: dict | None = None
+    env_id: str,
+    n_envs: int = 1,
+    seed: int | None = None,
+    env_kwargs: dict | None = None,
+    monitor_dir: str | None = None,
 ) -> SB3VecEnv:
     """``gym.make_vec(env_id, n_envs, **env_kwargs)`` (the native vector env
     where the id has one) with same-step autoreset, as an SB3 ``VecEnv``
-    seeded ``seed + i`` per sub-env on its first reset."""
+    seeded ``seed + i`` per sub-env on its first reset, writing ``Monitor``'s
+    files to ``monitor_dir`` if given."""
     mode, kwargs = AutoresetMode.SAME_STEP, dict(env_kwargs or {})
     if gym.spec(env_id).vector_entry_point is not None:  # the native env, with the infos SB3 reads
         venv = gym.make_vec(env_id, num_envs=int(n_envs), autoreset_mode=mode, full_info=False, **kwargs)
     else:
         venv = gym.make_vec(env_id, num_envs=int(n_envs), vector_kwargs={"autoreset_mode": mode}, **kwargs)
-    out = SB3VecEnv(venv, info_keys=())
+    out = SB3VecEnv(venv, info_keys=(), monitor_dir=monitor_dir)
     if seed is not None:
         out.seed(seed)
     return out
