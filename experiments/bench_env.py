@@ -3,9 +3,11 @@
     python experiments/bench_env.py [--steps 6000] [--repeats 3] [--json out.json]
 
 Every figure is environment steps per second with random actions, resets
-included, the best of ``--repeats`` runs (the machine is shared; the best run
-is the least disturbed), and its ratio to ``LunarLanderContinuous-v3``'s
-single env measured the same way in the same run:
+included, the best of ``--repeats`` rounds (each round measures every
+figure once, so all see the same spells of load on a shared machine; the
+best run is the least disturbed), and its ratio to
+``LunarLanderContinuous-v3``'s single env measured the same way in the same
+run:
 
 * the single env ``gym.make("graspgym/ThreeFinger-v0")``;
 * the native vector env ``gym.make_vec(..., num_envs=N)`` for N = 1, 8, 64,
@@ -149,8 +151,20 @@ def sb3_rollouts(kind: str, cfg: Config, n: int = 16, n_steps: int = 128) -> flo
     return (rounds - 1) * n * n_steps / spent
 
 
-def best(fn, cfg: Config, *args) -> float:
-    return max(fn(*args) for _ in range(cfg.repeats))
+def measurements(cfg: Config) -> dict:
+    """Every figure's measurement, by row name (module docstring)."""
+    rows = {
+        f"{REFERENCE} (single env)": lambda: single(REFERENCE, cfg),
+        "pymunk floor (Chipmunk calls alone)": lambda: pymunk_floor(cfg),
+        "ThreeFinger-v0 single env": lambda: single(ENV_ID, cfg),
+    }
+    for n in (1, 8, 64, 256):
+        rows[f"native vector env x{n}"] = lambda n=n: vector(n, cfg)
+    for n in (8, 64):
+        rows[f"gymnasium SyncVectorEnv x{n}"] = lambda n=n: vector(n, cfg, "sync")
+    rows["SB3 PPO rollouts x16, SB3VecEnv adapter"] = lambda: sb3_rollouts("adapter", cfg)
+    rows["SB3 PPO rollouts x16, make_vec_env DummyVecEnv"] = lambda: sb3_rollouts("dummy", cfg)
+    return rows
 
 
 def main() -> None:
@@ -160,24 +174,22 @@ def main() -> None:
     p.add_argument("--json", default=None)
     args = p.parse_args()
     cfg = Config(steps=args.steps, repeats=args.repeats)
-    rows: list[tuple[str, float]] = []
-    try:
-        ref = best(single, cfg, REFERENCE, cfg)
-    except gym.error.DependencyNotInstalled:
-        ref = float("nan")
+    # round robin: every repeat measures every row once, so the reference and the
+    # rest see the same spells of load on a shared machine; the best of each is kept
+    todo, best = measurements(cfg), {}
+    ref_name = f"{REFERENCE} (single env)"
+    for _ in range(cfg.repeats):
+        for name, fn in todo.items():
+            try:
+                best[name] = max(best.get(name, 0.0), fn())
+            except gym.error.DependencyNotInstalled:
+                best[name] = float("nan")
+    if not np.isfinite(best[ref_name]):
         print(f"{REFERENCE} skipped (pip install 'gymnasium[box2d]'): no ratios")
-    floor = best(pymunk_floor, cfg, cfg)
-    rows.append((f"{REFERENCE} (single env)", ref))
-    rows.append(("pymunk floor (Chipmunk calls alone)", floor))
-    rows.append(("ThreeFinger-v0 single env", best(single, cfg, ENV_ID, cfg)))
-    for n in (1, 8, 64, 256):
-        rows.append((f"native vector env x{n}", best(vector, cfg, n, cfg)))
-    for n in (8, 64):
-        rows.append((f"gymnasium SyncVectorEnv x{n}", best(vector, cfg, n, cfg, "sync")))
-    adapter = best(sb3_rollouts, cfg, "adapter", cfg)
-    dummy = best(sb3_rollouts, cfg, "dummy", cfg)
-    rows.append(("SB3 PPO rollouts x16, SB3VecEnv adapter", adapter))
-    rows.append(("SB3 PPO rollouts x16, make_vec_env DummyVecEnv", dummy))
+    ref, floor = best[ref_name], best["pymunk floor (Chipmunk calls alone)"]
+    rows = list(best.items())
+    adapter = best["SB3 PPO rollouts x16, SB3VecEnv adapter"]
+    dummy = best["SB3 PPO rollouts x16, make_vec_env DummyVecEnv"]
     print(f"{'':50s} {'steps/s':>9s} {'x ' + REFERENCE[:11]:>15s} {'of floor':>9s}")
     results = {"config": asdict(cfg), "rows": {}}
     for name, sps in rows:
