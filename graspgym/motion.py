@@ -94,21 +94,79 @@ def _rows(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
     return Jn, Jt
 
 
-def initial_twist(
-    grasp: Grasp,
-    states,
-    normal,
-    tangential,
-    *,
-    mass: float = OBJECT_MASS,
-    finger_mass: float = FINGER_MASS,
-    moment: float | None = None,
-) -> Twist:
-    """Solve the contact problem of the module docstring for a planar grasp.
+def _mode_choices(states, mu) -> list[list[tuple[str, str]]]:
+    """Per contact, the (normal, tangential) modes its limit state allows."""
+    choices = []
+    for s, mu_i in zip(states, mu):
+        if mu_i == 0:  # frictionless: no tangential force, free to slide
+            choices.append([("closed", "free")] if s != "separate" else [("open", "-"), ("closed", "free")])
+        elif s == "stick":
+            choices.append([("closed", "stick")])
+        elif s == "slip":
+            choices.append([("closed", "slide"), ("closed", "stick")])
+        else:
+            choices.append([("open", "-"), ("closed", "stick"), ("closed", "slide+"), ("closed", "slide-")])
+    return choices
 
-    ``states`` are the limit states (``stick``/``slip``/``separate``) of the
-    design forces ``normal`` (n,) and ``tangential`` (n,); ``moment`` defaults
-    to :func:`plate_moment`."""
+
+def _mode_system(combo, states, Mdiag, Jn, Jt, F, sign, mu) -> tuple[np.ndarray, np.ndarray]:
+    """The linear equations of one combination of contact modes, in the
+    unknowns ``z = (a (3 + n), dn (n), dt (n))``: dynamics, then two rows per contact."""
+    n = len(states)
+    m = 3 + n
+    A = np.zeros((m + 2 * n, m + 2 * n))
+    b = np.zeros(m + 2 * n)
+    A[:m, :m] = np.diag(Mdiag)
+    A[:m, m : m + n] = -Jn.T
+    A[:m, m + n :] = -Jt.T
+    for i, ((normal_mode, tangent_mode), s) in enumerate(zip(combo, states)):
+        rn, rt = m + 2 * i, m + 2 * i + 1
+        if normal_mode == "open":
+            A[rn, m + i] = 1.0  # dn_i = 0
+            A[rt, m + n + i] = 1.0  # dt_i = 0
+            continue
+        A[rn, :m] = Jn[i]
+        if tangent_mode == "free":
+            A[rt, m + n + i] = 1.0  # dt_i = 0
+        elif tangent_mode == "stick":
+            A[rt, :m] = Jt[i]
+        elif s == "slip":  # s_i dt_i = mu (dn_i - F_i)
+            A[rt, m + n + i] = sign[i]
+            A[rt, m + i] = -mu[i]
+            b[rt] = -mu[i] * F[i]
+        else:  # separated contact sliding in direction d: dt_i = -d mu dn_i
+            d = 1.0 if tangent_mode == "slide+" else -1.0
+            A[rt, m + n + i] = 1.0
+            A[rt, m + i] = d * mu[i]
+    return A, b
+
+
+def _admissible(combo, states, gap, slide, dn, dt, F, sign, mu, tol) -> bool:
+    """The inequalities of the modes: contact forces push, friction bounds
+    hold, open contacts open and sliding contacts slide the way friction resists."""
+    ok = True
+    for i, ((normal_mode, tangent_mode), s) in enumerate(zip(combo, states)):
+        if s == "stick" or tangent_mode == "free":
+            ok &= normal_mode == "open" or s != "separate" or dn[i] >= -tol
+            continue
+        if s == "slip":
+            ok &= (
+                -sign[i] * slide[i] >= -tol
+                if tangent_mode == "slide"
+                else mu[i] * (dn[i] - F[i]) - sign[i] * dt[i] >= -tol
+            )
+        elif normal_mode == "open":
+            ok &= gap[i] >= -tol
+        else:
+            ok &= dn[i] >= -tol
+            if tangent_mode == "stick":
+                ok &= abs(dt[i]) <= mu[i] * dn[i] + tol
+            else:
+                ok &= (1.0 if tangent_mode == "slide+" else -1.0) * slide[i] >= -tol
+    return bool(ok)
+
+
+def _check_problem(grasp, states, normal, tangential, mass, finger_mass):
     if grasp.dim != 2:
         raise ValueError(f"initial_twist models planar grasps, got a grasp of dimension {grasp.dim}")
     n = grasp.n
@@ -126,81 +184,46 @@ def initial_twist(
     for name, value in (("mass", mass), ("finger_mass", finger_mass)):
         if not np.isfinite(value) or value <= 0:
             raise ValueError(f"{name} must be a positive number, got {value!r}")
-    inertia = plate_moment(grasp, mass) if moment is None else float(moment)
-    Jn, Jt = _rows(grasp)
-    Mdiag = np.concatenate([[mass, mass, inertia], np.full(n, float(finger_mass))])
-    mu = grasp.mu
-    sign = np.sign(ft)
-    scale = max(float(np.abs(F).max()), 1e-300)
-    choices = []
-    for s, mu_i in zip(states, mu):
-        if mu_i == 0:  # frictionless: no tangential force, free to slide
-            choices.append([("closed", "free")] if s != "separate" else [("open", "-"), ("closed", "free")])
-        elif s == "stick":
-            choices.append([("closed", "stick")])
-        elif s == "slip":
-            choices.append([("closed", "slide"), ("closed", "stick")])
-        else:
-            choices.append([("open", "-"), ("closed", "stick"), ("closed", "slide+"), ("closed", "slide-")])
-    m = 3 + n
+    return states, F, ft
+
+
+def initial_twist(
+    grasp: Grasp,
+    states,
+    normal,
+    tangential,
+    *,
+    mass: float = OBJECT_MASS,
+    finger_mass: float = FINGER_MASS,
+    moment: float | None = None,
+) -> Twist:
+    """Solve the contact problem of the module docstring for a planar grasp.
+
+    ``states`` are the limit states (``stick``/``slip``/``separate``) of the
+    design forces ``normal`` (n,) and ``tangential`` (n,); ``moment`` defaults
+    to :func:`plate_moment`. Every combination of contact modes is tried:
+    its equations (:func:`_mode_system`) solved, its inequalities
+    (:func:`_admissible`) checked; the least kinetic energy wins."""
+    states, F, ft = _check_problem(grasp, states, normal, tangential, mass, finger_mass)
+    n = grasp.n
     if "slip" not in states:  # no deficit anywhere: rest (a = 0, dn = dt = 0) solves the problem
         # (a frictionless contact is never at a friction limit: its design tangential force is zero)
         return Twist(
             np.zeros(3), np.zeros(n), tuple("closed/stick" if s == "stick" else "open" for s in states), True
         )
+    inertia = plate_moment(grasp, mass) if moment is None else float(moment)
+    Jn, Jt = _rows(grasp)
+    Mdiag = np.concatenate([[mass, mass, inertia], np.full(n, float(finger_mass))])
+    mu, sign, m = grasp.mu, np.sign(ft), 3 + n
+    scale = max(float(np.abs(F).max()), 1e-300)
     found = []
-    for combo in itertools.product(*choices):
-        # unknowns z = (a (m), dn (n), dt (n)); rows: dynamics, then two per contact
-        A = np.zeros((m + 2 * n, m + 2 * n))
-        b = np.zeros(m + 2 * n)
-        A[:m, :m] = np.diag(Mdiag)
-        A[:m, m : m + n] = -Jn.T
-        A[:m, m + n :] = -Jt.T
-        for i, ((normal_mode, tangent_mode), s) in enumerate(zip(combo, states)):
-            rn, rt = m + 2 * i, m + 2 * i + 1
-            if normal_mode == "open":
-                A[rn, m + i] = 1.0  # dn_i = 0
-                A[rt, m + n + i] = 1.0  # dt_i = 0
-                continue
-            A[rn, :m] = Jn[i]
-            if tangent_mode == "free":
-                A[rt, m + n + i] = 1.0  # dt_i = 0
-            elif tangent_mode == "stick":
-                A[rt, :m] = Jt[i]
-            elif s == "slip":  # s_i dt_i = mu (dn_i - F_i)
-                A[rt, m + n + i] = sign[i]
-                A[rt, m + i] = -mu[i]
-                b[rt] = -mu[i] * F[i]
-            else:  # separated contact sliding in direction d: dt_i = -d mu dn_i
-                d = 1.0 if tangent_mode == "slide+" else -1.0
-                A[rt, m + n + i] = 1.0
-                A[rt, m + i] = d * mu[i]
+    for combo in itertools.product(*_mode_choices(states, mu)):
+        A, b = _mode_system(combo, states, Mdiag, Jn, Jt, F, sign, mu)
         z = np.linalg.lstsq(A, b, rcond=None)[0]  # redundant sticking rows leave forces, not a, free
         if np.linalg.norm(A @ z - b) > _TOL * (1.0 + np.linalg.norm(b)):
             continue
         a, dn, dt = z[:m], z[m : m + n], z[m + n :]
-        gap, slide = Jn @ a, Jt @ a
-        tol = _TOL * scale
-        ok = True
-        for i, ((normal_mode, tangent_mode), s) in enumerate(zip(combo, states)):
-            if s == "stick" or tangent_mode == "free":
-                ok &= normal_mode == "open" or s != "separate" or dn[i] >= -tol
-                continue
-            if s == "slip":
-                ok &= (
-                    -sign[i] * slide[i] >= -tol
-                    if tangent_mode == "slide"
-                    else mu[i] * (dn[i] - F[i]) - sign[i] * dt[i] >= -tol
-                )
-            elif normal_mode == "open":
-                ok &= gap[i] >= -tol
-            else:
-                ok &= dn[i] >= -tol
-                if tangent_mode == "stick":
-                    ok &= abs(dt[i]) <= mu[i] * dn[i] + tol
-                else:
-                    ok &= (1.0 if tangent_mode == "slide+" else -1.0) * slide[i] >= -tol
-        if ok:
+        if _admissible(combo, states, Jn @ a, Jt @ a, dn, dt, F, sign, mu, _TOL * scale):
             found.append(
                 (float(a @ (Mdiag * a)), a, tuple(f"{p}/{q}" if p == "closed" else p for p, q in combo))
             )

@@ -166,6 +166,28 @@ def _template_solver(grasp, objective: str, disturbance: Disturbance) -> ForceSo
     return _TEMPLATES[key]
 
 
+def _check_arguments(
+    action_mode, max_force, pos_tol, ang_tol, residual_scale, safety, obs_noise, sensor_delay
+) -> None:
+    """``ValueError`` naming the first scalar constructor argument out of its domain."""
+    if action_mode not in ("absolute", "residual"):
+        raise ValueError(f"action_mode must be 'absolute' or 'residual', got {action_mode!r}")
+    for name, v in (
+        ("max_force", max_force),
+        ("pos_tol", pos_tol),
+        ("ang_tol", ang_tol),
+        ("residual_scale", residual_scale),
+    ):
+        if not math.isfinite(v) or v <= 0:
+            raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+    if not 0 < safety <= 1:
+        raise ValueError(f"safety must be in (0, 1], got {safety!r}")
+    if not math.isfinite(obs_noise) or obs_noise < 0:
+        raise ValueError(f"obs_noise must be a finite number >= 0, got {obs_noise!r}")
+    if int(sensor_delay) != sensor_delay or sensor_delay < 0:
+        raise ValueError(f"sensor_delay must be a whole number of steps >= 0, got {sensor_delay!r}")
+
+
 class GraspEnv(gym.Env):
     """See the module docstring for the MDP.
 
@@ -208,26 +230,20 @@ class GraspEnv(gym.Env):
         render_mode: str | None = None,
     ):
         self.objective = check_objective(objective)
-        if action_mode not in ("absolute", "residual"):
-            raise ValueError(f"action_mode must be 'absolute' or 'residual', got {action_mode!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}"
             )
-        for name, v in (
-            ("max_force", max_force),
-            ("pos_tol", pos_tol),
-            ("ang_tol", ang_tol),
-            ("residual_scale", residual_scale),
-        ):
-            if not math.isfinite(v) or v <= 0:
-                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-        if not 0 < safety <= 1:
-            raise ValueError(f"safety must be in (0, 1], got {safety!r}")
-        if not math.isfinite(obs_noise) or obs_noise < 0:
-            raise ValueError(f"obs_noise must be a finite number >= 0, got {obs_noise!r}")
-        if int(sensor_delay) != sensor_delay or sensor_delay < 0:
-            raise ValueError(f"sensor_delay must be a whole number of steps >= 0, got {sensor_delay!r}")
+        _check_arguments(
+            action_mode=action_mode,
+            max_force=max_force,
+            pos_tol=pos_tol,
+            ang_tol=ang_tol,
+            residual_scale=residual_scale,
+            safety=safety,
+            obs_noise=obs_noise,
+            sensor_delay=sensor_delay,
+        )
         self.sensor_delay = int(sensor_delay)
         self.observe_wrench = bool(observe_wrench)
         if not self.observe_wrench and action_mode == "residual":

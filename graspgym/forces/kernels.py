@@ -218,7 +218,7 @@ def _affine_into(a, B, y, out):
 
 
 @njit(cache=True)
-def _newton(a, B, Bpinv, eps_list, work, work2):
+def _newton(a, B, Bpinv, eps_list, work, work2):  # noqa: C901 - a compiled numeric kernel: one loop over the iterations reads best as one function
     """Damped Newton on ``y`` for ``sum phi_eps(a + B y)`` (module
     :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``, in
     the work arrays (rows 0-8 of ``work``, ``work2``): returns views ``(y, u, ok)``."""
@@ -295,7 +295,9 @@ def entropy_work(program_n: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
-def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, violated, negative, work, work2):
+def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, then its KKT check
+    A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, violated, negative, work, work2
+):
     """Newton on one face of the entropy program (see :mod:`graspgym.forces.entropy`).
 
     Writes the solution into ``x_out`` and flags violated inactive cone rows
@@ -358,7 +360,7 @@ def entropy_face(A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, viola
 
 
 @njit(cache=True)
-def entropy_active_set_batch(
+def entropy_active_set_batch(  # noqa: C901 - a compiled kernel: the active-set loop of a batch
     A, B, Bpinv, Q, X, Ci, W, r, nci, nw, inactive, active, usable, face_of, contact, planar,
     P, start, f_ref, eps_list, tol, max_iter, retry, X_out, final,
 ):  # fmt: skip

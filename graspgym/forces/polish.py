@@ -79,7 +79,7 @@ def _ls(J, grad, passive, reg, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _signed_multipliers(J, grad, signed, reg):
+def _signed_multipliers(J, grad, signed, reg):  # noqa: C901 - Lawson-Hanson's two nested loops
     """Multipliers with ``J' nu = grad`` in least squares and ``nu_k >= 0``
     where ``signed`` (Lawson-Hanson, the unsigned rows always free): a
     degenerate active set has many multiplier vectors, and the plain least
@@ -118,7 +118,7 @@ def _signed_multipliers(J, grad, signed, reg):
 
 
 @njit(cache=True, error_model="numpy")
-def _kkt_newton(
+def _kkt_newton(  # noqa: C901 - a compiled kernel: Newton on the KKT equations and its certificate
     kind, nq, f_ref, c, M, r, sign_rows, vert, vert_mu, bnd, bnd_mu, C, h, soc, soc_mu, x0, scale
 ):
     """Newton on ``M x = r`` and the surfaces ``bnd`` from ``x0``, then the
