@@ -26,7 +26,6 @@ level holds these keys; with several, one entry per policy.
 
 from __future__ import annotations
 
-import argparse
 import inspect
 import json
 import sys
@@ -39,6 +38,7 @@ from gymnasium.envs.registration import load_env_creator
 from graspgym import ENV_IDS  # importing graspgym registers the environments
 from graspgym.objectives import OBJECTIVES
 
+from .cli import Parser, check_env_id
 from .policies import BASELINES, load_policy, policy_env_kwargs
 
 __all__ = ["evaluate", "evaluate_specs", "make_env", "parse_env_kwargs", "markdown_table", "main", "METRICS"]
@@ -113,13 +113,6 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
     }
 
 
-def check_env_id(env_id: str) -> str:
-    """``env_id`` if it is one of :data:`graspgym.ENV_IDS`, else ``ValueError``."""
-    if env_id not in ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; choose from {', '.join(ENV_IDS)}")
-    return env_id
-
-
 def make_env(env_id: str = ENV_ID, **kwargs):
     """``gym.make(env_id, **kwargs)`` with bad ids and unknown arguments as ``ValueError``."""
     check_env_id(env_id)
@@ -189,7 +182,7 @@ def parse_env_kwargs(text: str | None) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
     p.add_argument(
         "--policy",
         action="append",
@@ -213,7 +206,7 @@ def main(argv=None) -> int:
             args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True, env_id=args.env
         )
     except ValueError as exc:
-        print(f"agents.evaluate: error: {exc}", file=sys.stderr)
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return 2
     print(markdown_table(results))
     if args.json:

@@ -252,7 +252,7 @@ def test_evaluate_runs_any_id_with_env_kwargs(tmp_path):
 def test_evaluate_bad_env_input_prints_one_line_and_exits_2(args, capsys):
     assert main(["--policy", "expert", "--episodes", "1", *args]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("agents.evaluate: error:") and "\n" not in err
+    assert err.startswith("python -m agents.evaluate: error:") and "\n" not in err
 
 
 def test_evaluate_refuses_a_policy_trained_on_another_observation(capsys):
