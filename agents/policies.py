@@ -71,7 +71,12 @@ def load_policy(spec: str, env, seed: int = 0):
     algo = meta.get("algo")
     algos = _algos()
     if algo is not None:
-        model = algos[algo].load(path, device="cpu")
+        if algo not in algos:
+            raise ValueError(f"policy {spec!r} is a {algo!r} model (sidecar); loadable: {', '.join(ALGOS)}")
+        try:
+            model = algos[algo].load(path, device="cpu")
+        except Exception as exc:  # noqa: BLE001 - a corrupt or foreign file fails in many ways
+            raise ValueError(f"could not load {spec!r} as a {algo.upper()} model ({exc})") from None
         stats = path.with_suffix(".vecnormalize.pkl")
         if meta.get("normalize") and stats.exists():
             with stats.open("rb") as fh:

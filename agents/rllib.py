@@ -207,6 +207,10 @@ class RLlibPolicy:
     clipped to the action box ``[-1, 1]`` as RLlib's env runner does."""
 
     def __init__(self, checkpoint):
+        if not is_checkpoint(checkpoint):
+            raise ValueError(
+                f"{str(checkpoint)!r} is not an RLlib checkpoint directory (no rllib_checkpoint.json)"
+            )
         _need_ray()
         from ray.rllib.core import (
             COMPONENT_LEARNER,
@@ -216,10 +220,6 @@ class RLlibPolicy:
         )
         from ray.rllib.core.rl_module.rl_module import RLModule
 
-        if not is_checkpoint(checkpoint):
-            raise ValueError(
-                f"{str(checkpoint)!r} is not an RLlib checkpoint directory (no rllib_checkpoint.json)"
-            )
         parts = (COMPONENT_LEARNER_GROUP, COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID)
         import torch
 
