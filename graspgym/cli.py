@@ -85,6 +85,27 @@ def _cmd_solve(args) -> int:
     return 0
 
 
+def _number(text: str) -> float:
+    """A finite float (argparse's ``float`` takes ``nan`` and ``inf``)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
 def _plane(text: str) -> tuple[str, str]:
     plane = tuple(v.strip() for v in text.split(","))
     if len(plane) != 2 or plane[0] == plane[1] or not set(plane) <= {"fx", "fy", "mz"}:
@@ -222,6 +243,15 @@ def _cmd_bench(args) -> int:
     return bench_main(calls=args.calls, json_out=args.json)
 
 
+def _add_fingers(parser) -> None:
+    parser.add_argument(
+        "--fingers",
+        choices=FINGER_MODELS,
+        default="force",
+        help="finger model of the motion arcs (held: the paper's)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="graspgym", description="Grasp-quality graphs of optimal finger forces.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -231,43 +261,33 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
     s.add_argument("--objective", type=_objective, default="norm", help="norm, minimax or entropy")
     s.add_argument("--wrench", type=_wrench, required=True, help="external wrench fx,fy,mz (planar)")
-    s.add_argument("--f-ref", type=float, default=1.0, help="entropy reference force")
+    s.add_argument("--f-ref", type=_number, default=1.0, help="entropy reference force")
     s.add_argument("--json", action="store_true", help="print the solution as JSON")
     s.set_defaults(func=_cmd_solve)
 
     s = sub.add_parser("sweep", help="sweep the disturbance direction, write CSV")
     s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
     s.add_argument("--objective", type=_objective, default="norm", help="norm, minimax or entropy")
-    s.add_argument("--step-deg", type=float, default=1.0, help="angular step in degrees")
-    s.add_argument("--magnitude", type=float, default=1.0, help="disturbance force magnitude")
-    s.add_argument("--moment", type=float, default=0.0, help="constant disturbance moment")
+    s.add_argument("--step-deg", type=_number, default=1.0, help="angular step in degrees")
+    s.add_argument("--magnitude", type=_number, default=1.0, help="disturbance force magnitude")
+    s.add_argument("--moment", type=_number, default=0.0, help="constant disturbance moment")
     s.add_argument(
         "--plane", type=_plane, default=("fx", "fy"), help="wrench plane swept, e.g. fx,mz (torques)"
     )
     s.add_argument("--out", help="CSV path (default: standard output)")
     s.add_argument("--arcs", action="store_true", help="also print the motion arcs to standard error")
-    s.add_argument(
-        "--fingers",
-        choices=FINGER_MODELS,
-        default="force",
-        help="finger model of the motion arcs (held: the paper's)",
-    )
+    _add_fingers(s)
     s.set_defaults(func=_cmd_sweep)
 
     s = sub.add_parser("figures", help="the paper's graphs as PNG")
     s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
     s.add_argument("--objective", type=_objective, nargs="+", default=list(OBJECTIVES))
-    s.add_argument("--step-deg", type=float, default=0.5)
-    s.add_argument("--moment", type=float, default=0.0)
+    s.add_argument("--step-deg", type=_number, default=0.5)
+    s.add_argument("--moment", type=_number, default=0.0)
     s.add_argument(
         "--plane", type=_plane, default=("fx", "fy"), help="wrench plane swept, e.g. fx,mz (torques)"
     )
-    s.add_argument(
-        "--fingers",
-        choices=FINGER_MODELS,
-        default="force",
-        help="finger model of the motion arcs (held: the paper's)",
-    )
+    _add_fingers(s)
     s.add_argument("--out", required=True, help="output directory")
     s.set_defaults(func=_cmd_figures)
 
@@ -278,28 +298,23 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("compare", help="several grasps of one object: graphs overlaid, scalar measures")
     s.add_argument("--grasp", type=_grasp, action="append", required=True, help=grasp_help + "; repeat")
     s.add_argument("--objective", type=_objective, default="norm", help="norm, minimax or entropy")
-    s.add_argument("--step-deg", type=float, default=1.0)
-    s.add_argument("--moment", type=float, default=0.0)
+    s.add_argument("--step-deg", type=_number, default=1.0)
+    s.add_argument("--moment", type=_number, default=0.0)
     s.add_argument("--out", help="output directory for compare_<objective>.png and .md")
     s.set_defaults(func=_cmd_compare)
 
     s = sub.add_parser("motion", help="each arc's impending motion checked in the world")
     s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
     s.add_argument("--objective", type=_objective, nargs="+", default=list(OBJECTIVES))
-    s.add_argument(
-        "--fingers",
-        choices=FINGER_MODELS,
-        default="force",
-        help="finger model of the motion arcs (held: the paper's)",
-    )
-    s.add_argument("--eps", type=float, help="world friction is (1 - eps) x design (default 0.05)")
-    s.add_argument("--duration", type=float, help="seconds after which the twist is measured (default 0.1)")
+    _add_fingers(s)
+    s.add_argument("--eps", type=_number, help="world friction is (1 - eps) x design (default 0.05)")
+    s.add_argument("--duration", type=_number, help="seconds after which the twist is measured (default 0.1)")
     s.add_argument("--json", help="write the checks as JSON to this file")
     s.add_argument("--out", help="directory for motion_<grasp>_<objective>_<fingers>.png")
     s.set_defaults(func=_cmd_motion)
 
     s = sub.add_parser("bench", help="solver speed against the cvxpy path")
-    s.add_argument("--calls", type=int, default=2000)
+    s.add_argument("--calls", type=_count, default=2000, help="timed calls per criterion")
     s.add_argument("--json", help="also write the figures as JSON")
     s.set_defaults(func=_cmd_bench)
 
