@@ -52,11 +52,13 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
     from PIL import Image
     from tqdm import tqdm
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if int(episodes) != episodes or episodes < 1:  # checked before a minute of graphs, not after
+        raise ValueError(f"episodes must be a whole number >= 1, got {episodes}")
     policy = policy or str(shipped_policy("norm.zip"))
     if not Path(policy).exists():
-        raise FileNotFoundError(f"no policy at {policy}; train one with experiments/train_policies.sh")
+        raise ValueError(f"no policy at {policy}; train one with python -m agents.train")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     stages = tqdm(total=4, desc="graspgym demo", unit="stage")
 
