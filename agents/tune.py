@@ -81,6 +81,7 @@ def tune(
     import torch as th
     from optuna.trial import TrialState
     from rl_zoo3.exp_manager import ExperimentManager
+    from sqlalchemy.exc import SQLAlchemyError
 
     if trials < 1 or timesteps < 1 or evaluations < 1:
         raise ValueError(
@@ -117,15 +118,25 @@ def tune(
         config=zoo_conf_file(algo, conf_file),
     )
     exp.setup_experiment()  # reads the entry, makes no model in this mode
+    if timesteps // evaluations < exp.n_envs:  # RL Zoo would evaluate after every env step
+        raise ValueError(
+            f"timesteps must be >= evaluations x n_envs = {evaluations * exp.n_envs} "
+            f"(one evaluation every timesteps / evaluations steps), got {timesteps}"
+        )
     # RL Zoo's objective, sampler and pruner; its own report (a pandas table) is left out
-    study = optuna.create_study(
-        sampler=exp._create_sampler("tpe"),
-        pruner=exp._create_pruner("median"),
-        storage=storage,
-        study_name=study_name,
-        load_if_exists=True,
-        direction="maximize",
-    )
+    try:
+        study = optuna.create_study(
+            sampler=exp._create_sampler("tpe"),
+            pruner=exp._create_pruner("median"),
+            storage=storage,
+            study_name=study_name,
+            load_if_exists=True,
+            direction="maximize",
+        )
+    except (ImportError, ValueError, SQLAlchemyError) as exc:  # unknown scheme, malformed URL
+        raise ValueError(
+            f"bad storage {storage!r}, expected e.g. sqlite:///runs/tune/ppo.db ({exc})"
+        ) from None
     counted = (TrialState.COMPLETE, TrialState.PRUNED)
     remaining = trials - len(study.get_trials(states=counted))
     if remaining > 0:

@@ -129,6 +129,11 @@ def test_tune_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
             ["--env", "graspgym/ThreeFinger-v0", "--conf-file", str(tmp_path / "no.yml")],
             "no RL Zoo config file",
         ),
+        (["--env", "graspgym/ThreeFinger-v0", "--storage", "bogus://x"], "bad storage 'bogus://x'"),
+        (
+            ["--env", "graspgym/ThreeFinger-v0", "--timesteps", "10"],
+            "timesteps must be >= evaluations x n_envs",
+        ),
     )
     for argv, message in bad:
         with pytest.raises(SystemExit) as exit_:
