@@ -186,3 +186,20 @@ def test_demo_writes_the_report_and_its_figures(tmp_path):
     for name in names:
         assert (tmp_path / name).exists() and name in text
     assert "| shipped norm policy |" in text and "| expert |" in text
+
+
+def test_unloadable_policies_are_one_line_errors(capsys, tmp_path):
+    corrupt = tmp_path / "corrupt.zip"
+    corrupt.write_text("not a model")
+    corrupt.with_suffix(".json").write_text('{"algo": "ppo"}')
+    foreign = tmp_path / "foreign.zip"
+    foreign.write_text("not a model")
+    foreign.with_suffix(".json").write_text('{"algo": "tqc"}')
+    for spec, needle in (
+        (corrupt, f"could not load '{corrupt}' as a PPO model"),
+        (foreign, "is a 'tqc' model (sidecar); loadable: ppo, sac, td3"),
+        (tmp_path, "is not an RLlib checkpoint directory"),  # no ray needed to say so
+    ):
+        assert evaluate_main(["--policy", str(spec), "--episodes", "1"]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err

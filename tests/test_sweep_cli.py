@@ -69,6 +69,10 @@ def test_solve_cli_json(capsys):
         (["solve", "--wrench", "1,0"], "shape (3,)"),
         (["sweep", "--objective", "max"], "choose from norm, minimax, entropy"),
         (["sweep", "--fingers", "rigid"], "invalid choice: 'rigid' (choose from 'force', 'held')"),
+        (["sweep", "--moment", "nan"], "argument --moment: expected a finite number, got 'nan'"),
+        (["motion", "--eps", "inf"], "argument --eps: expected a finite number, got 'inf'"),
+        (["bench", "--calls", "0"], "argument --calls: expected a whole number >= 1, got '0'"),
+        (["demo", "--episodes", "0"], "episodes must be a whole number >= 1, got 0"),
     ],
 )
 def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
