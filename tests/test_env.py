@@ -7,7 +7,7 @@ import pytest
 
 import graspgym
 from agents.expert import OptimalForceExpert
-from graspgym.envs.disturbances import PROCESSES
+from graspgym.envs.disturbances import PROCESSES, make_disturbance
 from graspgym.envs.world import GraspWorld
 
 ENV_ID = "graspgym/ThreeFinger-v0"
@@ -296,3 +296,19 @@ def test_fingers_on_one_side_are_measured_apart():
     for _ in range(20):
         world.step(sol.normal, w)
     np.testing.assert_allclose(world.contact_normal, sol.normal, atol=2e-3)
+
+
+@pytest.mark.parametrize(
+    "spec, needle",
+    [
+        ({"foo": 1}, "unknown disturbance arguments ['foo']"),
+        ({"magnitude": 3}, "magnitude must be a range (lo, hi)"),
+        ({"walk_angle": float("nan")}, "walk_angle must be a finite number >= 0, got nan"),
+        ({"impulse_scale": -1.0}, "impulse_scale must be a finite number >= 0"),
+        ({"impulse_steps": 1.5}, "impulse_steps must be a whole number of steps >= 1, got 1.5"),
+    ],
+)
+def test_bad_disturbance_arguments_are_value_errors_naming_them(spec, needle):
+    with pytest.raises(ValueError) as exc:
+        make_disturbance(spec)
+    assert needle in str(exc.value)

@@ -51,7 +51,10 @@ class Disturbance:
     ):
         if process not in PROCESSES:
             raise ValueError(f"unknown disturbance process {process!r}; choose from {', '.join(PROCESSES)}")
-        lo, hi = (float(v) for v in magnitude)
+        try:
+            lo, hi = (float(v) for v in magnitude)
+        except (TypeError, ValueError):
+            lo = hi = math.nan
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi and hi > 0):
             raise ValueError(
                 f"magnitude must be a range (lo, hi) with 0 <= lo <= hi, hi > 0, got {magnitude!r}"
@@ -62,6 +65,15 @@ class Disturbance:
         for name, p in (("switch_prob", switch_prob), ("impulse_prob", impulse_prob)):
             if not 0 <= p <= 1:
                 raise ValueError(f"{name} must be in [0, 1], got {p!r}")
+        for name, v in (
+            ("walk_angle", walk_angle),
+            ("walk_magnitude", walk_magnitude),
+            ("impulse_scale", impulse_scale),
+        ):
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if int(impulse_steps) != impulse_steps or impulse_steps < 1:
+            raise ValueError(f"impulse_steps must be a whole number of steps >= 1, got {impulse_steps!r}")
         self.process, self.lo, self.hi, self.torque = process, lo, hi, torque
         self.switch_prob, self.walk_angle, self.walk_magnitude = switch_prob, walk_angle, walk_magnitude
         self.impulse_prob, self.impulse_scale, self.impulse_steps = (
@@ -184,5 +196,5 @@ def make_disturbance(spec) -> Disturbance:
     if isinstance(spec, str):
         return Disturbance(spec)
     if isinstance(spec, dict):
-        return Disturbance(**spec)
+        return Disturbance(process=spec.get("process", "piecewise")).replaced(**spec)
     raise ValueError(f"disturbance must be a process name, a dict or a Disturbance, got {spec!r}")
