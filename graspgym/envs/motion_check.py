@@ -13,8 +13,9 @@ An arc agrees when
 
 * the prediction is ``static`` and the measured speed ``|(v, L omega)|``
   (``L`` the grasp's reach) is below ``STATIC_FRACTION`` of ``v_ref = eps mu
-  |F| duration / m``, the speed the friction deficit alone would give the
-  free object; or
+  |w| duration / m`` (grasp units per second; ``|w| = max(|(fx, fy)|, |mz| /
+  L)`` the disturbance, ``m`` the object's mass), the speed a force of the
+  friction deficit's order would give the free object; or
 * the prediction moves, the measured speed is above that, and the angle
   between the twists ``(v, L omega)`` is at most ``TWIST_TOL_DEG``
   (``held`` twists have no sign: the angle to the nearer of ``+-``).
