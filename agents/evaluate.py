@@ -30,6 +30,7 @@ import inspect
 import json
 import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -211,8 +212,9 @@ def main(argv=None) -> int:
     print(markdown_table(results))
     if args.json:
         payload = results[args.policy[0]] if len(args.policy) == 1 else results
-        with open(args.json, "w") as fh:
-            json.dump(payload, fh, indent=2)
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(payload, indent=2))
     return 0
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -137,6 +138,7 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
         presets.cube_four(), spatial_wrenches, max(calls // 4, 100), reference_calls, warm=100
     )
     if json_out:
-        with open(json_out, "w") as fh:
-            json.dump(results, fh, indent=2)
+        path = Path(json_out)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results, indent=2))
     return 0
