@@ -330,6 +330,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # bad input found past parsing (e.g. a wrench of the wrong size)
         print(f"graspgym {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an output path that cannot be written (a file where a folder goes)
+        print(f"graspgym {args.command}: error: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -84,6 +84,14 @@ def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
     assert needle in err and len(err.splitlines()) == 1
 
 
+def test_cli_unwritable_output_is_one_line_with_status_2(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert main(["sweep", "--step-deg", "90", "--out", str(blocker / "x.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"graspgym sweep: error: cannot write {blocker}" in err and len(err.splitlines()) == 1
+
+
 def test_figures_cli_writes_pngs(tmp_path):
     assert main(["figures", "--grasp", "paper", "--out", str(tmp_path), "--step-deg", "2"]) == 0
     names = {p.name for p in tmp_path.glob("*.png")}
