@@ -4,9 +4,10 @@ on stderr and exit status 2 (argparse's usage block is left out)."""
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 
-__all__ = ["Parser", "fail", "check_env_id"]
+__all__ = ["Parser", "fail", "check_env_id", "has", "require", "command_line"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -30,3 +31,26 @@ def check_env_id(env_id: str) -> str:
         ours = ", ".join(k for k in gym.registry if k.startswith("graspgym/"))
         raise ValueError(f"unknown env id {env_id!r}; graspgym registers {ours}")
     return env_id
+
+
+def has(module: str) -> bool:
+    """Whether ``module`` (dotted names too) can be imported."""
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # a dotted name whose parent is missing
+        return False
+
+
+def require(what: str, extra: str, *modules: str, note: str = "") -> None:
+    """``ValueError`` naming the install command if one of ``modules`` is missing."""
+    for module in modules:
+        if not has(module):
+            raise ValueError(f"{what} needs {module}: pip install 'graspgym[{extra}]'{note}")
+
+
+def command_line(module: str) -> str:
+    """``python -m module ARGS`` when ``module`` is the running program, else ``""``
+    (recorded in the files a run writes)."""
+    if sys.argv and sys.argv[0].endswith(module.rsplit(".", 1)[-1] + ".py"):
+        return " ".join([f"python -m {module}", *sys.argv[1:]])
+    return ""

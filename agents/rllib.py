@@ -28,7 +28,6 @@ SB3-style ``predict``, the Gaussian's mean as the deterministic action).
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import sys
@@ -37,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import Parser, check_env_id, fail
+from .cli import Parser, check_env_id, command_line, fail, require
 
 __all__ = ["ppo_config", "train_rllib", "RLlibPolicy", "is_checkpoint", "main"]
 
@@ -45,10 +44,7 @@ SETUP_HOOK = "graspgym.envs.register_envs"
 
 
 def _need_ray() -> None:
-    if importlib.util.find_spec("ray") is None or importlib.util.find_spec("ray.rllib") is None:
-        raise ValueError(
-            "RLlib needs ray: pip install 'graspgym[rllib]' (in its own venv: Ray pins gymnasium)"
-        )
+    require("RLlib", "rllib", "ray", "ray.rllib", note=" (in its own venv: Ray pins gymnasium)")
 
 
 def ppo_config(
@@ -186,9 +182,7 @@ def train_rllib(
         "address": address or "local",
         "checkpoint": str(checkpoint),
         "history": history,
-        "command": " ".join(["python -m agents.rllib", *sys.argv[1:]])
-        if sys.argv[0].endswith("rllib.py")
-        else "",
+        "command": command_line("agents.rllib"),
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     sidecar = {"algo": "rllib-ppo", "env_id": env_id, "env_kwargs": summary["env_kwargs"]}

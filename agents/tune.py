@@ -17,13 +17,12 @@ paste into ``rlzoo.yml``.
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
 import yaml
 
-from .cli import Parser, check_env_id, fail
+from .cli import Parser, check_env_id, fail, require
 from .policies import ALGOS
 from .train import zoo_conf_file
 
@@ -172,9 +171,10 @@ def main(argv=None) -> int:
     p.add_argument("--conf-file", default=None, help="RL Zoo hyperparameters (default: configs/rlzoo*.yml)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    for module in ("rl_zoo3", "optuna"):
-        if importlib.util.find_spec(module) is None:
-            fail(p.prog, f"tuning needs {module}: pip install 'graspgym[zoo]'")
+    try:
+        require("tuning", "zoo", "rl_zoo3", "optuna")
+    except ValueError as exc:
+        fail(p.prog, exc)
     study = args.study_name or f"{args.algo}_{args.env.replace('/', '-')}"
     storage = args.storage or f"sqlite:///runs/tune/{study}.db"
     out = args.out or f"runs/tune/{study}.yml"
