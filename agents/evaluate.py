@@ -59,11 +59,17 @@ METRICS = (
 )
 
 
+def _check_seed(seed) -> None:
+    if int(seed) != seed or seed < 0:  # the episodes' seeds: seed, seed + 1, ...
+        raise ValueError(f"seed must be a whole number >= 0, got {seed}")
+
+
 def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = False) -> dict:
     """Run ``episodes`` episodes of ``policy`` (anything with SB3's
     ``predict``) deterministically; return the metrics of the module docstring."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    _check_seed(seed)
     successes, returns, lengths = [], [], []
     ratios, mus, poses, forces = [], [], [], []
     infer = 0.0
@@ -132,6 +138,7 @@ def evaluate_specs(
 ) -> dict:
     """Evaluate every policy in ``specs`` (names or model paths) on fresh
     ``env_id`` envs with ``env_kwargs`` merged into the env's arguments."""
+    _check_seed(seed)
     out = {}
     for spec in specs:
         kwargs = {"objective": objective, **(env_kwargs or {}), **policy_env_kwargs(spec)}

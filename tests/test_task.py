@@ -100,7 +100,9 @@ def test_contact_states_follow_the_measurement_thresholds():
 def test_bad_reward_weights_raise():
     with pytest.raises(ValueError, match="unknown reward weight 'speed'"):
         GraspTask("norm", weights={"speed": 1.0})
-    with pytest.raises(ValueError, match="must be finite"):
+    with pytest.raises(ValueError, match="must be a finite number"):
         GraspTask("norm", weights={"hold": float("nan")})
+    with pytest.raises(ValueError, match="reward weight 'hold' must be a finite number, got 'x'"):
+        GraspTask("norm", weights={"hold": "x"})
     with pytest.raises(ValueError, match="horizon"):
         GraspTask("norm", horizon=0)

@@ -247,6 +247,7 @@ def test_evaluate_runs_any_id_with_env_kwargs(tmp_path):
         ["--env-kwargs", "[1, 2]"],
         ["--env-kwargs", '{"no_such_argument": 1}'],
         ["--env", UNCERTAIN, "--env-kwargs", '{"mu_range": [0.5, 0.1]}'],
+        ["--seed", "-1"],
     ],
 )
 def test_evaluate_bad_env_input_prints_one_line_and_exits_2(args, capsys):

@@ -59,9 +59,13 @@ def check_reward_weights(weights: dict | None) -> dict:
     for k, v in (weights or {}).items():
         if k not in out:
             raise ValueError(f"unknown reward weight {k!r}; choose from {', '.join(out)}")
-        if not math.isfinite(float(v)):
-            raise ValueError(f"reward weight {k!r} must be finite, got {v!r}")
-        out[k] = float(v)
+        try:
+            value = float(v)
+        except (TypeError, ValueError):
+            value = math.nan
+        if not math.isfinite(value):
+            raise ValueError(f"reward weight {k!r} must be a finite number, got {v!r}")
+        out[k] = value
     return out
 
 
