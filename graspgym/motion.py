@@ -43,13 +43,13 @@ import numpy as np
 
 from .grasp import Grasp
 
-__all__ = ["OBJECT_MASS", "FINGER_MASS", "Twist", "plate_moment", "initial_twist"]
+__all__ = ["OBJECT_MASS", "FINGER_MASS", "Twist", "reach", "plate_moment", "initial_twist"]
 
 OBJECT_MASS = 0.5
 """Mass of the simulated object [kg] (the world's default)."""
 FINGER_MASS = 0.02
 """Mass of one simulated finger [kg]; its rotation is locked (infinite moment)."""
-_TOL = 1e-9
+_TOL = 1e-9  # relative tolerance of the mode equations and of the complementarity signs
 
 
 @dataclass(frozen=True)
@@ -66,14 +66,18 @@ class Twist:
     unique: bool
 
 
+def reach(grasp: Grasp) -> float:
+    """Largest distance of a contact from the grasp centre (the length of its twists)."""
+    return max(float(np.linalg.norm(c.position - grasp.center)) for c in grasp.contacts)
+
+
 def plate_moment(grasp: Grasp, mass: float = OBJECT_MASS) -> float:
     """Moment of inertia about ``grasp.center`` of a uniform plate of ``mass``
     over the outline, ``m sum c_k (x_k^2 + x_k x_k+1 + x_k+1^2 + y...) / (6 sum c_k)``
     with ``c_k = x_k y_k+1 - x_k+1 y_k`` (pymunk's ``moment_for_poly``); a
     grasp without an outline is taken as a disc through its farthest contact."""
     if grasp.outline is None:
-        reach = max(float(np.linalg.norm(c.position - grasp.center)) for c in grasp.contacts)
-        return 0.5 * mass * reach**2
+        return 0.5 * mass * reach(grasp) ** 2
     V = np.asarray(grasp.outline, float) - grasp.center
     x, y = V[:, 0], V[:, 1]
     xn, yn = np.roll(x, -1), np.roll(y, -1)

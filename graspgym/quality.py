@@ -42,7 +42,7 @@ import string
 import numpy as np
 
 from .grasp import Grasp, grasp_matrix
-from .motion import initial_twist
+from .motion import initial_twist, reach
 
 __all__ = [
     "SEPARATION_TOL",
@@ -123,11 +123,6 @@ def check_fingers(fingers: str) -> str:
     if fingers not in FINGER_MODELS:
         raise ValueError(f"unknown fingers {fingers!r}; choose from {', '.join(FINGER_MODELS)}")
     return fingers
-
-
-def reach(grasp: Grasp) -> float:
-    """Largest distance of a contact from the grasp centre (the length of its twists)."""
-    return max(float(np.linalg.norm(c.position - grasp.center)) for c in grasp.contacts)
 
 
 def _num(v: float, signed: bool) -> str:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..quality import contact_names
+from ..quality import contact_names, reach
 from .sweep import Sweep
 
 __all__ = [
@@ -314,7 +314,7 @@ def figure_motion(check, grasp):
     tol_deg = check.tol_deg
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1, 1.4]})
     c0 = grasp.center
-    L = max(float(np.linalg.norm(c.position - c0)) for c in grasp.contacts)
+    L = reach(grasp)
     if grasp.outline is not None:
         V = np.vstack([grasp.outline, grasp.outline[:1]])
         ax.plot(V[:, 0], V[:, 1], color="#444444", lw=1.5)
