@@ -52,8 +52,9 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
     from PIL import Image
     from tqdm import tqdm
 
-    if int(episodes) != episodes or episodes < 1:  # checked before a minute of graphs, not after
-        raise ValueError(f"episodes must be a whole number >= 1, got {episodes}")
+    for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):  # before a minute of graphs
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be a whole number >= {low}, got {value}")
     policy = policy or str(shipped_policy("norm.zip"))
     if not Path(policy).exists():
         raise ValueError(f"no policy at {policy}; train one with python -m agents.train")

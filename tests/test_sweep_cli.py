@@ -73,6 +73,7 @@ def test_solve_cli_json(capsys):
         (["motion", "--eps", "inf"], "argument --eps: expected a finite number, got 'inf'"),
         (["bench", "--calls", "0"], "argument --calls: expected a whole number >= 1, got '0'"),
         (["demo", "--episodes", "0"], "episodes must be a whole number >= 1, got 0"),
+        (["demo", "--seed", "-1"], "seed must be a whole number >= 0, got -1"),
     ],
 )
 def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
