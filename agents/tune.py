@@ -82,10 +82,16 @@ def tune(
     from rl_zoo3.exp_manager import ExperimentManager
     from sqlalchemy.exc import SQLAlchemyError
 
-    if trials < 1 or timesteps < 1 or evaluations < 1:
-        raise ValueError(
-            f"trials, timesteps and evaluations must be >= 1, got {trials}, {timesteps}, {evaluations}"
-        )
+    for name, value, low in (
+        ("trials", trials, 1),
+        ("timesteps", timesteps, 1),
+        ("evaluations", evaluations, 1),
+        ("eval_episodes", eval_episodes, 1),
+        ("startup_trials", startup_trials, 0),
+        ("seed", seed, 0),
+    ):
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be a whole number >= {low}, got {value}")
     check_env_id(env_id)
     th.set_num_threads(1)
     if storage.startswith("sqlite:///"):

@@ -130,6 +130,8 @@ def test_tune_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
             "no RL Zoo config file",
         ),
         (["--env", "graspgym/ThreeFinger-v0", "--storage", "bogus://x"], "bad storage 'bogus://x'"),
+        (["--env", "graspgym/ThreeFinger-v0", "--seed", "-1"], "seed must be a whole number >= 0, got -1"),
+        (["--env", "graspgym/ThreeFinger-v0", "--eval-episodes", "0"], "eval_episodes must be a whole"),
         (
             ["--env", "graspgym/ThreeFinger-v0", "--timesteps", "10"],
             "timesteps must be >= evaluations x n_envs",
