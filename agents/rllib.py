@@ -70,6 +70,7 @@ def ppo_config(
         ("train_batch", train_batch, 1),
         ("minibatch", minibatch, 1),
         ("epochs", epochs, 1),
+        ("seed", seed, 0),
     ):
         if value < low:
             raise ValueError(f"{name} must be >= {low}, got {value}")
