@@ -52,11 +52,14 @@ def run_demo(out, episodes: int = 5, seed: int = 0, policy: str | None = None) -
     from PIL import Image
     from tqdm import tqdm
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    for name, value, low in (("episodes", episodes, 1), ("seed", seed, 0)):  # before a minute of graphs
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be a whole number >= {low}, got {value}")
     policy = policy or str(shipped_policy("norm.zip"))
     if not Path(policy).exists():
-        raise FileNotFoundError(f"no policy at {policy}; train one with experiments/train_policies.sh")
+        raise ValueError(f"no policy at {policy}; train one with python -m agents.train")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     stages = tqdm(total=4, desc="graspgym demo", unit="stage")
 

@@ -26,11 +26,11 @@ level holds these keys; with several, one entry per policy.
 
 from __future__ import annotations
 
-import argparse
 import inspect
 import json
 import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -39,6 +39,7 @@ from gymnasium.envs.registration import load_env_creator
 from graspgym import ENV_IDS  # importing graspgym registers the environments
 from graspgym.objectives import OBJECTIVES
 
+from .cli import Parser, check_env_id
 from .policies import BASELINES, load_policy, policy_env_kwargs
 
 __all__ = ["evaluate", "evaluate_specs", "make_env", "parse_env_kwargs", "markdown_table", "main", "METRICS"]
@@ -58,11 +59,17 @@ METRICS = (
 )
 
 
+def _check_seed(seed) -> None:
+    if int(seed) != seed or seed < 0:  # the episodes' seeds: seed, seed + 1, ...
+        raise ValueError(f"seed must be a whole number >= 0, got {seed}")
+
+
 def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = False) -> dict:
     """Run ``episodes`` episodes of ``policy`` (anything with SB3's
     ``predict``) deterministically; return the metrics of the module docstring."""
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    _check_seed(seed)
     successes, returns, lengths = [], [], []
     ratios, mus, poses, forces = [], [], [], []
     infer = 0.0
@@ -113,13 +120,6 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
     }
 
 
-def check_env_id(env_id: str) -> str:
-    """``env_id`` if it is one of :data:`graspgym.ENV_IDS`, else ``ValueError``."""
-    if env_id not in ENV_IDS:
-        raise ValueError(f"unknown env id {env_id!r}; choose from {', '.join(ENV_IDS)}")
-    return env_id
-
-
 def make_env(env_id: str = ENV_ID, **kwargs):
     """``gym.make(env_id, **kwargs)`` with bad ids and unknown arguments as ``ValueError``."""
     check_env_id(env_id)
@@ -138,6 +138,7 @@ def evaluate_specs(
 ) -> dict:
     """Evaluate every policy in ``specs`` (names or model paths) on fresh
     ``env_id`` envs with ``env_kwargs`` merged into the env's arguments."""
+    _check_seed(seed)
     out = {}
     for spec in specs:
         kwargs = {"objective": objective, **(env_kwargs or {}), **policy_env_kwargs(spec)}
@@ -189,7 +190,7 @@ def parse_env_kwargs(text: str | None) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
     p.add_argument(
         "--policy",
         action="append",
@@ -213,13 +214,14 @@ def main(argv=None) -> int:
             args.policy, args.objective, args.episodes, args.seed, env_kwargs, progress=True, env_id=args.env
         )
     except ValueError as exc:
-        print(f"agents.evaluate: error: {exc}", file=sys.stderr)
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return 2
     print(markdown_table(results))
     if args.json:
         payload = results[args.policy[0]] if len(args.policy) == 1 else results
-        with open(args.json, "w") as fh:
-            json.dump(payload, fh, indent=2)
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(payload, indent=2))
     return 0
 
 

@@ -17,13 +17,12 @@ paste into ``rlzoo.yml``.
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
 import yaml
 
-from .cli import Parser, check_env_id, fail
+from .cli import Parser, check_env_id, fail, require
 from .policies import ALGOS
 from .train import zoo_conf_file
 
@@ -81,11 +80,18 @@ def tune(
     import torch as th
     from optuna.trial import TrialState
     from rl_zoo3.exp_manager import ExperimentManager
+    from sqlalchemy.exc import SQLAlchemyError
 
-    if trials < 1 or timesteps < 1 or evaluations < 1:
-        raise ValueError(
-            f"trials, timesteps and evaluations must be >= 1, got {trials}, {timesteps}, {evaluations}"
-        )
+    for name, value, low in (
+        ("trials", trials, 1),
+        ("timesteps", timesteps, 1),
+        ("evaluations", evaluations, 1),
+        ("eval_episodes", eval_episodes, 1),
+        ("startup_trials", startup_trials, 0),
+        ("seed", seed, 0),
+    ):
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be a whole number >= {low}, got {value}")
     check_env_id(env_id)
     th.set_num_threads(1)
     if storage.startswith("sqlite:///"):
@@ -117,15 +123,25 @@ def tune(
         config=zoo_conf_file(algo, conf_file),
     )
     exp.setup_experiment()  # reads the entry, makes no model in this mode
+    if timesteps // evaluations < exp.n_envs:  # RL Zoo would evaluate after every env step
+        raise ValueError(
+            f"timesteps must be >= evaluations x n_envs = {evaluations * exp.n_envs} "
+            f"(one evaluation every timesteps / evaluations steps), got {timesteps}"
+        )
     # RL Zoo's objective, sampler and pruner; its own report (a pandas table) is left out
-    study = optuna.create_study(
-        sampler=exp._create_sampler("tpe"),
-        pruner=exp._create_pruner("median"),
-        storage=storage,
-        study_name=study_name,
-        load_if_exists=True,
-        direction="maximize",
-    )
+    try:
+        study = optuna.create_study(
+            sampler=exp._create_sampler("tpe"),
+            pruner=exp._create_pruner("median"),
+            storage=storage,
+            study_name=study_name,
+            load_if_exists=True,
+            direction="maximize",
+        )
+    except (ImportError, ValueError, SQLAlchemyError) as exc:  # unknown scheme, malformed URL
+        raise ValueError(
+            f"bad storage {storage!r}, expected e.g. sqlite:///runs/tune/ppo.db ({exc})"
+        ) from None
     counted = (TrialState.COMPLETE, TrialState.PRUNED)
     remaining = trials - len(study.get_trials(states=counted))
     if remaining > 0:
@@ -161,9 +177,10 @@ def main(argv=None) -> int:
     p.add_argument("--conf-file", default=None, help="RL Zoo hyperparameters (default: configs/rlzoo*.yml)")
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
-    for module in ("rl_zoo3", "optuna"):
-        if importlib.util.find_spec(module) is None:
-            fail(p.prog, f"tuning needs {module}: pip install 'graspgym[zoo]'")
+    try:
+        require("tuning", "zoo", "rl_zoo3", "optuna")
+    except ValueError as exc:
+        fail(p.prog, exc)
     study = args.study_name or f"{args.algo}_{args.env.replace('/', '-')}"
     storage = args.storage or f"sqlite:///runs/tune/{study}.db"
     out = args.out or f"runs/tune/{study}.yml"

@@ -69,6 +69,11 @@ def test_solve_cli_json(capsys):
         (["solve", "--wrench", "1,0"], "shape (3,)"),
         (["sweep", "--objective", "max"], "choose from norm, minimax, entropy"),
         (["sweep", "--fingers", "rigid"], "invalid choice: 'rigid' (choose from 'force', 'held')"),
+        (["sweep", "--moment", "nan"], "argument --moment: expected a finite number, got 'nan'"),
+        (["motion", "--eps", "inf"], "argument --eps: expected a finite number, got 'inf'"),
+        (["bench", "--calls", "0"], "argument --calls: expected a whole number >= 1, got '0'"),
+        (["demo", "--episodes", "0"], "episodes must be a whole number >= 1, got 0"),
+        (["demo", "--seed", "-1"], "seed must be a whole number >= 0, got -1"),
     ],
 )
 def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
@@ -78,6 +83,14 @@ def test_cli_errors_are_one_line_with_status_2(argv, needle, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1
+
+
+def test_cli_unwritable_output_is_one_line_with_status_2(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert main(["sweep", "--step-deg", "90", "--out", str(blocker / "x.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"graspgym sweep: error: cannot write {blocker}" in err and len(err.splitlines()) == 1
 
 
 def test_figures_cli_writes_pngs(tmp_path):

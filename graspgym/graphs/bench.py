@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -101,6 +102,9 @@ def _table(grasp, wrenches, calls, reference_calls, warm) -> dict:
 
 
 def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 150, seed: int = 0) -> int:
+    for name, value in (("calls", calls), ("reference_calls", reference_calls)):
+        if int(value) != value or value < 1:
+            raise ValueError(f"{name} must be a whole number >= 1, got {value}")
     rng = np.random.default_rng(seed)
     grasp = presets.paper()
 
@@ -134,6 +138,7 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
         presets.cube_four(), spatial_wrenches, max(calls // 4, 100), reference_calls, warm=100
     )
     if json_out:
-        with open(json_out, "w") as fh:
-            json.dump(results, fh, indent=2)
+        path = Path(json_out)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(results, indent=2))
     return 0
