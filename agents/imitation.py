@@ -39,9 +39,19 @@ class BCConfig:
     """discount of the returns the PPO value head is fitted to"""
 
 
-def collect(env, expert, steps: int, learner=None, beta: float = 1.0, seed: int = 0, progress=None):
+def collect(
+    env,
+    expert,
+    steps: int,
+    learner=None,
+    beta: float = 1.0,
+    seed: int = 0,
+    progress=None,
+    gamma: float = 0.99,
+):
     """Roll out ``steps`` steps; act with the expert with probability ``beta``
-    (else the learner); return observations, expert actions and returns."""
+    (else the learner); return observations, expert actions and the
+    ``gamma``-discounted returns."""
     rng = np.random.default_rng(seed)
     obs_list, act_list, ret_list = [], [], []
     episode = 0
@@ -62,7 +72,7 @@ def collect(env, expert, steps: int, learner=None, beta: float = 1.0, seed: int 
         if term or trunc or len(obs_list) == steps:
             ret, out = 0.0, []
             for r in reversed(rewards):
-                ret = r + 0.99 * ret
+                ret = r + gamma * ret
                 out.append(ret)
             ret_list.extend(reversed(out))
             rewards = []
@@ -137,7 +147,7 @@ def dagger(
 
     total = cfg.expert_steps + cfg.dagger_iterations * cfg.dagger_steps
     bar = tqdm(total=total, desc="expert rollouts (BC + DAgger)", disable=not progress)
-    obs, act, ret = collect(env, expert, cfg.expert_steps, seed=seed, progress=bar)
+    obs, act, ret = collect(env, expert, cfg.expert_steps, seed=seed, progress=bar, gamma=cfg.gamma)
     if normalizer is not None:
         normalizer.obs_rms.mean = obs.mean(axis=0).astype(np.float64)
         normalizer.obs_rms.var = obs.var(axis=0).astype(np.float64) + 1e-6
@@ -153,6 +163,7 @@ def dagger(
             beta=beta,
             seed=seed + 10_000 * (k + 1),
             progress=bar,
+            gamma=cfg.gamma,
         )
         obs, act, ret = np.concatenate([obs, o]), np.concatenate([act, a]), np.concatenate([ret, r])
         errors.append(fit(model, norm(obs), act, ret, cfg, seed + k + 1))

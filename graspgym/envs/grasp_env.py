@@ -166,26 +166,34 @@ def _template_solver(grasp, objective: str, disturbance: Disturbance) -> ForceSo
     return _TEMPLATES[key]
 
 
-def _check_arguments(
-    action_mode, max_force, pos_tol, ang_tol, residual_scale, safety, obs_noise, sensor_delay
-) -> None:
-    """``ValueError`` naming the first scalar constructor argument out of its domain."""
+def _number(name: str, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
+def _check_arguments(action_mode, **numbers) -> None:
+    """``ValueError`` naming the first scalar constructor argument out of its
+    domain (``numbers``: ``max_force``, ``pos_tol``, ``ang_tol``,
+    ``residual_scale``, ``safety``, ``obs_noise``, ``sensor_delay``, ``mu``)."""
     if action_mode not in ("absolute", "residual"):
         raise ValueError(f"action_mode must be 'absolute' or 'residual', got {action_mode!r}")
-    for name, v in (
-        ("max_force", max_force),
-        ("pos_tol", pos_tol),
-        ("ang_tol", ang_tol),
-        ("residual_scale", residual_scale),
-    ):
-        if not math.isfinite(v) or v <= 0:
-            raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-    if not 0 < safety <= 1:
-        raise ValueError(f"safety must be in (0, 1], got {safety!r}")
-    if not math.isfinite(obs_noise) or obs_noise < 0:
-        raise ValueError(f"obs_noise must be a finite number >= 0, got {obs_noise!r}")
-    if int(sensor_delay) != sensor_delay or sensor_delay < 0:
-        raise ValueError(f"sensor_delay must be a whole number of steps >= 0, got {sensor_delay!r}")
+    v = {k: _number(k, x) for k, x in numbers.items()}
+    for name in ("max_force", "pos_tol", "ang_tol", "residual_scale"):
+        if not math.isfinite(v[name]) or v[name] <= 0:
+            raise ValueError(f"{name} must be a positive finite number, got {numbers[name]!r}")
+    if not 0 < v["safety"] <= 1:
+        raise ValueError(f"safety must be in (0, 1], got {numbers['safety']!r}")
+    if not math.isfinite(v["obs_noise"]) or v["obs_noise"] < 0:
+        raise ValueError(f"obs_noise must be a finite number >= 0, got {numbers['obs_noise']!r}")
+    delay = v["sensor_delay"]
+    if not math.isfinite(delay) or int(delay) != delay or delay < 0:
+        raise ValueError(
+            f"sensor_delay must be a whole number of steps >= 0, got {numbers['sensor_delay']!r}"
+        )
+    if not math.isfinite(v["mu"]) or v["mu"] < 0:
+        raise ValueError(f"mu must be a finite number >= 0, got {numbers['mu']!r}")
 
 
 class GraspEnv(gym.Env):
@@ -243,6 +251,7 @@ class GraspEnv(gym.Env):
             safety=safety,
             obs_noise=obs_noise,
             sensor_delay=sensor_delay,
+            mu=mu,
         )
         self.sensor_delay = int(sensor_delay)
         self.observe_wrench = bool(observe_wrench)

@@ -249,7 +249,7 @@ class BatchWorld:
         space = pymunk.Space()
         space.iterations = self.iterations
         space.gravity = (0.0, -self.gravity)
-        space.collision_slop = 1e-5
+        space.collision_slop = 1e-5  # [m] overlap allowed before contacts push apart
         space.collision_persistence = PERSISTENCE
         vertices = [tuple(v) for v in self.outline.tolist()]
         body = pymunk.Body(self.mass, self._moment(self.mass))
@@ -260,7 +260,9 @@ class BatchWorld:
         for _ in range(self.n):
             f = pymunk.Body(FINGER_MASS, float("inf"))
             disc = pymunk.Circle(f, FINGER_RADIUS)
-            disc.friction = 1.0
+            disc.friction = (
+                1.0  # pymunk multiplies the two shapes' coefficients: the box's mu is the contact's
+            )
             disc.elasticity = 0.0
             fingers.append(f)
             discs.append(disc)
