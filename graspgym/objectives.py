@@ -74,7 +74,6 @@ def objective_ratio(objective: str, value, optimum):
     value, optimum = np.asarray(value, float), np.asarray(optimum, float)
     if objective == "entropy":
         value, optimum = 1.0 + value, 1.0 + optimum
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = value / optimum
-    r = np.where(np.isfinite(optimum) & (optimum > 0), r, np.nan)
+    ok = (optimum > 0) & (optimum < np.inf)  # False for NaN
+    r = np.where(ok, value / np.where(ok, optimum, 1.0), np.nan)
     return float(r) if r.ndim == 0 else r

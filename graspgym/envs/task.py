@@ -121,20 +121,19 @@ class GraspTask:
     def reward(self, ratio, pose_error, dropped, phi=0.0, phi_prev=0.0) -> tuple[np.ndarray, dict]:
         """Total reward and its terms (module docstring)."""
         w = self.weights
-        held = ~np.asarray(dropped, bool)
+        held = 1.0 - np.asarray(dropped, float)  # 1 while held, 0 on the drop
         d = np.abs(np.asarray(ratio, float) - 1.0)
-        with np.errstate(invalid="ignore"):  # inf / inf where the ratio is infinite
-            miss = np.where(np.isfinite(d), d / (1.0 + d), 1.0)  # bounded, and still sloped far from 1
-        zero = np.zeros(held.shape)
+        miss = np.fmin(1.0 - 1.0 / (1.0 + d), 1.0)  # d / (1 + d), 1 at d = inf; fmin: NaN costs 1
+        pose = np.fmin(self.pose_cost(pose_error), 1.0)  # a NaN pose (a blown-up world) costs 1
         terms = {
-            "hold": np.where(held, w["hold"], 0.0),
-            "pose": np.where(held, -w["pose"] * np.minimum(self.pose_cost(pose_error), 1.0), 0.0),
-            "quality": np.where(held, -w["quality"] * miss, 0.0),
-            "drop": np.where(held, 0.0, -self.drop_penalty),
-            "shaping": zero,
+            "hold": w["hold"] * held,
+            "pose": -w["pose"] * pose * held,
+            "quality": -w["quality"] * miss * held,
+            "drop": -self.drop_penalty * (1.0 - held),
+            "shaping": 0.0 * held,
         }
         if self.shaping:
-            terms["shaping"] = w["shaping"] * (np.where(held, self.gamma * np.asarray(phi), 0.0) - phi_prev)
+            terms["shaping"] = w["shaping"] * (self.gamma * np.asarray(phi) * held - phi_prev)
         return sum(terms.values()), terms
 
     def contact_states(self, normal, tangent, mu=None) -> tuple[np.ndarray, np.ndarray]:
