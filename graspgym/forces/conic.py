@@ -6,6 +6,15 @@ The planar fast paths in :mod:`graspgym.forces.solver` learn from it and then
 certify their own answers, so Clarabel runs only on the first visit to a
 region; spatial programs reach it only when the compiled interior point
 (:mod:`graspgym.forces.spatial`) does not finish, e.g. to certify infeasibility.
+
+Clarabel's stopping rules have absolute floors (``max(1, ...)`` in its
+feasibility and gap tests), so the program is made dimensionless first:
+``x = s diag(d) x'`` with ``s = max |b|`` (1 for ``b = 0``), rows scaled by
+``r_E`` and ``r_C`` (:meth:`ForceProgram.units`: moment rows by ``1/L``).
+Answers and multipliers are returned in the original units: for an objective
+``J`` that becomes ``J / c`` (``c = s^2`` quadratic, ``s`` linear, 1 entropy,
+whose ``f_ref`` becomes ``f_ref / s``), ``l = (c / s) r_E l'`` and
+``v = (c / s) r_C v'``.
 """
 
 from __future__ import annotations
@@ -30,15 +39,15 @@ class ConicResult:
     level_dual: np.ndarray | None = None  # multipliers of level - f_n >= 0
 
 
-def _settings():
+def _settings(tight: bool):
     import clarabel
 
     s = clarabel.DefaultSettings()
     s.verbose = False
-    s.tol_gap_abs = s.tol_gap_rel = 1e-11
-    s.tol_feas = 1e-11
-    s.tol_ktratio = 1e-9
-    s.max_iter = 200
+    s.tol_gap_abs = s.tol_gap_rel = 1e-13 if tight else 1e-11
+    s.tol_feas = 1e-13 if tight else 1e-11
+    s.tol_ktratio = 1e-11 if tight else 1e-9
+    s.max_iter = 400 if tight else 200
     s.presolve_enable = False
     return s
 
@@ -51,18 +60,30 @@ def solve_conic(
     f_ref: float = 1.0,
     level: float | None = None,
     fixed_normal: np.ndarray | None = None,
+    tight: bool = False,
 ) -> ConicResult:
     """Solve one criterion at right-hand side ``b``.
 
     ``objective`` is ``norm`` (min 1/2 ||f_n||^2), ``minimax`` (min t with
     ``f_n <= t``), ``entropy``, or ``norm`` with ``level`` set: the minimax
     tie-break, min 1/2 ||f_n||^2 subject to ``f_n <= level``; or ``tangent``
-    with ``fixed_normal``: min 1/2 ||f_t||^2 with ``f_n`` fixed.
+    with ``fixed_normal``: min 1/2 ||f_t||^2 with ``f_n`` fixed. ``tight``
+    asks Clarabel for 1e-13 instead of 1e-11 (the retry of an inaccurate answer).
     """
     import clarabel
     from scipy import sparse
 
     n, k, nx = program.n, program.k, program.nx
+    b = np.asarray(b, float)
+    s = float(np.abs(b).max())
+    s = s if s > 0 else 1.0
+    r_E, r_C, d = program.units()
+    E = program.E * r_E[:, None] * d
+    C = program.C * r_C[:, None] * d
+    b = r_E * b / s
+    f_ref = f_ref / s
+    level = None if level is None else level / s
+    fixed_normal = None if fixed_normal is None else np.asarray(fixed_normal, float) / s
     extra = {"minimax": 1, "entropy": n}.get(objective, 0)
     nv = nx + extra
     blocks, rhs, cones = [], [], []
@@ -73,9 +94,9 @@ def solve_conic(
         cones.append(cone)
 
     me, mc = program.E.shape[0], program.C.shape[0]
-    add(program.E, b, clarabel.ZeroConeT(me))
+    add(E, b, clarabel.ZeroConeT(me))
     if mc:
-        add(-program.C, np.zeros(mc), clarabel.NonnegativeConeT(mc))
+        add(-C, np.zeros(mc), clarabel.NonnegativeConeT(mc))
     for i in program.soc:
         A = np.zeros((1 + k, nx))
         A[0, i] = -program.grasp.contacts[i].mu
@@ -110,7 +131,7 @@ def solve_conic(
             add(A, np.full(n, level), clarabel.NonnegativeConeT(n))  # level - f_n,i >= 0
     A = sparse.csc_matrix(np.vstack(blocks))
     solver = clarabel.DefaultSolver(
-        sparse.csc_matrix(np.triu(P)), q, A, np.concatenate(rhs), cones, _settings()
+        sparse.csc_matrix(np.triu(P)), q, A, np.concatenate(rhs), cones, _settings(tight)
     )
     sol = solver.solve()
     status = str(sol.status)
@@ -118,12 +139,13 @@ def solve_conic(
     z = np.asarray(sol.z, float)
     ok = status in ("Solved", "AlmostSolved")
     infeasible = "PrimalInfeasible" in status
+    c = {"minimax": s, "entropy": 1.0}.get(objective, s * s) / s  # (c / s) of the module docstring
     return ConicResult(
         ok=ok,
         infeasible=infeasible,
-        x=x[:nx],
-        eq_dual=-z[:me],
-        lin_dual=z[me : me + mc],
-        t=float(x[nx]) if objective == "minimax" else float("nan"),
-        level_dual=z[-n:] if level is not None else None,
+        x=s * d * x[:nx],
+        eq_dual=-c * r_E * z[:me],
+        lin_dual=c * r_C * z[me : me + mc],
+        t=s * float(x[nx]) if objective == "minimax" else float("nan"),
+        level_dual=c * z[-n:] if level is not None else None,
     )
