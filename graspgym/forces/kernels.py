@@ -17,6 +17,8 @@ __all__ = [
     "region_solve_batch",
     "with_level",
     "finish",
+    "finish_checked",
+    "finish_checked_batch",
     "nearest",
     "entropy_face",
 ]
@@ -139,6 +141,69 @@ def finish(x, n, kind, f_ref):
         u = v / f_ref
         total += (u * np.log(u) if u > 0 else 0.0) - u + 1.0
     return fn, total
+
+
+@njit(cache=True)
+def finish_checked(x, n, nf, kind, f_ref, p, A, S, me, soc, mu, rtol, atol):
+    """:func:`finish` and the relative violation of the answer ``x_c`` (``x``
+    with ``f_n`` clipped at 0) on the program ``A = [E; C]`` (``me`` equality
+    rows, the first ``nf`` columns forces, the rest moments) at ``b = (p, 0)``:
+    the largest of ``|E_i x_c - b_i| / (|b_i| + s_i)``, ``max(0, -C_i x_c) / s_i``,
+    ``max(0, |f_t,j| - mu_j f_n,j) / ((1 + mu_j) X_F + a)`` over the
+    second-order cones ``soc`` and ``max(0, -f_n,j) / (X_F + a)``, where
+    ``s_i = S_i0 X_F + S_i1 X_M + a``, ``X_F`` and ``X_M`` are the largest
+    force and moment of ``x_c``, ``S`` the row sums of ``|A|`` over force and
+    moment columns and ``a = atol / rtol`` (see :mod:`graspgym.forces.solver`).
+    NaN when ``x`` is not finite."""
+    fn, value = finish(x, n, kind, f_ref)
+    nx = x.shape[0]
+    xf = 0.0
+    xm = 0.0
+    for j in range(nx):
+        if not np.isfinite(x[j]):
+            return fn, value, np.nan
+        v = max(x[j], 0.0) if j < n else abs(x[j])
+        if j < nf:
+            xf = max(xf, v)
+        else:
+            xm = max(xm, v)
+    floor = atol / rtol
+    worst = 0.0
+    for j in range(n):
+        if x[j] < 0.0:
+            worst = max(worst, -x[j] / (xf + floor))
+    for i in range(A.shape[0]):
+        r = 0.0
+        for j in range(nx):
+            r += A[i, j] * (max(x[j], 0.0) if j < n else x[j])
+        scale = S[i, 0] * xf + S[i, 1] * xm + floor
+        if i < me:
+            bi = p[i] if i < p.shape[0] else 0.0
+            worst = max(worst, abs(r - bi) / (scale + abs(bi)))
+        elif r < 0.0:
+            worst = max(worst, -r / scale)
+    for c in range(soc.shape[0]):
+        t = 0.0
+        for j in range(1, soc.shape[1]):
+            t += x[soc[c, j]] * x[soc[c, j]]
+        over = np.sqrt(t) - mu[c] * max(x[soc[c, 0]], 0.0)
+        if over > 0.0:
+            worst = max(worst, over / ((1.0 + mu[c]) * xf + floor))
+    return fn, value, worst
+
+
+@njit(cache=True)
+def finish_checked_batch(X, n, nf, kind, f_ref, P, A, S, me, soc, mu, rtol, atol):
+    """:func:`finish_checked` for every row of ``X`` and ``P``: ``(FN, values, violations)``."""
+    N = X.shape[0]
+    FN = np.empty((N, n))
+    values = np.empty(N)
+    worst = np.empty(N)
+    for k in range(N):
+        FN[k], values[k], worst[k] = finish_checked(
+            X[k], n, nf, kind, f_ref, P[k], A, S, me, soc, mu, rtol, atol
+        )
+    return FN, values, worst
 
 
 @njit(cache=True)

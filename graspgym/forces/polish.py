@@ -384,10 +384,8 @@ def rank(A, tol):
 
 def cone_columns(program: ForceProgram) -> tuple[np.ndarray, np.ndarray]:
     """``(soc, mu)``: the columns ``(f_n, f_t1, f_t2)`` and friction of every second-order cone."""
-    pr = program
-    n, k = pr.n, pr.k
-    soc = np.array([[i, n + i * k, n + i * k + 1] for i in pr.soc], np.int64).reshape(-1, 3)
-    return soc, np.array([pr.grasp.contacts[i].mu for i in pr.soc], float)
+    *_, soc, mu = program.check_arrays
+    return (soc.reshape(-1, 3), mu) if program.k == 2 else (np.zeros((0, 3), np.int64), mu)
 
 
 def polish_spatial(

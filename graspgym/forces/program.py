@@ -18,6 +18,7 @@ torsional moments of the soft fingers. Constraints::
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -106,6 +107,44 @@ class ForceProgram:
     def linear(self) -> bool:
         """True when every cone is polyhedral (planar grasps)."""
         return not self.soc
+
+    @property
+    def length(self) -> float:
+        """The grasp's size ``L = max_i |p_i - c|_inf`` (1 when every contact is at the centre)."""
+        arms = np.array([c.position for c in self.grasp.contacts]) - self.grasp.center
+        size = float(np.abs(arms).max())
+        return size if size > 0 else 1.0
+
+    def units(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Diagonal scalings that make the program dimensionless at length ``L``:
+        rows of ``E`` (1 for force rows, ``1/L`` for moment rows), rows of ``C``
+        (``1/L`` for the torsion rows of soft fingers) and columns (``L`` for
+        the torsional moments). ``diag(r_E) E diag(d)`` and ``diag(r_C) C diag(d)``
+        then have entries of order one for any length unit."""
+        L = self.length
+        m = self.m
+        r_E = np.ones(self.E.shape[0])
+        r_E[self.grasp.dim : m] = 1.0 / L
+        d = np.ones(self.nx)
+        d[self.n + self.n * self.k :] = L
+        r_C = np.ones(self.C.shape[0])
+        r_C[: 2 * self.n_soft] = 1.0 / L  # the torsion rows come first (see ForceProgram.of)
+        return r_E, r_C, d
+
+    @cached_property
+    def check_arrays(self) -> tuple:
+        """``(A, S, me, nf, soc, mu)`` of the answer check
+        (:func:`graspgym.forces.kernels.finish_checked`): ``A = [E; C]``, the
+        row sums ``S`` of ``|A|`` over the ``nf`` force columns and over the
+        moment columns, and the second-order cones as columns ``(f_n, f_t...)``
+        with their friction ``mu``."""
+        nf = self.n + self.n * self.k
+        A = np.ascontiguousarray(np.vstack([self.E, self.C]))
+        S = np.ascontiguousarray(np.column_stack([np.abs(A[:, :nf]).sum(1), np.abs(A[:, nf:]).sum(1)]))
+        n, k = self.n, self.k
+        soc = np.array([[i, *(n + i * k + np.arange(k))] for i in self.soc], np.int64).reshape(-1, 1 + k)
+        mu = np.array([self.grasp.contacts[i].mu for i in self.soc], float)
+        return A, S, self.E.shape[0], nf, soc, mu
 
     def rhs(self, wrench: np.ndarray) -> np.ndarray:
         """``b`` for the external wrench(es) ``w`` (shape ``(m,)`` or ``(N, m)``)."""

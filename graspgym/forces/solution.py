@@ -4,11 +4,19 @@ A solution holds the optimal normal and tangential forces in the contact
 frames and derives everything else from them: the forces in the object frame,
 the equilibrium residual ``||G f + w||``, the friction ratios
 ``|f_t| / (mu f_n)`` and the limit states (:mod:`graspgym.quality`).
+
+``status`` is ``optimal`` (the answer passed the solver's check, see
+:mod:`graspgym.forces.solver`; ``found``), ``infeasible`` (certified; NaN
+forces, ``objective = inf``) or ``inaccurate``: the solver could not make an
+answer pass its check, even on retrying. An inaccurate solution carries the
+best forces it has (NaN if it has none) and their relative ``violation``;
+``usable`` is true for optimal answers and for inaccurate ones within
+:data:`USABLE_RTOL`, which a controller may apply (the environment does).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -16,7 +24,10 @@ import numpy as np
 from ..grasp import Grasp
 from ..quality import friction_ratio, limit_states, pattern
 
-__all__ = ["ForceSolution", "BatchSolution"]
+__all__ = ["ForceSolution", "BatchSolution", "USABLE_RTOL"]
+
+USABLE_RTOL = 1e-6
+"""Largest relative ``violation`` of an ``inaccurate`` answer that is still ``usable``."""
 
 
 def _torsion_ratio(grasp: Grasp, normal: np.ndarray, torsion: np.ndarray | None) -> np.ndarray:
@@ -61,10 +72,20 @@ class ForceSolution:
     grasp: Grasp = field(repr=False)
     method: str = "region"
     torsion: np.ndarray | None = None  # moments about the normals of the soft fingers (grasp.soft)
+    violation: float = 0.0  # relative violation of the solver's check (NaN when infeasible)
 
     @property
     def found(self) -> bool:
         return self.status == "optimal"
+
+    @property
+    def usable(self) -> bool:
+        """Optimal, or inaccurate by at most :data:`USABLE_RTOL` (module docstring)."""
+        return self.found or (self.status == "inaccurate" and bool(self.violation <= USABLE_RTOL))
+
+    def marked(self, status: str) -> ForceSolution:
+        """This answer under another status."""
+        return replace(self, status=status)
 
     @cached_property
     def forces(self) -> np.ndarray:
@@ -101,7 +122,8 @@ class ForceSolution:
 
     @property
     def pattern(self) -> str:
-        return pattern(self.states) if self.found else "infeasible"
+        """The limit pattern of a usable answer, else its status."""
+        return pattern(self.states) if self.usable else self.status
 
     @property
     def norm(self) -> float:
@@ -118,13 +140,14 @@ class ForceSolution:
             "wrench": clean(self.wrench),
             "normal": clean(self.normal),
             "tangential": clean(self.tangential),
-            "forces": np.round(self.forces, 15).tolist() if self.found else None,
+            "forces": np.round(self.forces, 15).tolist() if self.usable else None,
             "objective": float(self.objective) if np.isfinite(self.objective) else None,
-            "norm": self.norm if self.found else None,
+            "norm": self.norm if self.usable else None,
             "mu_ratio": clean(self.mu_ratio),
             "torsion": clean(self.torsion) if self.torsion is not None else None,
             "pattern": self.pattern,
-            "residual": self.residual if self.found else None,
+            "residual": self.residual if self.usable else None,
+            "violation": float(self.violation) if np.isfinite(self.violation) else None,
             "method": self.method,
         }
 
@@ -133,7 +156,8 @@ class ForceSolution:
 class BatchSolution:
     """Solutions for N wrenches: ``status`` (N,), ``normal`` (N, n),
     ``tangential`` (N, n[, 2]), ``objective`` (N,), ``wrench`` (N, m),
-    ``torsion`` (N, n_soft) for grasps with soft fingers."""
+    ``torsion`` (N, n_soft) for grasps with soft fingers, ``violation`` (N,)
+    (module docstring)."""
 
     status: np.ndarray
     criterion: str
@@ -143,6 +167,7 @@ class BatchSolution:
     wrench: np.ndarray
     grasp: Grasp = field(repr=False)
     torsion: np.ndarray | None = None
+    violation: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.status)
@@ -157,11 +182,18 @@ class BatchSolution:
             self.wrench[i],
             self.grasp,
             torsion=None if self.torsion is None else self.torsion[i],
+            violation=0.0 if self.violation is None else float(self.violation[i]),
         )
 
     @property
     def found(self) -> np.ndarray:
         return self.status == "optimal"
+
+    @property
+    def usable(self) -> np.ndarray:
+        """(N,) optimal, or inaccurate within :data:`USABLE_RTOL`."""
+        v = np.zeros(len(self)) if self.violation is None else np.nan_to_num(self.violation, nan=np.inf)
+        return self.found | ((self.status == "inaccurate") & (v <= USABLE_RTOL))
 
     @cached_property
     def mu_ratio(self) -> np.ndarray:
@@ -189,4 +221,4 @@ class BatchSolution:
 
     @property
     def patterns(self) -> list[str]:
-        return [pattern(s) if ok else "infeasible" for s, ok in zip(self.states, self.found)]
+        return [pattern(s) if ok else str(st) for s, ok, st in zip(self.states, self.usable, self.status)]

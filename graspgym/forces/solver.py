@@ -29,6 +29,30 @@ certified Newton polish (:mod:`graspgym.forces.spatial`), exact to rounding when
 certified. Clarabel's interior-point method (:mod:`graspgym.forces.conic`) solves
 what these have not seen yet or could not finish (infeasible programs among
 them), to its tolerance of about 1e-9.
+
+Every answer is checked before it is called optimal. With ``x_c`` the
+answer (``f_n`` clipped at 0), ``X_F`` its largest force component and
+``X_M`` its largest torsional moment, and for each row ``i`` of the
+equilibrium ``E x = b`` or of the linear cone rows ``C x >= 0``
+``s_i = sum_j |A_ij| X_j`` (``X_j`` the magnitude of column ``j``'s unit),
+the answer passes when::
+
+    |E_i x_c - b_i|          <= CHECK_RTOL (|b_i| + s_i) + CHECK_ATOL
+    max(0, -C_i x_c)         <= CHECK_RTOL s_i + CHECK_ATOL
+    ||f_t,j|| - mu_j f_n,j   <= CHECK_RTOL (1 + mu_j) X_F + CHECK_ATOL   (second-order cones)
+    -f_n,j (before clipping) <= CHECK_RTOL X_F + CHECK_ATOL
+
+so the test is invariant to the force and length units (moment rows carry
+the lengths in ``|A_ij|``). The largest left side over right side, as a
+relative figure, is the solution's ``violation`` (optimal: ``<= CHECK_RTOL``).
+An answer that fails is solved again by Clarabel on the dimensionless
+program at tighter tolerances (method ``refined``); if that fails too, the
+status is ``inaccurate`` and the solution carries the better of the two
+answers (NaN only where no finite answer exists) with its ``violation``;
+``usable`` says whether it is within :data:`~graspgym.forces.solution.USABLE_RTOL`.
+``infeasible`` comes only from Clarabel's certificate of primal
+infeasibility; a Clarabel run that neither solves nor certifies is retried
+the same way and otherwise ``inaccurate``.
 """
 
 from __future__ import annotations
@@ -38,17 +62,20 @@ from collections import OrderedDict
 import numpy as np
 
 from ..grasp import Grasp
-from ..objectives import check_f_ref, check_objective, code, criterion_value
+from ..objectives import check_f_ref, check_objective, code
 from .conic import solve_conic
 from .entropy import EntropyActiveSet
-from .kernels import all_finite, finish, with_level
+from .kernels import all_finite, finish_checked, finish_checked_batch, with_level
 from .polish import polish_spatial
 from .program import ForceProgram
 from .regions import RegionCache
-from .solution import BatchSolution, ForceSolution
+from .solution import USABLE_RTOL, BatchSolution, ForceSolution
 from .spatial import SpatialPath
 
 __all__ = [
+    "CHECK_RTOL",
+    "CHECK_ATOL",
+    "USABLE_RTOL",
     "ForceSolution",
     "BatchSolution",
     "ForceSolver",
@@ -57,6 +84,13 @@ __all__ = [
     "solver_for",
 ]
 
+CHECK_RTOL = 1e-9
+"""Relative tolerance of the answer check (module docstring)."""
+CHECK_ATOL = 1e-300
+"""Absolute floor of the answer check, in the wrench's units: it only lets
+through answers whose every term underflows (``w = 0``), so it never masks
+a violation at any scale the relative test resolves."""
+_INFEASIBLE, _FAILED = "infeasible", "failed"  # why a stage returned no answer
 _LEVEL_MARGIN = 1e-10  # relative slack added to the minimax level (dual bound) for stage 2
 
 
@@ -81,6 +115,9 @@ class ForceSolver:
         paths = {"norm": ForceSolver._norm, "minimax": ForceSolver._minimax}
         # a plain function, so copies call it on themselves
         self._fast_path = paths.get(objective, ForceSolver._entropy_stage1)
+        A, S, me_, nf, soc, mu = pr.check_arrays
+        self._check_head = (nf, self._kind, self.f_ref)
+        self._check_tail = (A, S, me_, soc, mu, CHECK_RTOL, CHECK_ATOL)
         if not self._fast:
             self._spatial = SpatialPath(pr, objective, self.f_ref)
             return
@@ -134,10 +171,60 @@ class ForceSolver:
         p = -w
         x, method = self._stage1(p)
         if x is None:
-            return self._infeasible(w)
+            return self._infeasible(w) if method == _INFEASIBLE else self._retry(w, None)
         if self._tie is not None:
             x = self._tie_break(p, x)
-        return self._solution(w, x, method)
+        sol = self._solution(w, x, method)
+        return sol if sol.found else self._retry(w, sol)
+
+    def _retry(self, w: np.ndarray, first: ForceSolution | None) -> ForceSolution:
+        """Clarabel on the dimensionless program at tight tolerances; the
+        better answer, ``inaccurate`` unless it passes the check."""
+        p = -w
+        x = self._careful(p)
+        if x is _INFEASIBLE:
+            return self._infeasible(w)
+        tries = [] if first is None else [first]
+        if x is not None:
+            if self._tie is not None:
+                res = solve_conic(
+                    self.program, self.program.rhs(w), "tangent", fixed_normal=x[: self._n], tight=True
+                )
+                if res.ok:
+                    x = np.concatenate([x[: self._n], res.x[self._n :]])
+            tries.append(self._solution(w, x, "refined"))
+        good = [t for t in tries if np.isfinite(t.violation)]
+        if not good:
+            return self._infeasible(w, "inaccurate")
+        best = min(good, key=lambda t: t.violation)
+        return best if best.found else best.marked("inaccurate")
+
+    def _careful(self, p: np.ndarray):
+        """The criterion's answer from Clarabel at tight tolerances (minimax:
+        the LP, then the tie-break on a relaxed level), projected onto the
+        equilibrium when that helps; ``_INFEASIBLE``, or ``None`` when
+        Clarabel gives no finite point."""
+        pr = self.program
+        b = pr.rhs(-p)
+        res = solve_conic(pr, b, self.objective, f_ref=self.f_ref, tight=True)
+        if res.infeasible:
+            return _INFEASIBLE
+        x = res.x
+        if self.objective == "minimax" and np.isfinite(res.t):
+            scale = max(float(np.abs(p).max()), 1e-300)
+            res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * max(abs(res.t), scale), tight=True)
+            if res2.ok:
+                x = res2.x
+        if not all_finite(x):
+            return None
+        polished = self._polish(x, p)
+        if not all_finite(polished):
+            return x
+        v0 = self._violation(x, p)
+        return polished if self._violation(polished, p) <= v0 else x
+
+    def _violation(self, x: np.ndarray, p: np.ndarray) -> float:
+        return finish_checked(x, self._n, *self._check_head, p, *self._check_tail)[2]
 
     def _check_wrench(self, wrench) -> np.ndarray:
         w = np.asarray(wrench, dtype=float)
@@ -168,7 +255,7 @@ class ForceSolver:
             return x, "region"
         res = solve_conic(self.program, self.program.rhs(-p), "norm")
         if res.infeasible or not res.ok:
-            return None, "interior-point"
+            return None, _INFEASIBLE if res.infeasible else _FAILED
         return self._learn(self._qp, p, res, res.lin_dual, p)
 
     def _minimax(self, p):
@@ -179,7 +266,7 @@ class ForceSolver:
                 return x, "region"
         res = solve_conic(pr, pr.rhs(-p), "minimax")
         if res.infeasible or not res.ok:
-            return None, "interior-point"
+            return None, _INFEASIBLE if res.infeasible else _FAILED
         self._add_dual(res)
         q = with_level(self._duals, p, _LEVEL_MARGIN)
         x = self._qp.lookup(q)
@@ -197,7 +284,7 @@ class ForceSolver:
             return x, "newton"
         res = solve_conic(pr, pr.rhs(-p), "entropy", f_ref=self.f_ref)
         if res.infeasible or not res.ok:
-            return None, "interior-point"
+            return None, _INFEASIBLE if res.infeasible else _FAILED
         scale = max(float(np.abs(p).max()), 1e-300)
         slack = pr.C @ res.x
         for mask in (slack <= 1e-7 * scale, res.lin_dual > slack):
@@ -239,7 +326,7 @@ class ForceSolver:
         b = pr.rhs(-p)
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
         if res.infeasible or not res.ok:
-            return None, "interior-point"
+            return None, _INFEASIBLE if res.infeasible else _FAILED
         if self.objective == "minimax":  # tie-break on a relaxed level: not certified
             scale = max(float(np.abs(p).max()), 1e-300)
             res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * scale)
@@ -270,21 +357,22 @@ class ForceSolver:
 
     def _solution(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
         n, k = self._n, self._k
-        fn, value = finish(x, n, self._kind, self.f_ref)
+        fn, value, violation = finish_checked(x, n, *self._check_head, -w, *self._check_tail)
         if k == 1:
             ft = x[n:]
         else:
             ft = x[n : n + n * k].reshape(n, k)
         torsion = x[n + n * k :] if self._soft else None
-        return ForceSolution("optimal", self.objective, fn, ft, value, w, self.grasp, method, torsion)
+        status = "optimal" if violation <= CHECK_RTOL else "inaccurate"
+        return ForceSolution(status, self.objective, fn, ft, value, w, self.grasp, method, torsion, violation)
 
-    def _infeasible(self, w: np.ndarray) -> ForceSolution:
+    def _infeasible(self, w: np.ndarray, status: str = "infeasible") -> ForceSolution:
         n, k = self.program.n, self.program.k
         nan = np.full(n, np.nan)
         ft = nan.copy() if k == 1 else np.full((n, k), np.nan)
         torsion = np.full(self.program.n_soft, np.nan) if self.program.n_soft else None
         return ForceSolution(
-            "infeasible", self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point", torsion
+            status, self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point", torsion, np.nan
         )
 
     # -- batch -------------------------------------------------------------------
@@ -298,7 +386,6 @@ class ForceSolver:
             raise ValueError("wrenches must be finite; found NaN or inf")
         N = W.shape[0]
         X = np.full((N, self.program.nx), np.nan)
-        status = np.full(N, "optimal", dtype=object)
         P = -W
         if self._fast and self.objective in ("norm", "minimax"):
             if self.objective == "minimax" and len(self._duals):
@@ -313,25 +400,27 @@ class ForceSolver:
             X, hit = self._entropy.solve_batch(P)
         else:
             hit = np.zeros(N, dtype=bool)
-        for i in np.flatnonzero(~hit):
-            x, _ = self._stage1(P[i])
-            if x is None:
-                status[i] = "infeasible"
-            else:
-                X[i] = x
-        if self._tie is not None:
-            ok = status == "optimal"
+        if self._tie is not None and hit.any():
             FT, thit = self._tie.lookup_batch(np.column_stack([P, X[:, :n]]))
-            X[ok & thit, n:] = FT[ok & thit]
-            for i in np.flatnonzero(ok & ~thit):
+            X[hit & thit, n:] = FT[hit & thit]
+            for i in np.flatnonzero(hit & ~thit):
                 X[i] = self._tie_break(P[i], X[i])
-        fn = np.where(status[:, None] == "optimal", np.maximum(X[:, :n], 0.0), np.nan)
-        ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
-        value = np.where(
-            status == "optimal", criterion_value(self.objective, np.nan_to_num(fn), self.f_ref), np.inf
+        fn, value, violation = finish_checked_batch(
+            np.ascontiguousarray(X), n, *self._check_head, np.ascontiguousarray(P), *self._check_tail
         )
+        status = np.where(hit & (violation <= CHECK_RTOL), "optimal", "").astype(object)
+        for i in np.flatnonzero(status == ""):  # misses and failed checks: the single path
+            sol = self.solve(W[i])
+            status[i], violation[i], value[i] = sol.status, sol.violation, sol.objective
+            fn[i] = sol.normal
+            X[i, n : n + n * k] = np.ravel(sol.tangential)
+            if self._soft:
+                X[i, n + n * k :] = sol.torsion
+        ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
         torsion = X[:, n + n * k :] if self._soft else None
-        return BatchSolution(status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion)
+        return BatchSolution(
+            status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion, violation
+        )
 
 
 _SOLVERS: OrderedDict = OrderedDict()
