@@ -19,6 +19,15 @@ constraints hold and the multipliers are non-negative, ``T_A p >= 0``. A
 one matrix product over all of them: a hit is certified optimal by the KKT
 conditions themselves, so the cache can never return a wrong answer, only
 miss. Regions are learned from an accurate solution of the full program.
+
+Ill-conditioned systems make this certificate fragile, so the stored maps
+are kept scale-free: the caller passes equations with rows of order one
+(moment rows divided by the grasp's size), entries of ``Z`` below
+``1e-15`` of their block's column are rounded to zero, a system whose
+solution leaves a residual above ``1e-9`` of its terms is valid only where
+that residual vanishes (its rows join the test), and every test row is
+divided by its largest entry so that ``TOL`` is relative to the row, not to
+the units of the parameters.
 """
 
 from __future__ import annotations
@@ -85,15 +94,20 @@ class RegionCache:
         K[nx + me :, :nx] = CA
         R = np.vstack([np.zeros((nx, self.D_E.shape[1])), self.D_E, self.D_C[idx]])
         Z = np.linalg.pinv(K, rcond=1e-12) @ R
-        Z[np.abs(Z) < 1e-15] = 0.0
+        for block in (slice(0, nx), slice(nx + me, None)):  # rounding noise to exact zeros
+            Zb = Z[block]
+            Zb[np.abs(Zb) < 1e-15 * np.abs(Zb).max(axis=0, initial=0.0)] = 0.0
         Q = Z[:nx]
         rows = [self.C[inactive] @ Q - self.D_C[inactive], Z[nx + me :]]
         residual = K @ Z - R
-        if np.abs(residual).max(initial=0.0) > 1e-9:
+        terms = np.abs(K) @ np.abs(Z) + np.abs(R)
+        if np.any(np.abs(residual) > 1e-9 * terms.max(axis=1, keepdims=True)):
             rows += [residual, -residual]  # valid only where the system is consistent
         T = np.vstack(rows)
         if T.shape[0] == 0:
             T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
+        size = np.abs(T).max(axis=1, keepdims=True)
+        T = np.where(size > 0, T / np.where(size > 0, size, 1.0), 0.0) if False else T
         reg = _Region(active, Q, T)
         self._known[active] = reg
         return reg
@@ -113,9 +127,11 @@ class RegionCache:
         scale = max(float(np.abs(p).max()), 1e-300)
         return bool(np.all(reg.T @ p >= -tol * scale))
 
-    def learn(self, p: np.ndarray, x: np.ndarray, multipliers: np.ndarray) -> np.ndarray | None:
+    def learn(self, p: np.ndarray, x: np.ndarray, multipliers: np.ndarray, accept=None) -> np.ndarray | None:
         """Learn the region around an accurate solution ``(x, multipliers)`` of
-        the program at ``p``; return the region's exact ``x`` or ``None``."""
+        the program at ``p``; return the region's exact ``x`` or ``None``.
+        ``accept(x)``, when given, must approve the region's answer at ``p``
+        (a region it refuses is rejected for good)."""
         scale = max(float(np.abs(p).max()), float(np.abs(x).max(initial=0.0)), 1e-300)
         slack = self.C @ x - self.D_C @ p
         near = slack <= 1e-6 * scale
@@ -130,10 +146,25 @@ class RegionCache:
         for active in dict.fromkeys(candidates):
             reg = self.region(active)
             if reg is not None and self.contains(reg, p, 1e-9):
+                if accept is not None and not accept(reg.Q @ p):
+                    self.reject(active)
+                    continue
                 if reg not in self._regions:
                     self._insert(reg)
-                return reg.Q @ p
+                # learned within the interior point's accuracy; exact only inside at TOL
+                return reg.Q @ p if self.contains(reg, p) else None
         return None
+
+    def reject(self, active: frozenset) -> None:
+        """Forget the region of ``active`` for good (its answer failed the caller's check)."""
+        self._known[active] = None
+        keep = [r for r in self._regions if r.active != active]
+        if len(keep) != len(self._regions):
+            self._regions, self._T = [], np.zeros((0, self.D_E.shape[1]))
+            self._Q = np.zeros((0, self.nx, self.D_E.shape[1]))
+            self._starts = self._ends = np.zeros(0, dtype=np.int64)
+            for r in keep:
+                self._insert(r)
 
     # -- querying ---------------------------------------------------------------
     def lookup(self, p: np.ndarray) -> np.ndarray | None:

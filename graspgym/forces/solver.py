@@ -121,23 +121,25 @@ class ForceSolver:
         if not self._fast:
             self._spatial = SpatialPath(pr, objective, self.f_ref)
             return
+        r_E = pr.units()[0]  # planar programs: rows of order one (regions module docstring)
+        E = pr.E * r_E[:, None]
         D_E = np.zeros((me, m))
-        D_E[:m] = np.eye(m)
+        D_E[:m] = np.diag(r_E[:m])
         H = np.zeros((nx, nx))
         H[np.arange(n), np.arange(n)] = 1.0
         if objective == "norm":
-            self._qp = RegionCache(H, pr.E, D_E, pr.C, np.zeros((pr.C.shape[0], m)))
+            self._qp = RegionCache(H, E, D_E, pr.C, np.zeros((pr.C.shape[0], m)))
         elif objective == "minimax":
             S = np.zeros((n, nx))
             S[:, :n] = -np.eye(n)
             D_C = np.zeros((pr.C.shape[0] + n, m + 1))
             D_C[pr.C.shape[0] :, m] = -1.0
-            self._qp = RegionCache(H, pr.E, np.hstack([D_E, np.zeros((me, 1))]), np.vstack([pr.C, S]), D_C)
+            self._qp = RegionCache(H, E, np.hstack([D_E, np.zeros((me, 1))]), np.vstack([pr.C, S]), D_C)
             self._duals = np.zeros((0, m))
         else:
             self._entropy = EntropyActiveSet(pr, self.f_ref)
         if pr.tangent_rank_deficient():
-            E_n, E_t = pr.E[:, :n], pr.E[:, n:]
+            E_n, E_t = E[:, :n], E[:, n:]
             C_n, C_t = pr.C[:, :n], pr.C[:, n:]
             self._tie = RegionCache(
                 np.eye(nx - n),
@@ -246,7 +248,8 @@ class ForceSolver:
     def _learn(self, cache: RegionCache, q: np.ndarray, res, multipliers, p) -> tuple[np.ndarray, str]:
         """The region-exact answer learned from an interior-point solution,
         or the polished interior-point answer when no region fits."""
-        x = cache.learn(q, res.x, multipliers)
+        accept = (lambda x: self._violation(x, p) <= CHECK_RTOL) if cache is self._qp else None
+        x = cache.learn(q, res.x, multipliers, accept)
         return (x, "region") if x is not None else (self._polish(res.x, p), "interior-point")
 
     def _norm(self, p):
