@@ -48,6 +48,8 @@ def _settings(tight: bool):
     s.tol_feas = 1e-13 if tight else 1e-11
     s.tol_ktratio = 1e-11 if tight else 1e-9
     s.max_iter = 400 if tight else 200
+    if tight:  # a near-infeasible program is feasible only with huge forces: certify it harder
+        s.tol_infeas_abs = s.tol_infeas_rel = 1e-13
     s.presolve_enable = False
     return s
 
@@ -68,7 +70,9 @@ def solve_conic(
     ``f_n <= t``), ``entropy``, or ``norm`` with ``level`` set: the minimax
     tie-break, min 1/2 ||f_n||^2 subject to ``f_n <= level``; or ``tangent``
     with ``fixed_normal``: min 1/2 ||f_t||^2 with ``f_n`` fixed. ``tight``
-    asks Clarabel for 1e-13 instead of 1e-11 (the retry of an inaccurate answer).
+    asks Clarabel for 1e-13 instead of 1e-11, and for infeasibility
+    certificates to 1e-13 instead of 1e-8 (the retry of an inaccurate or
+    infeasible answer).
     """
     import clarabel
     from scipy import sparse

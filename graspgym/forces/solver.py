@@ -51,8 +51,10 @@ status is ``inaccurate`` and the solution carries the better of the two
 answers (NaN only where no finite answer exists) with its ``violation``;
 ``usable`` says whether it is within :data:`~graspgym.forces.solution.USABLE_RTOL`.
 ``infeasible`` comes only from Clarabel's certificate of primal
-infeasibility; a Clarabel run that neither solves nor certifies is retried
-the same way and otherwise ``inaccurate``.
+infeasibility at the retry's tolerances (1e-13, where its default 1e-8
+calls programs infeasible that balance with forces 1e7 times the wrench);
+a Clarabel run that neither solves nor certifies is retried the same way
+and otherwise ``inaccurate``.
 """
 
 from __future__ import annotations
@@ -173,7 +175,7 @@ class ForceSolver:
         p = -w
         x, method = self._stage1(p)
         if x is None:
-            return self._infeasible(w) if method == _INFEASIBLE else self._retry(w, None)
+            return self._retry(w, None)  # infeasible too: only a tight certificate says so
         if self._tie is not None:
             x = self._tie_break(p, x)
         sol = self._solution(w, x, method)
