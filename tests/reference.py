@@ -169,3 +169,32 @@ def reference_forces(grasp, wrench, objective, f_ref=1.0):
         prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + cones + [fn <= level])
         _solve(prob)
     return "optimal", np.asarray(fn.value)
+
+
+def feasible_forces(grasp, wrench):
+    """``(status, f_n, f_t, torsion)``: the least-||f_n|| balancing forces
+    inside the exact cones (and the torsion limits of soft fingers), or
+    ``("infeasible", None, None, None)``. Use on dimensionless problems:
+    cvxpy's solvers stop on absolute tolerances."""
+    wrench = np.asarray(wrench, float)
+    G = grasp.grasp_matrix()
+    n, d = grasp.n, grasp.dim
+    fn = cp.Variable(n)
+    ft = cp.Variable((n, d - 1))
+    f = cp.hstack([v for i in range(n) for v in [fn[i]] + [ft[i, j] for j in range(d - 1)]])
+    soft = [i for i, c in enumerate(grasp.contacts) if c.model == "soft"]
+    resultant = G @ f
+    cons = [fn >= 0] + [cp.SOC(c.mu * fn[i], ft[i]) for i, c in enumerate(grasp.contacts)]
+    m = None
+    if soft:
+        m = cp.Variable(len(soft))
+        Gm = np.array([np.concatenate([np.zeros(3), grasp.contacts[i].normal]) for i in soft]).T
+        resultant = resultant + Gm @ m
+        cons += [cp.abs(m[s]) <= grasp.contacts[i].torsion * fn[i] for s, i in enumerate(soft)]
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(fn)), cons + [resultant == -wrench])
+    status = _solve(prob)
+    if status not in ("optimal", "optimal_inaccurate") or fn.value is None:
+        return "infeasible", None, None, None
+    torsion = None if m is None else np.asarray(m.value)
+    ft_value = np.asarray(ft.value)
+    return "optimal", np.asarray(fn.value), ft_value[:, 0] if d == 2 else ft_value, torsion

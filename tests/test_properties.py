@@ -1,0 +1,205 @@
+"""Property-based tests of the solver over the domain of :mod:`tests.domain`
+(1-8 contacts, friction 1e-9..50, positions over many orders of magnitude,
+coincident and parallel contacts, point / frictionless / soft contacts in
+the plane and in space, wrenches 1e-12..1e12):
+
+* an ``optimal`` answer passes the documented check, evaluated here
+  independently from the solution's public fields;
+* an ``inaccurate`` answer says so (violation above the tolerance, or NaN);
+* ``infeasible`` agrees with the cvxpy reference on the dimensionless
+  problem, unless the reference's own answer fails the check;
+* batch and single answers agree;
+* invalid input raises ``ValueError`` and nothing else.
+
+Derandomized (fixed examples in CI), modest example counts, no deadline.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import graspgym as gg
+from graspgym.forces.solver import CHECK_ATOL, CHECK_RTOL
+
+from .domain import random_case
+from .reference import feasible_forces
+
+SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+
+
+class HypothesisSource:
+    """The domain's draws through hypothesis (so failures shrink)."""
+
+    def __init__(self, data):
+        self.data = data
+
+    def integer(self, lo: int, hi: int) -> int:
+        return self.data.draw(st.integers(lo, hi))
+
+    def uniform(self, lo: float, hi: float) -> float:
+        return self.data.draw(st.floats(lo, hi, allow_nan=False, allow_infinity=False))
+
+    def choice(self, options):
+        return self.data.draw(st.sampled_from(options))
+
+
+def check_violation(grasp, wrench, normal, tangential, torsion) -> float:
+    """The solver module's rule, from the solution's public fields (numpy,
+    not the compiled kernel): the largest relative violation."""
+    n, k = grasp.n, grasp.n_tangent
+    fn = np.asarray(normal, float)
+    ft = np.asarray(tangential, float).reshape(n, k)
+    f = np.column_stack([fn, ft]).ravel()
+    G = grasp.grasp_matrix()
+    xf = np.abs(f).max()
+    terms = np.abs(G).sum(axis=1) * xf
+    r = G @ f + wrench
+    if torsion is not None and len(torsion):
+        Gm = grasp.torsion_matrix()
+        r = r + Gm @ torsion
+        terms = terms + np.abs(Gm).sum(axis=1) * np.abs(torsion).max()
+        gamma = np.array([grasp.contacts[i].torsion for i in grasp.soft])
+        over = np.abs(torsion) - gamma * fn[grasp.soft]
+        soft_scale = gamma * xf + np.abs(torsion).max() + CHECK_ATOL / CHECK_RTOL
+        torsion_worst = float(np.max(np.maximum(over, 0) / soft_scale, initial=0.0))
+    else:
+        torsion_worst = 0.0
+    floor = CHECK_ATOL / CHECK_RTOL
+    eq = np.max(np.abs(r) / (np.abs(wrench) + terms + floor))
+    cone = np.max(np.maximum(np.linalg.norm(ft, axis=1) - grasp.mu * fn, 0) / ((1 + grasp.mu) * xf + floor))
+    sign = np.max(np.maximum(-fn, 0)) / (xf + floor)
+    return float(max(eq, cone, sign, torsion_worst))
+
+
+def dimensionless(grasp, wrench):
+    """The same program in units where max|w| = 1 and the grasp's size is 1."""
+    arms = np.array([c.position for c in grasp.contacts]) - grasp.center
+    L = float(np.abs(arms).max()) or 1.0
+    s = float(np.abs(wrench).max()) or 1.0
+    contacts = tuple(
+        gg.Contact((c.position - grasp.center) / L, c.normal, c.mu, c.model, c.torsion / L)
+        for c in grasp.contacts
+    )
+    w = np.asarray(wrench, float) / s
+    w[grasp.dim :] /= L
+    return gg.Grasp(contacts), w
+
+
+def _solve(case):
+    grasp, wrench, objective, f_ref, cone_edges = case
+    return gg.solve_forces(grasp, wrench, objective, f_ref=f_ref, cone_edges=cone_edges)
+
+
+@settings(max_examples=300, **SETTINGS)
+@given(st.data())
+def test_statuses_are_honest(data):
+    case = random_case(HypothesisSource(data))
+    grasp, wrench = case[:2]
+    sol = _solve(case)
+    assert sol.status in ("optimal", "inaccurate", "infeasible")
+    if sol.status == "infeasible":
+        assert np.all(np.isnan(sol.normal)) and sol.objective == np.inf
+        return
+    finite = np.all(np.isfinite(sol.normal))
+    if sol.status == "optimal":
+        assert finite and np.all(np.isfinite(sol.tangential))
+        # the kernel and numpy round differently: a little room
+        assert check_violation(grasp, wrench, sol.normal, sol.tangential, sol.torsion) <= 2 * CHECK_RTOL
+        assert sol.violation <= CHECK_RTOL and sol.usable
+    else:
+        assert not sol.found and (np.isnan(sol.violation) or sol.violation > CHECK_RTOL)
+        if finite and case[4] is None:  # the same figure up to |f_t| per component or as a norm
+            v = check_violation(grasp, wrench, sol.normal, sol.tangential, sol.torsion)
+            assert v <= 1.5 * sol.violation + 2 * CHECK_RTOL
+
+
+@settings(max_examples=80, **SETTINGS)
+@given(st.data())
+def test_infeasible_agrees_with_the_reference(data):
+    case = random_case(HypothesisSource(data))
+    grasp, wrench, _, _, cone_edges = case
+    sol = _solve(case)
+    if sol.status != "infeasible" or cone_edges is not None:
+        return  # pyramids are inner approximations: the exact-cone reference may be feasible
+    g, w = dimensionless(grasp, wrench)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        status, fn, ft, torsion = feasible_forces(g, w)
+    if status == "optimal":  # the reference balances w: it must fail the check by far
+        assert check_violation(g, w, fn, ft, torsion) > 1e-6
+
+
+@settings(max_examples=25, **SETTINGS)
+@given(st.data())
+def test_batch_agrees_with_single(data):
+    src = HypothesisSource(data)
+    grasp, wrench, objective, f_ref, cone_edges = random_case(src)
+    W = np.vstack([wrench, -wrench, 0.5 * wrench, np.roll(wrench, 1)])
+    solver = gg.ForceSolver(grasp, objective, f_ref, cone_edges)
+    batch = solver.solve_batch(W)
+    single = [solver.solve(w) for w in W]
+    for i, sol in enumerate(single):
+        if sol.found and batch.status[i] == "optimal":
+            scale = max(np.abs(sol.normal).max(), 1e-300)
+            np.testing.assert_allclose(batch.normal[i], sol.normal, rtol=0, atol=1e-6 * scale)
+        assert (batch.status[i] == "infeasible") == (sol.status == "infeasible") or "inaccurate" in (
+            batch.status[i],
+            sol.status,
+        )
+        if batch.status[i] == "optimal":
+            g = batch[i]
+            assert check_violation(grasp, W[i], g.normal, g.tangential, g.torsion) <= 2 * CHECK_RTOL
+
+
+BAD_NUMBERS = (np.nan, np.inf, -np.inf, -1.0, 0.0, 2.5, 1e400)
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(st.data())
+def test_invalid_input_raises_value_error_only(data):
+    src = HypothesisSource(data)
+    grasp, wrench, objective, f_ref, cone_edges = random_case(src)
+    bad = data.draw(st.sampled_from(BAD_NUMBERS))
+    what = data.draw(
+        st.sampled_from(
+            ["wrench_value", "wrench_shape", "objective", "f_ref", "cone_edges", "mu", "normal", "position",
+             "torsion", "model", "batch_shape", "batch_value", "grasp"]
+        )
+    )  # fmt: skip
+    c0 = grasp.contacts[0]
+    with pytest.raises(ValueError):
+        if what == "wrench_value":
+            w = wrench.copy()
+            w[data.draw(st.integers(0, len(w) - 1))] = np.nan if np.isfinite(bad) else bad
+            gg.solve_forces(grasp, w, objective)
+        elif what == "wrench_shape":
+            gg.solve_forces(grasp, np.append(wrench, 1.0)[: data.draw(st.sampled_from([2, 4, 7]))], objective)
+        elif what == "objective":
+            gg.solve_forces(grasp, wrench, data.draw(st.sampled_from(["l1", "", "Norm", "max"])))
+        elif what == "f_ref":
+            gg.solve_forces(grasp, wrench, "entropy", f_ref=bad if bad <= 0 or not np.isfinite(bad) else -bad)
+        elif what == "cone_edges":
+            gg.solve_forces(grasp, wrench, objective, cone_edges=data.draw(st.sampled_from([2, 2.5, 0, -3])))
+        elif what == "mu":
+            gg.Contact(c0.position, c0.normal, bad if not bad >= 0 or not np.isfinite(bad) else -1.0)
+        elif what == "normal":
+            gg.Contact(c0.position, np.zeros(grasp.dim) if np.isfinite(bad) else np.full(grasp.dim, bad))
+        elif what == "position":
+            gg.Contact(np.full(grasp.dim, np.nan), c0.normal)
+        elif what == "torsion":
+            gg.Contact(
+                np.zeros(3), np.eye(3)[0], 0.5, "soft", bad if not bad > 0 or not np.isfinite(bad) else -bad
+            )
+        elif what == "model":
+            gg.Contact(c0.position, c0.normal, 0.5, "sticky")
+        elif what == "batch_shape":
+            gg.solve_forces_batch(grasp, wrench, objective)
+        elif what == "batch_value":
+            gg.solve_forces_batch(grasp, np.vstack([wrench, np.full_like(wrench, np.nan)]), objective)
+        else:
+            gg.solve_forces(object(), wrench, objective)
