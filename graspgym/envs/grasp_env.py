@@ -266,7 +266,7 @@ class GraspEnv(gym.Env):
         self._sense(first=True)
         self._optimal = self._solve(self._wrench)
         self._base = self._reference(self._measured)
-        self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(self.n)
+        self._command = self._optimal.normal.copy() if self._optimal.usable else np.zeros(self.n)
         self._prev_action = self.force_to_action(self._command)
         self._potential = self._phi()
         self._steps = 0
@@ -328,7 +328,7 @@ class GraspEnv(gym.Env):
             sol = self._optimal
         else:
             sol = self._solve(measured)
-        return _clip(sol.normal, 0.0, self.max_force) if sol.found else np.zeros(self.n)
+        return _clip(sol.normal, 0.0, self.max_force) if sol.usable else np.zeros(self.n)
 
     def _dropped(self) -> bool:
         dx, dy, dphi = self.world.pose_error.tolist()
@@ -337,14 +337,14 @@ class GraspEnv(gym.Env):
     def _objective_ratio(self, forces) -> tuple[float, float]:
         value = float(finish(np.asarray(forces, float), self.n, self._kind, 1.0)[1])
         best = self._optimal.objective
-        if not self._optimal.found:
+        if not self._optimal.usable:
             return value, float("nan")
         if self.objective == "entropy":
             return value, (1.0 + value) / (1.0 + best)
         return value, value / best if best > 0 else float("nan")
 
     def _phi(self) -> float:
-        if not self._optimal.found:
+        if not self._optimal.usable:
             return 0.0
         d = self._command - self._optimal.normal
         return -math.sqrt(float(d @ d)) / self.max_force
