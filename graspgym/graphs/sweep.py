@@ -48,7 +48,10 @@ def csv_header(n: int) -> list[str]:
 
 @dataclass(frozen=True, eq=False)
 class Sweep:
-    """A sweep of one criterion: ``theta_deg`` (N,) and the batch solution."""
+    """A sweep of one criterion: ``theta_deg`` (N,) and the batch solution.
+    Directions whose answer is not usable (infeasible, or inaccurate beyond
+    :data:`~graspgym.forces.solution.USABLE_RTOL`) read NaN forces and their
+    status as pattern, so graphs leave them out."""
 
     grasp: Grasp
     criterion: str
@@ -56,25 +59,29 @@ class Sweep:
     solution: BatchSolution = field(repr=False)
     plane: tuple[str, str] = ("fx", "fy")
 
+    def _usable(self, a: np.ndarray, fill: float = np.nan) -> np.ndarray:
+        ok = self.solution.usable.reshape((-1,) + (1,) * (np.ndim(a) - 1))
+        return np.where(ok, a, fill)
+
     @property
     def normal(self) -> np.ndarray:
-        return self.solution.normal
+        return self._usable(self.solution.normal)
 
     @property
     def tangential(self) -> np.ndarray:
-        return self.solution.tangential
+        return self._usable(self.solution.tangential)
 
     @property
     def objective(self) -> np.ndarray:
-        return self.solution.objective
+        return self._usable(self.solution.objective, np.inf)
 
     @property
     def norm(self) -> np.ndarray:
-        return self.solution.norm
+        return self._usable(self.solution.norm)
 
     @property
     def mu_ratio(self) -> np.ndarray:
-        return self.solution.mu_ratio
+        return self._usable(self.solution.mu_ratio)
 
     @property
     def patterns(self) -> list[str]:
@@ -84,7 +91,7 @@ class Sweep:
         """Runs of equal limit pattern: ``start``/``end`` (deg), ``pattern``, ``motion``."""
         out = []
         for a, b, p in arcs(self.theta_deg, self.patterns):
-            motion = "infeasible" if p == "infeasible" else impending_motion(self.grasp, p.split("/"))
+            motion = p if p in ("infeasible", "inaccurate") else impending_motion(self.grasp, p.split("/"))
             out.append({"start": a, "end": b, "pattern": p, "motion": motion})
         return out
 
@@ -94,7 +101,9 @@ class Sweep:
         for arc in self.arcs():
             states = arc["pattern"].split("/")
             who = (
-                ", ".join(f"{n} {s}" for n, s in zip(names, states)) if arc["pattern"] != "infeasible" else ""
+                ", ".join(f"{n} {s}" for n, s in zip(names, states))
+                if arc["pattern"] not in ("infeasible", "inaccurate")
+                else ""
             )
             lines.append(f"{arc['start']:7.1f} .. {arc['end']:7.1f} deg  {arc['motion']:<22} {who}")
         return "\n".join(lines)
