@@ -9,8 +9,8 @@ region; spatial programs reach it only when the compiled interior point
 
 Clarabel's stopping rules have absolute floors (``max(1, ...)`` in its
 feasibility and gap tests), so the program is made dimensionless first:
-``x = s diag(d) x'`` with ``s = max |b|`` (1 for ``b = 0``), rows scaled by
-``r_E`` and ``r_C`` (:meth:`ForceProgram.units`: moment rows by ``1/L``).
+rows scaled by ``r_E`` and ``r_C`` (:meth:`ForceProgram.units`: moment rows
+by ``1/L``), then ``x = s diag(d) x'`` with ``s = max |r_E b|`` (1 for ``b = 0``).
 Answers and multipliers are returned in the original units: for an objective
 ``J`` that becomes ``J / c`` (``c = s^2`` quadratic, ``s`` linear, 1 entropy,
 whose ``f_ref`` becomes ``f_ref / s``), ``l = (c / s) r_E l'`` and
@@ -78,13 +78,13 @@ def solve_conic(
     from scipy import sparse
 
     n, k, nx = program.n, program.k, program.nx
-    b = np.asarray(b, float)
+    r_E, r_C, d = program.units()
+    b = r_E * np.asarray(b, float)
     s = float(np.abs(b).max())
     s = s if s > 0 else 1.0
-    r_E, r_C, d = program.units()
     E = program.E * r_E[:, None] * d
     C = program.C * r_C[:, None] * d
-    b = r_E * b / s
+    b = b / s
     f_ref = f_ref / s
     level = None if level is None else level / s
     fixed_normal = None if fixed_normal is None else np.asarray(fixed_normal, float) / s
