@@ -115,17 +115,20 @@ class SpatialPath:
         self.objective, self.f_ref = objective, f_ref
         n, nx = pr.n, pr.nx
         self._soc, self._mu = cone_columns(pr)
-        self._C = np.ascontiguousarray(pr.C)
+        r_E, r_C, self._d = pr.units()  # rows of order one: the length unit drops out
+        self._rp = r_E[: pr.m]
+        self._E = np.ascontiguousarray(pr.E * r_E[:, None] * self._d)
+        self._C = np.ascontiguousarray(pr.C * r_C[:, None] * self._d)
         self._zc = np.zeros(len(pr.C))
         self._c = np.zeros(nx)
         self._x0 = np.zeros(nx)
         self._x0[:n] = 1.0
         if objective == "minimax":  # variables (x, t); rows t - f_n,i >= 0 after C
             self._C1 = np.vstack(
-                [np.hstack([pr.C, np.zeros((len(pr.C), 1))]), np.hstack([-np.eye(n, nx), np.ones((n, 1))])]
+                [np.hstack([self._C, np.zeros((len(pr.C), 1))]), np.hstack([-np.eye(n, nx), np.ones((n, 1))])]
             )
             self._h1 = np.zeros(len(self._C1))
-            self._E1 = np.ascontiguousarray(np.hstack([pr.E, np.zeros((len(pr.E), 1))]))
+            self._E1 = np.ascontiguousarray(np.hstack([self._E, np.zeros((len(pr.E), 1))]))
             self._c1 = np.eye(nx + 1)[nx]
             self._x01 = np.append(self._x0, 2.0)
             self._level = -np.eye(n, nx)
@@ -136,21 +139,23 @@ class SpatialPath:
         pr = self.program
         if self.objective != "entropy" and not p.any():
             return np.zeros(pr.nx), "polished"  # no load: no force
+        p = p * self._rp
         if self.objective == "minimax":
-            return self._minimax(p)
+            x, method = self._minimax(p)
+            return (None if x is None else x * self._d), method
         kind = code(self.objective)
         done, exact, x = _smooth(
-            kind, pr.n, self.f_ref, self._c, pr.E, p, self._C, self._zc, self._soc, self._mu, self._x0
+            kind, pr.n, self.f_ref, self._c, self._E, p, self._C, self._zc, self._soc, self._mu, self._x0
         )
         if not done:
             return None, "interior-point"
-        return x, "polished" if exact else "interior-point"
+        return x * self._d, "polished" if exact else "interior-point"
 
     def _minimax(self, p: np.ndarray):
         pr = self.program
         n, nx, nC = pr.n, pr.nx, len(pr.C)
         done, exact, x1, bn, scale, A2, g, state1, at_level, point = _minimax_stage1(
-            self._E1, p, self._C1, self._h1, self._c1, self._soc, self._mu, self._x01, pr.E, nC
+            self._E1, p, self._C1, self._h1, self._c1, self._soc, self._mu, self._x01, self._E, nC
         )
         if not done:
             return None, "interior-point"
@@ -161,7 +166,7 @@ class SpatialPath:
         nonneg = [np.eye(1, nx, a) for a, st in zip(self._soc[:, 0], state1) if st == SURFACE]
         level = t_star + (_MARGIN_EXACT if exact else _MARGIN)
         below = np.setdiff1d(np.arange(n), at_level)  # the others stay at or below the level
-        C2 = np.vstack([pr.C, *nonneg, self._level[below]])
+        C2 = np.vstack([self._C, *nonneg, self._level[below]])
         h2 = np.concatenate([np.zeros(len(C2) - len(below)), np.full(len(below), -level)])
         keep = state1 == INTERIOR  # the cones not on the face stay cones
         done, exact2, x2, *_ = solve_polished(
