@@ -44,7 +44,7 @@ class _Face:
     Ci: np.ndarray  # inactive cone rows
     inactive: np.ndarray
     active: np.ndarray
-    W: np.ndarray  # (|A|, n): cone multipliers v = W log(u) / f_ref
+    W: np.ndarray  # (|A|, n): cone multipliers v = W log(u) / f_ref (f_ref > 0: sign of W log u)
     consistency: np.ndarray  # rows that must vanish at p (rank-deficient faces)
 
     @property
@@ -85,7 +85,8 @@ class EntropyActiveSet:
         n, m, me = pr.n, pr.m, pr.E.shape[0]
         act = np.array(sorted(active), dtype=np.intp)
         inactive = np.setdiff1d(np.arange(pr.C.shape[0]), act)
-        M = np.vstack([pr.E, pr.C[act]])
+        r_E = pr.units()[0]  # rows of order one, parameter p_s = r p: the length unit drops out
+        M = np.vstack([pr.E * r_E[:, None], pr.C[act]])
         R = np.zeros((M.shape[0], m))
         R[:m] = np.eye(m)
         Minv = np.linalg.pinv(M, rcond=1e-12)
@@ -108,7 +109,7 @@ class EntropyActiveSet:
             Ci=c(pr.C[inactive]),
             inactive=inactive,
             active=act,
-            W=c(Minv.T[me:, :n] / self.f_ref),
+            W=c(Minv.T[me:, :n]),  # v = W log(u) / f_ref; the test needs only the sign
             consistency=consistency if np.abs(consistency).max() > 1e-9 else np.zeros((0, m)),
         )
         self._faces[active] = face
@@ -140,7 +141,7 @@ class EntropyActiveSet:
         return x, face.inactive[violated], face.active[negative]
 
     def solve(self, p: np.ndarray, start: frozenset | None = None) -> np.ndarray | None:
-        """The certified entropy solution at ``p = -w``, or ``None`` (use the
+        """The certified entropy solution at ``p = r (-w)`` (moment rows / L), or ``None`` (use the
         interior-point path)."""
         if start is None:
             i = nearest(self._seen_p, len(self._seen_face), p)

@@ -156,4 +156,5 @@ class ForceProgram:
         """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""
         free = [i for i, c in enumerate(self.grasp.contacts) if c.mu > 0]
         cols = np.concatenate([i * self.k + np.arange(self.k) for i in free]) if free else []
-        return bool(free) and np.linalg.matrix_rank(self.G_t[:, cols]) < len(cols)
+        rows = self.units()[0][: self.m, None]  # moment rows / L: a rank test free of the length unit
+        return bool(free) and np.linalg.matrix_rank(rows * self.G_t[:, cols]) < len(cols)

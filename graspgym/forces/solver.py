@@ -123,10 +123,13 @@ class ForceSolver:
         if not self._fast:
             self._spatial = SpatialPath(pr, objective, self.f_ref)
             return
-        r_E = pr.units()[0]  # planar programs: rows of order one (regions module docstring)
+        # the planar caches see rows of order one and the parameter p_s = r p
+        # (moments / L), so their tests are free of the length unit
+        r_E = pr.units()[0]
+        self._rp = r_E[:m]
         E = pr.E * r_E[:, None]
         D_E = np.zeros((me, m))
-        D_E[:m] = np.diag(r_E[:m])
+        D_E[:m] = np.eye(m)
         H = np.zeros((nx, nx))
         H[np.arange(n), np.arange(n)] = 1.0
         if objective == "norm":
@@ -255,25 +258,27 @@ class ForceSolver:
         return (x, "region") if x is not None else (self._polish(res.x, p), "interior-point")
 
     def _norm(self, p):
-        x = self._qp.lookup(p)
+        ps = p * self._rp
+        x = self._qp.lookup(ps)
         if x is not None:
             return x, "region"
         res = solve_conic(self.program, self.program.rhs(-p), "norm")
         if res.infeasible or not res.ok:
             return None, _INFEASIBLE if res.infeasible else _FAILED
-        return self._learn(self._qp, p, res, res.lin_dual, p)
+        return self._learn(self._qp, ps, res, res.lin_dual, p)
 
     def _minimax(self, p):
         pr = self.program
+        ps = p * self._rp
         if len(self._duals):
-            x = self._qp.lookup(with_level(self._duals, p, _LEVEL_MARGIN))
+            x = self._qp.lookup(with_level(self._duals, ps, _LEVEL_MARGIN))
             if x is not None:
                 return x, "region"
         res = solve_conic(pr, pr.rhs(-p), "minimax")
         if res.infeasible or not res.ok:
             return None, _INFEASIBLE if res.infeasible else _FAILED
         self._add_dual(res)
-        q = with_level(self._duals, p, _LEVEL_MARGIN)
+        q = with_level(self._duals, ps, _LEVEL_MARGIN)
         x = self._qp.lookup(q)
         if x is not None:
             return x, "region"
@@ -284,16 +289,17 @@ class ForceSolver:
 
     def _entropy_stage1(self, p):
         pr = self.program
-        x = self._entropy.solve(p)
+        ps = p * self._rp
+        x = self._entropy.solve(ps)
         if x is not None:
             return x, "newton"
         res = solve_conic(pr, pr.rhs(-p), "entropy", f_ref=self.f_ref)
         if res.infeasible or not res.ok:
             return None, _INFEASIBLE if res.infeasible else _FAILED
-        scale = max(float(np.abs(p).max()), 1e-300)
+        scale = max(float(np.abs(ps).max()), 1e-300)
         slack = pr.C @ res.x
         for mask in (slack <= 1e-7 * scale, res.lin_dual > slack):
-            x = self._entropy.solve(p, start=frozenset(np.flatnonzero(mask).tolist()))
+            x = self._entropy.solve(ps, start=frozenset(np.flatnonzero(mask).tolist()))
             if x is not None:
                 return x, "newton"
         return self._polish(res.x, p), "interior-point"
@@ -318,7 +324,7 @@ class ForceSolver:
         rhs[nx] = 1.0
         z = np.linalg.lstsq(A, rhs, rcond=None)[0]
         exact = np.abs(A @ z - rhs).max() < 1e-12 and z[me:].min(initial=0.0) >= -1e-12
-        y = z[: pr.m] if exact else res.eq_dual[: pr.m]
+        y = (z[: pr.m] if exact else res.eq_dual[: pr.m]) / self._rp  # level = max_j y_j p_s
         if not len(self._duals) or np.abs(self._duals - y).max(axis=1).min() > 1e-9:
             self._duals = np.vstack([self._duals, y])
 
@@ -351,7 +357,7 @@ class ForceSolver:
 
     def _tie_break(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         n = self.program.n
-        q = np.concatenate([p, x[:n]])
+        q = np.concatenate([p * self._rp, x[:n]])
         ft = self._tie.lookup(q)
         if ft is None:
             res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
@@ -392,21 +398,22 @@ class ForceSolver:
         N = W.shape[0]
         X = np.full((N, self.program.nx), np.nan)
         P = -W
+        Ps = P * self._rp if self._fast else P
         if self._fast and self.objective in ("norm", "minimax"):
             if self.objective == "minimax" and len(self._duals):
-                scale = np.maximum(np.abs(P).max(axis=1), 1e-300)
-                levels = (self._duals @ P.T).max(axis=0) + _LEVEL_MARGIN * scale
-                X, hit = self._qp.lookup_batch(np.column_stack([P, levels]))
+                scale = np.maximum(np.abs(Ps).max(axis=1), 1e-300)
+                levels = (self._duals @ Ps.T).max(axis=0) + _LEVEL_MARGIN * scale
+                X, hit = self._qp.lookup_batch(np.column_stack([Ps, levels]))
             elif self.objective == "norm":
-                X, hit = self._qp.lookup_batch(P)
+                X, hit = self._qp.lookup_batch(np.ascontiguousarray(Ps))
             else:
                 hit = np.zeros(N, dtype=bool)
         elif self._fast:
-            X, hit = self._entropy.solve_batch(P)
+            X, hit = self._entropy.solve_batch(Ps)
         else:
             hit = np.zeros(N, dtype=bool)
         if self._tie is not None and hit.any():
-            FT, thit = self._tie.lookup_batch(np.column_stack([P, X[:, :n]]))
+            FT, thit = self._tie.lookup_batch(np.column_stack([Ps, X[:, :n]]))
             X[hit & thit, n:] = FT[hit & thit]
             for i in np.flatnonzero(hit & ~thit):
                 X[i] = self._tie_break(P[i], X[i])
