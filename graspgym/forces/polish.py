@@ -208,7 +208,7 @@ def _kkt_newton(
     for k in sign_rows:
         signed[k] = 1
     signed[na:] = 1
-    if (nu * signed).min() < -tol:  # look for nonnegative multipliers of the same point
+    if nc and (nu * signed).min() < -tol:  # look for nonnegative multipliers of the same point
         alt = _signed_multipliers(J, grad, signed, reg)
         if np.abs(grad - J.T @ alt).max() <= 100 * _ROUND * max(big, np.abs(alt).max()):
             nu = alt

@@ -258,12 +258,12 @@ def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):
             gap += s[r] * z[r]
         pres = np.abs(rp).max() if me else 0.0
         dres = np.abs(rd).max() if nx else 0.0
-        zscale = max(1.0, np.abs(z).max())
+        zscale = max(1.0, np.abs(z).max()) if z.shape[0] else 1.0
         if pres <= tol * bscale and dres <= 1e3 * tol * zscale and gap <= tol * deg:
             status = CONVERGED
             break
         near = pres <= _NEAR * bscale and dres <= _NEAR * zscale and gap <= _NEAR * deg
-        mu_gap = gap / deg
+        mu_gap = gap / deg if deg else 0.0  # no cone at all: an equality-constrained QP
         # the reduced matrix [[H + G' W^-2 G, A'], [A, 0]]
         K[:, :] = 0.0
         for j in range(nx):
