@@ -28,7 +28,10 @@ solution maps, learned region by region and certified by their KKT conditions
 certified Newton polish (:mod:`graspgym.forces.spatial`), exact to rounding when
 certified. Clarabel's interior-point method (:mod:`graspgym.forces.conic`) solves
 what these have not seen yet or could not finish (infeasible programs among
-them), to its tolerance of about 1e-9.
+them), to its tolerance of about 1e-9. Every path works on the dimensionless
+program, rows of order one (moment rows divided by the grasp's size ``L``,
+:meth:`ForceProgram.units`) and forces relative to the wrench, so its
+tolerances mean the same at any force or length unit.
 
 Every answer is checked before it is called optimal. With ``x_c`` the
 answer (``f_n`` clipped at 0), ``X_F`` its largest force component and
@@ -43,7 +46,10 @@ the answer passes when::
     -f_n,j (before clipping) <= CHECK_RTOL X_F + CHECK_ATOL
 
 so the test is invariant to the force and length units (moment rows carry
-the lengths in ``|A_ij|``). The largest left side over right side, as a
+the lengths in ``|A_ij|``). It checks feasibility, in O(rows x columns)
+flops fused with the answer's finish (single and batch paths alike);
+optimality is what each path certifies (KKT conditions of the region, the
+face or the polish; Clarabel's gap). The largest left side over right side, as a
 relative figure, is the solution's ``violation`` (optimal: ``<= CHECK_RTOL``).
 An answer that fails is solved again by Clarabel on the dimensionless
 program at tighter tolerances (method ``refined``); if that fails too, the
