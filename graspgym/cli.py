@@ -70,7 +70,9 @@ def _cmd_solve(args) -> int:
     from .quality import contact_names
 
     print(f"grasp {args.grasp.name}, criterion {sol.criterion}, wrench {sol.wrench.tolist()}: {sol.status}")
-    if sol.found:
+    if sol.status == "inaccurate":
+        print(f"  relative violation {sol.violation:.1e} ({'usable' if sol.usable else 'not usable'})")
+    if sol.usable:
         for name, fn, ft, r, s in zip(
             contact_names(args.grasp.n), sol.normal, sol.tangential, sol.mu_ratio, sol.states
         ):
