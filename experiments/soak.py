@@ -10,8 +10,9 @@ solves random grasps from the property tests' domain (``tests/domain.py``):
 a fresh :class:`graspgym.ForceSolver` per grasp, ``--wrenches-per-grasp``
 wrenches each, and counts statuses, optimal answers with a non-finite
 value, and exceptions. The resident set size (``VmRSS`` of
-``/proc/self/status``) is read at the start, between the parts and at the
-end, so a leak shows as growth.
+``/proc/self/status``) is read at the start and after 10%, 50% and 100% of
+each part: one-off growth (imports, compiled kernels) lands before 10%, a
+leak keeps growing after it.
 """
 
 from __future__ import annotations
@@ -48,7 +49,10 @@ def soak_env(steps: int, seed: int) -> dict:
     space = env.observation_space
     counts = collections.Counter()
     t0 = time.perf_counter()
-    for _ in tqdm(range(steps), desc="env steps", mininterval=5.0):
+    marks = _marks(steps)
+    for i in tqdm(range(steps), desc="env steps", mininterval=5.0):
+        if i in marks:
+            counts[f"rss_mb_at_{marks[i]}"] = round(rss_mb(), 1)
         obs, reward, term, trunc, _ = env.step(env.action_space.sample())
         counts["non_finite_obs"] += not np.all(np.isfinite(obs))
         counts["obs_outside_space"] += not space.contains(obs)
@@ -58,7 +62,14 @@ def soak_env(steps: int, seed: int) -> dict:
             obs, _ = env.reset()
             counts["non_finite_obs"] += not np.all(np.isfinite(obs))
     counts["seconds"] = round(time.perf_counter() - t0, 1)
+    counts["rss_mb_at_100%"] = round(rss_mb(), 1)
     return dict(counts)
+
+
+def _marks(total: int) -> dict[int, str]:
+    """Where to read the RSS: after 10% and 50% (a one-off growth, such as
+    compiling or importing, lands before 10%; a leak keeps growing)."""
+    return {int(total * f): f"{int(f * 100)}%" for f in (0.1, 0.5) if int(total * f) < total}
 
 
 def soak_solver(calls: int, per_grasp: int, seed: int) -> dict:
@@ -68,10 +79,13 @@ def soak_solver(calls: int, per_grasp: int, seed: int) -> dict:
     t0 = time.perf_counter()
     bar = tqdm(total=calls, desc="solver calls", mininterval=5.0)
     done = 0
+    marks = _marks(calls)
     while done < calls:
         grasp, wrench, objective, f_ref, cone_edges = random_case(src)
         solver = gg.ForceSolver(grasp, objective, f_ref, cone_edges)
         for j in range(min(per_grasp, calls - done)):
+            if done in marks:
+                counts[f"rss_mb_at_{marks[done]}"] = round(rss_mb(), 1)
             w = wrench if j == 0 else random_wrench(src, grasp)
             try:
                 sol = solver.solve(w)
@@ -91,6 +105,7 @@ def soak_solver(calls: int, per_grasp: int, seed: int) -> dict:
                 counts["inaccurate_usable"] += sol.usable
     bar.close()
     counts["seconds"] = round(time.perf_counter() - t0, 1)
+    counts["rss_mb_at_100%"] = round(rss_mb(), 1)
     return {"status": dict(status), **counts}
 
 
