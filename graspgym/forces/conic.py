@@ -139,8 +139,9 @@ def solve_conic(
     )
     sol = solver.solve()
     status = str(sol.status)
-    x = np.asarray(sol.x, float)
-    z = np.asarray(sol.z, float)
+    # a failed run may hold inf or NaN iterates: they stay so, without warnings
+    x = np.nan_to_num(np.asarray(sol.x, float), nan=np.nan, posinf=np.nan, neginf=np.nan)
+    z = np.nan_to_num(np.asarray(sol.z, float), nan=np.nan, posinf=np.nan, neginf=np.nan)
     ok = status in ("Solved", "AlmostSolved")
     infeasible = "PrimalInfeasible" in status
     c = {"minimax": s, "entropy": 1.0}.get(objective, s * s) / s  # (c / s) of the module docstring
