@@ -7,7 +7,9 @@ the plane and in space, wrenches 1e-12..1e12):
   independently from the solution's public fields;
 * an ``inaccurate`` answer says so (violation above the tolerance, or NaN);
 * ``infeasible`` agrees with the cvxpy reference on the dimensionless
-  problem, unless the reference's own answer fails the check;
+  problem, or the reference's answer fails the check an optimal answer must
+  pass (near-infeasible programs, balanced only by forces ~1e7 times the
+  wrench to ~1e-8, are then infeasible to one and inaccurate to the other);
 * batch and single answers agree;
 * invalid input raises ``ValueError`` and nothing else.
 
@@ -130,8 +132,8 @@ def test_infeasible_agrees_with_the_reference(data):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         status, fn, ft, torsion = feasible_forces(g, w)
-    if status == "optimal":  # the reference balances w: it must fail the check by far
-        assert check_violation(g, w, fn, ft, torsion) > 1e-6
+    if status == "optimal":  # the reference balances w: not well enough to pass as optimal
+        assert check_violation(g, w, fn, ft, torsion) > 2 * CHECK_RTOL
 
 
 @settings(max_examples=25, **SETTINGS)
