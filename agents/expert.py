@@ -158,7 +158,7 @@ class OptimalForceExpert(_Policy):
         w = w if wrench is None else wrench
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
-        return u.residual_base(sol) if sol.found else np.full(u.n, u.max_force)
+        return u.residual_base(sol) if sol.usable else np.full(u.n, u.max_force)
 
     def _act(self, obs):
         u = self.env

@@ -332,7 +332,7 @@ class GraspEnv(gym.Env):
         """Base of residual actions, from the optimal solution for the sensed
         wrench: its normal forces clipped to ``[0, max_force]`` (zero where it
         has none)."""
-        return _clip(solution.normal, 0.0, self.max_force) if solution.found else np.zeros(self.n)
+        return _clip(solution.normal, 0.0, self.max_force) if solution.usable else np.zeros(self.n)
 
     # -- action mapping --------------------------------------------------------------
     def action_to_force(self, action) -> np.ndarray:
@@ -385,11 +385,11 @@ class GraspEnv(gym.Env):
             self._episode_disturbance = self._episode_disturbance.scaled(scale)
         self._wrench = self._episode_disturbance.reset(self.np_random, **first)
         self._sense(first=True)
-        self._command = self._optimal.normal.copy() if self._optimal.found else np.zeros(self.n)
+        self._command = self._optimal.normal.copy() if self._optimal.usable else np.zeros(self.n)
         self._prev_action = self.force_to_action(self._command)
         self._potential = self._phi()
         obs = self._observation()
-        info = self._info(self._command, self.task.quality(self._command, self._optimal.objective))
+        info = self._info(self._command, self.task.quality(self._command, self._optimum()))
         info["episode_params"] = dict(self.episode_params)
         if self.render_mode == "human":
             self.render()
@@ -403,7 +403,7 @@ class GraspEnv(gym.Env):
         self._wrench = self._episode_disturbance.step(self.np_random)
         self._sense()
         dropped = bool(self.task.dropped(self.world.pose_error, self.world.blew_up))
-        quality = self.task.quality(forces, self._optimal.objective)  # (value, ratio)
+        quality = self.task.quality(forces, self._optimum())  # (value, ratio)
         phi = self._phi()
         reward, terms = self.task.reward(quality[1], self.world.pose_error, dropped, phi, self._potential)
         self._potential = phi
@@ -459,7 +459,13 @@ class GraspEnv(gym.Env):
         )
 
     def _phi(self) -> float:
-        return float(self.task.potential(self._command, self._optimal.normal)) if self.task.shaping else 0.0
+        if not (self.task.shaping and self._optimal.usable):
+            return 0.0
+        return float(self.task.potential(self._command, self._optimal.normal))
+
+    def _optimum(self) -> float:
+        """``J*`` of the usable optimum (NaN where there is none: no objective ratio)."""
+        return self._optimal.objective if self._optimal.usable else math.nan
 
     def _observation(self) -> np.ndarray:
         w = self.world

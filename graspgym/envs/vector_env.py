@@ -37,8 +37,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..forces.kernels import all_finite, finish_batch
-from ..objectives import code
+from ..forces.kernels import all_finite
+from ..forces.solver import CHECK_RTOL
 from ..quality import pattern
 from .grasp_env import EPISODE_STEPS, OBS_BOUND, GraspEnv, _clip
 from .task import REWARD_TERMS
@@ -103,7 +103,6 @@ class GraspVectorEnv(VectorEnv):
         self.observation_space = batch_space(env.observation_space, N)
         self.action_space = batch_space(env.action_space, N)
         self._template = env._template
-        self._kind, self._f_ref = code(env.objective), self._template.f_ref
         n = self.n
         self._rngs: list = [None] * N
         self._solvers: list = [None] * N
@@ -144,7 +143,8 @@ class GraspVectorEnv(VectorEnv):
         if template.objective == "minimax":
             own = [self._solvers[i] for i in envs.tolist()]
             hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
-        fn, value = finish_batch(X, self.n, self._kind, self._f_ref)
+        fn, value, violation = template.checked_batch(X, W)
+        hit &= violation <= CHECK_RTOL  # a hit that fails the check goes the single env's way too
         found = np.ones(len(W), dtype=bool)
         if hit.all():
             return fn, value, found
@@ -153,7 +153,7 @@ class GraspVectorEnv(VectorEnv):
             if self._solvers[i] is None:  # the episode's first miss: a copy of the template, as it is
                 self._solvers[i] = template.copy()
             sol = self._solvers[i].solve(W[j])
-            fn[j], value[j], found[j] = sol.normal, sol.objective, sol.found
+            fn[j], value[j], found[j] = sol.normal, sol.objective, sol.usable
         fn[~found], value[~found] = np.nan, np.inf
         return fn, value, found
 

@@ -28,7 +28,39 @@ solution maps, learned region by region and certified by their KKT conditions
 certified Newton polish (:mod:`graspgym.forces.spatial`), exact to rounding when
 certified. Clarabel's interior-point method (:mod:`graspgym.forces.conic`) solves
 what these have not seen yet or could not finish (infeasible programs among
-them), to its tolerance of about 1e-9.
+them), to its tolerance of about 1e-9. Every path works on the dimensionless
+program, rows of order one (moment rows divided by the grasp's size ``L``,
+:meth:`ForceProgram.units`) and forces relative to the wrench, so its
+tolerances mean the same at any force or length unit.
+
+Every answer is checked before it is called optimal. With ``x_c`` the
+answer (``f_n`` clipped at 0), ``X_F`` its largest force component and
+``X_M`` its largest torsional moment, and for each row ``i`` of the
+equilibrium ``E x = b`` or of the linear cone rows ``C x >= 0``
+``s_i = sum_j |A_ij| X_j`` (``X_j`` the magnitude of column ``j``'s unit),
+the answer passes when::
+
+    |E_i x_c - b_i|          <= CHECK_RTOL (|b_i| + s_i) + CHECK_ATOL
+    max(0, -C_i x_c)         <= CHECK_RTOL s_i + CHECK_ATOL
+    ||f_t,j|| - mu_j f_n,j   <= CHECK_RTOL (1 + mu_j) X_F + CHECK_ATOL   (second-order cones)
+    -f_n,j (before clipping) <= CHECK_RTOL X_F + CHECK_ATOL
+
+so the test is invariant to the force and length units (moment rows carry
+the lengths in ``|A_ij|``). It checks feasibility, in O(rows x columns)
+flops fused with the answer's finish (single and batch paths alike);
+optimality is what each path certifies (KKT conditions of the region, the
+face or the polish; Clarabel's gap). The largest left side over right side, as a
+relative figure, is the solution's ``violation`` (optimal: ``<= CHECK_RTOL``).
+An answer that fails is solved again by Clarabel on the dimensionless
+program at tighter tolerances (method ``refined``); if that fails too, the
+status is ``inaccurate`` and the solution carries the better of the two
+answers (NaN only where no finite answer exists) with its ``violation``;
+``usable`` says whether it is within :data:`~graspgym.forces.solution.USABLE_RTOL`.
+``infeasible`` comes only from Clarabel's certificate of primal
+infeasibility at the retry's tolerances (1e-13, where its default 1e-8
+calls programs infeasible that balance with forces 1e7 times the wrench);
+a Clarabel run that neither solves nor certifies is retried the same way
+and otherwise ``inaccurate``.
 """
 
 from __future__ import annotations
@@ -41,14 +73,17 @@ from ..grasp import Grasp
 from ..objectives import check_f_ref, check_objective, code
 from .conic import solve_conic
 from .entropy import EntropyActiveSet
-from .kernels import all_finite, finish, finish_batch, with_level, with_level_batch
+from .kernels import all_finite, finish_checked, finish_checked_batch, with_level, with_level_batch
 from .polish import polish_spatial
 from .program import ForceProgram
 from .regions import RegionCache
-from .solution import BatchSolution, ForceSolution
+from .solution import USABLE_RTOL, BatchSolution, ForceSolution
 from .spatial import SpatialPath
 
 __all__ = [
+    "CHECK_RTOL",
+    "CHECK_ATOL",
+    "USABLE_RTOL",
     "ForceSolution",
     "BatchSolution",
     "ForceSolver",
@@ -57,6 +92,13 @@ __all__ = [
     "solver_for",
 ]
 
+CHECK_RTOL = 1e-9
+"""Relative tolerance of the answer check (module docstring)."""
+CHECK_ATOL = 1e-300
+"""Absolute floor of the answer check, in the wrench's units: it only lets
+through answers whose every term underflows (``w = 0``), so it never masks
+a violation at any scale the relative test resolves."""
+_INFEASIBLE, _FAILED = "infeasible", "failed"  # why a stage returned no answer
 _LEVEL_MARGIN = 1e-10  # relative slack added to the minimax level (dual bound) for stage 2
 
 
@@ -81,26 +123,34 @@ class ForceSolver:
         paths = {"norm": ForceSolver._norm, "minimax": ForceSolver._minimax}
         # a plain function, so copies call it on themselves
         self._fast_path = paths.get(objective, ForceSolver._entropy_stage1)
+        A, S, me_, nf, soc, mu = pr.check_arrays
+        self._check_head = (nf, self._kind, self.f_ref)
+        self._check_tail = (A, S, me_, soc, mu, CHECK_RTOL, CHECK_ATOL)
         if not self._fast:
             self._spatial = SpatialPath(pr, objective, self.f_ref)
             return
+        # the planar caches see rows of order one and the parameter p_s = r p
+        # (moments / L), so their tests are free of the length unit
+        r_E = pr.units()[0]
+        self._rp = r_E[:m]
+        E = pr.E * r_E[:, None]
         D_E = np.zeros((me, m))
         D_E[:m] = np.eye(m)
         H = np.zeros((nx, nx))
         H[np.arange(n), np.arange(n)] = 1.0
         if objective == "norm":
-            self._qp = RegionCache(H, pr.E, D_E, pr.C, np.zeros((pr.C.shape[0], m)))
+            self._qp = RegionCache(H, E, D_E, pr.C, np.zeros((pr.C.shape[0], m)))
         elif objective == "minimax":
             S = np.zeros((n, nx))
             S[:, :n] = -np.eye(n)
             D_C = np.zeros((pr.C.shape[0] + n, m + 1))
             D_C[pr.C.shape[0] :, m] = -1.0
-            self._qp = RegionCache(H, pr.E, np.hstack([D_E, np.zeros((me, 1))]), np.vstack([pr.C, S]), D_C)
+            self._qp = RegionCache(H, E, np.hstack([D_E, np.zeros((me, 1))]), np.vstack([pr.C, S]), D_C)
             self._duals = np.zeros((0, m))
         else:
             self._entropy = EntropyActiveSet(pr, self.f_ref)
         if pr.tangent_rank_deficient():
-            E_n, E_t = pr.E[:, :n], pr.E[:, n:]
+            E_n, E_t = E[:, :n], E[:, n:]
             C_n, C_t = pr.C[:, :n], pr.C[:, n:]
             self._tie = RegionCache(
                 np.eye(nx - n),
@@ -134,10 +184,60 @@ class ForceSolver:
         p = -w
         x, method = self._stage1(p)
         if x is None:
-            return self._infeasible(w)
+            return self._retry(w, None)  # infeasible too: only a tight certificate says so
         if self._tie is not None:
             x = self._tie_break(p, x)
-        return self._solution(w, x, method)
+        sol = self._solution(w, x, method)
+        return sol if sol.found else self._retry(w, sol)
+
+    def _retry(self, w: np.ndarray, first: ForceSolution | None) -> ForceSolution:
+        """Clarabel on the dimensionless program at tight tolerances; the
+        better answer, ``inaccurate`` unless it passes the check."""
+        p = -w
+        x = self._careful(p)
+        if x is _INFEASIBLE:
+            return self._infeasible(w)
+        tries = [] if first is None else [first]
+        if x is not None:
+            if self._tie is not None:
+                res = solve_conic(
+                    self.program, self.program.rhs(w), "tangent", fixed_normal=x[: self._n], tight=True
+                )
+                if res.ok:
+                    x = np.concatenate([x[: self._n], res.x[self._n :]])
+            tries.append(self._solution(w, x, "refined"))
+        good = [t for t in tries if np.isfinite(t.violation)]
+        if not good:
+            return self._infeasible(w, "inaccurate")
+        best = min(good, key=lambda t: t.violation)
+        return best if best.found else best.marked("inaccurate")
+
+    def _careful(self, p: np.ndarray):
+        """The criterion's answer from Clarabel at tight tolerances (minimax:
+        the LP, then the tie-break on a relaxed level), projected onto the
+        equilibrium when that helps; ``_INFEASIBLE``, or ``None`` when
+        Clarabel gives no finite point."""
+        pr = self.program
+        b = pr.rhs(-p)
+        res = solve_conic(pr, b, self.objective, f_ref=self.f_ref, tight=True)
+        if res.infeasible:
+            return _INFEASIBLE
+        x = res.x
+        if self.objective == "minimax" and np.isfinite(res.t):
+            scale = max(float(np.abs(p).max()), 1e-300)
+            res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * max(abs(res.t), scale), tight=True)
+            if res2.ok:
+                x = res2.x
+        if not all_finite(x):
+            return None
+        polished = self._polish(x, p)
+        if not all_finite(polished):
+            return x
+        v0 = self._violation(x, p)
+        return polished if self._violation(polished, p) <= v0 else x
+
+    def _violation(self, x: np.ndarray, p: np.ndarray) -> float:
+        return finish_checked(x, self._n, *self._check_head, p, *self._check_tail)[2]
 
     def _check_wrench(self, wrench) -> np.ndarray:
         w = np.asarray(wrench, dtype=float)
@@ -159,29 +259,32 @@ class ForceSolver:
     def _learn(self, cache: RegionCache, q: np.ndarray, res, multipliers, p) -> tuple[np.ndarray, str]:
         """The region-exact answer learned from an interior-point solution,
         or the polished interior-point answer when no region fits."""
-        x = cache.learn(q, res.x, multipliers)
+        accept = (lambda x: self._violation(x, p) <= CHECK_RTOL) if cache is self._qp else None
+        x = cache.learn(q, res.x, multipliers, accept)
         return (x, "region") if x is not None else (self._polish(res.x, p), "interior-point")
 
     def _norm(self, p):
-        x = self._qp.lookup(p)
+        ps = p * self._rp
+        x = self._qp.lookup(ps)
         if x is not None:
             return x, "region"
         res = solve_conic(self.program, self.program.rhs(-p), "norm")
         if res.infeasible or not res.ok:
-            return None, "interior-point"
-        return self._learn(self._qp, p, res, res.lin_dual, p)
+            return None, _INFEASIBLE if res.infeasible else _FAILED
+        return self._learn(self._qp, ps, res, res.lin_dual, p)
 
     def _minimax(self, p):
         pr = self.program
+        ps = p * self._rp
         if len(self._duals):
-            x = self._qp.lookup(with_level(self._duals, p, _LEVEL_MARGIN))
+            x = self._qp.lookup(with_level(self._duals, ps, _LEVEL_MARGIN))
             if x is not None:
                 return x, "region"
         res = solve_conic(pr, pr.rhs(-p), "minimax")
         if res.infeasible or not res.ok:
-            return None, "interior-point"
+            return None, _INFEASIBLE if res.infeasible else _FAILED
         self._add_dual(res)
-        q = with_level(self._duals, p, _LEVEL_MARGIN)
+        q = with_level(self._duals, ps, _LEVEL_MARGIN)
         x = self._qp.lookup(q)
         if x is not None:
             return x, "region"
@@ -192,16 +295,17 @@ class ForceSolver:
 
     def _entropy_stage1(self, p):
         pr = self.program
-        x = self._entropy.solve(p)
+        ps = p * self._rp
+        x = self._entropy.solve(ps)
         if x is not None:
             return x, "newton"
         res = solve_conic(pr, pr.rhs(-p), "entropy", f_ref=self.f_ref)
         if res.infeasible or not res.ok:
-            return None, "interior-point"
-        scale = max(float(np.abs(p).max()), 1e-300)
+            return None, _INFEASIBLE if res.infeasible else _FAILED
+        scale = max(float(np.abs(ps).max()), 1e-300)
         slack = pr.C @ res.x
         for mask in (slack <= 1e-7 * scale, res.lin_dual > slack):
-            x = self._entropy.solve(p, start=frozenset(np.flatnonzero(mask).tolist()))
+            x = self._entropy.solve(ps, start=frozenset(np.flatnonzero(mask).tolist()))
             if x is not None:
                 return x, "newton"
         return self._polish(res.x, p), "interior-point"
@@ -226,7 +330,7 @@ class ForceSolver:
         rhs[nx] = 1.0
         z = np.linalg.lstsq(A, rhs, rcond=None)[0]
         exact = np.abs(A @ z - rhs).max() < 1e-12 and z[me:].min(initial=0.0) >= -1e-12
-        y = z[: pr.m] if exact else res.eq_dual[: pr.m]
+        y = (z[: pr.m] if exact else res.eq_dual[: pr.m]) / self._rp  # level = max_j y_j p_s
         if not len(self._duals) or np.abs(self._duals - y).max(axis=1).min() > 1e-9:
             self._duals = np.vstack([self._duals, y])
 
@@ -239,7 +343,7 @@ class ForceSolver:
         b = pr.rhs(-p)
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref)
         if res.infeasible or not res.ok:
-            return None, "interior-point"
+            return None, _INFEASIBLE if res.infeasible else _FAILED
         if self.objective == "minimax":  # tie-break on a relaxed level: not certified
             scale = max(float(np.abs(p).max()), 1e-300)
             res2 = solve_conic(pr, b, "norm", level=res.t + 1e-9 * scale)
@@ -259,7 +363,7 @@ class ForceSolver:
 
     def _tie_break(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         n = self.program.n
-        q = np.concatenate([p, x[:n]])
+        q = np.concatenate([p * self._rp, x[:n]])
         ft = self._tie.lookup(q)
         if ft is None:
             res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
@@ -270,21 +374,22 @@ class ForceSolver:
 
     def _solution(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
         n, k = self._n, self._k
-        fn, value = finish(x, n, self._kind, self.f_ref)
+        fn, value, violation = finish_checked(x, n, *self._check_head, -w, *self._check_tail)
         if k == 1:
             ft = x[n:]
         else:
             ft = x[n : n + n * k].reshape(n, k)
         torsion = x[n + n * k :] if self._soft else None
-        return ForceSolution("optimal", self.objective, fn, ft, value, w, self.grasp, method, torsion)
+        status = "optimal" if violation <= CHECK_RTOL else "inaccurate"
+        return ForceSolution(status, self.objective, fn, ft, value, w, self.grasp, method, torsion, violation)
 
-    def _infeasible(self, w: np.ndarray) -> ForceSolution:
+    def _infeasible(self, w: np.ndarray, status: str = "infeasible") -> ForceSolution:
         n, k = self.program.n, self.program.k
         nan = np.full(n, np.nan)
         ft = nan.copy() if k == 1 else np.full((n, k), np.nan)
         torsion = np.full(self.program.n_soft, np.nan) if self.program.n_soft else None
         return ForceSolution(
-            "infeasible", self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point", torsion
+            status, self.objective, nan, ft, float("inf"), w, self.grasp, "interior-point", torsion, np.nan
         )
 
     # -- batch -------------------------------------------------------------------
@@ -299,30 +404,40 @@ class ForceSolver:
 
     def lookup_batch(self, wrenches, learn: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """``(X, hit)`` for N wrenches (N, m) from what this solver already
-        knows: where ``hit``, row ``X[i]`` is bitwise what :meth:`solve`
-        gives (and what any copy of this solver gives, however much more it
-        has learned); the other rows need :meth:`solve`. Without ``learn``
-        nothing is learned and entropy accepts only guessed faces that are
-        optimal; ``learn`` (:meth:`solve_batch`) runs entropy's whole
-        active-set iteration and remembers faces as :meth:`solve` does."""
+        knows: where ``hit``, row ``X[i]`` is bitwise the answer :meth:`solve`
+        starts from (and what any copy of this solver gives, however much more
+        it has learned), still to pass the check (:meth:`checked_batch`); the
+        other rows need :meth:`solve`. Without ``learn`` nothing is learned and
+        entropy accepts only guessed faces that are optimal; ``learn``
+        (:meth:`solve_batch`) runs entropy's whole active-set iteration and
+        remembers faces as :meth:`solve` does."""
         W = self._check_wrenches(wrenches)
         N, n = W.shape[0], self.program.n
         P = -W
+        Ps = np.ascontiguousarray(P * self._rp) if self._fast else P  # the maps' dimensionless parameters
         if self._fast and self.objective == "norm":
-            X, hit = self._qp.lookup_batch(P)
+            X, hit = self._qp.lookup_batch(Ps)
         elif self._fast and self.objective == "minimax" and len(self._duals):
-            X, hit = self._qp.lookup_batch(
-                with_level_batch(self._duals, np.ascontiguousarray(P), _LEVEL_MARGIN)
-            )
+            X, hit = self._qp.lookup_batch(with_level_batch(self._duals, Ps, _LEVEL_MARGIN))
         elif self._fast and self.objective == "entropy":
-            X, hit = self._entropy.solve_batch(P, learn=learn, iterate=learn)
+            X, hit = self._entropy.solve_batch(Ps, learn=learn, iterate=learn)
         else:
             X, hit = np.full((N, self.program.nx), np.nan), np.zeros(N, dtype=bool)
         if self._tie is not None and hit.any():
-            FT, thit = self._tie.lookup_batch(np.column_stack([P, np.nan_to_num(X[:, :n])]))
+            FT, thit = self._tie.lookup_batch(np.column_stack([Ps, np.nan_to_num(X[:, :n])]))
             X[hit & thit, n:] = FT[hit & thit]
             hit = hit & thit
         return X, hit
+
+    def checked_batch(self, X: np.ndarray, wrenches) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(f_n (N, n), values (N,), violations (N,))`` of answers ``X`` to
+        ``wrenches``: the normal forces clipped at 0, the criterion's value and
+        the relative violation of the check (an answer is optimal only with
+        ``violation <= CHECK_RTOL``; module docstring)."""
+        P = -np.asarray(wrenches, float)
+        return finish_checked_batch(
+            np.ascontiguousarray(X), self._n, *self._check_head, np.ascontiguousarray(P), *self._check_tail
+        )
 
     def answers_for(self, copy: ForceSolver) -> bool:
         """Whether :meth:`lookup_batch` hits are what ``copy`` (a copy of this
@@ -336,22 +451,20 @@ class ForceSolver:
         W = self._check_wrenches(wrenches)
         N, n, k = W.shape[0], self.program.n, self.program.k
         X, hit = self.lookup_batch(W, learn=True)
-        status = np.full(N, "optimal", dtype=object)
-        for i in np.flatnonzero(~hit):
-            p = -W[i]
-            x, _ = self._stage1(p)
-            if x is None:
-                status[i] = "infeasible"
-                X[i] = np.nan
-                continue
-            X[i] = self._tie_break(p, x) if self._tie is not None else x
-        ok = status == "optimal"
-        fn, value = finish_batch(np.ascontiguousarray(X), n, self._kind, self.f_ref)
-        fn = np.where(ok[:, None], fn, np.nan)
-        value = np.where(ok, value, np.inf)
+        fn, value, violation = self.checked_batch(X, W)
+        status = np.where(hit & (violation <= CHECK_RTOL), "optimal", "").astype(object)
+        for i in np.flatnonzero(status == ""):  # misses and failed checks: the single path
+            sol = self.solve(W[i])
+            status[i], violation[i], value[i] = sol.status, sol.violation, sol.objective
+            fn[i] = sol.normal
+            X[i, n : n + n * k] = np.ravel(sol.tangential)
+            if self._soft:
+                X[i, n + n * k :] = sol.torsion
         ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
         torsion = X[:, n + n * k :] if self._soft else None
-        return BatchSolution(status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion)
+        return BatchSolution(
+            status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion, violation
+        )
 
 
 _SOLVERS: OrderedDict = OrderedDict()

@@ -51,7 +51,10 @@ def csv_header(n: int) -> list[str]:
 
 @dataclass(frozen=True, eq=False)
 class Sweep:
-    """A sweep of one criterion: ``theta_deg`` (N,) and the batch solution."""
+    """A sweep of one criterion: ``theta_deg`` (N,) and the batch solution.
+    Directions whose answer is not usable (infeasible, or inaccurate beyond
+    :data:`~graspgym.forces.solution.USABLE_RTOL`) read NaN forces and their
+    status as pattern, so graphs leave them out."""
 
     grasp: Grasp
     criterion: str
@@ -63,25 +66,29 @@ class Sweep:
     def __post_init__(self) -> None:
         check_fingers(self.fingers)
 
+    def _usable(self, a: np.ndarray, fill: float = np.nan) -> np.ndarray:
+        ok = self.solution.usable.reshape((-1,) + (1,) * (np.ndim(a) - 1))
+        return np.where(ok, a, fill)
+
     @property
     def normal(self) -> np.ndarray:
-        return self.solution.normal
+        return self._usable(self.solution.normal)
 
     @property
     def tangential(self) -> np.ndarray:
-        return self.solution.tangential
+        return self._usable(self.solution.tangential)
 
     @property
     def objective(self) -> np.ndarray:
-        return self.solution.objective
+        return self._usable(self.solution.objective, np.inf)
 
     @property
     def norm(self) -> np.ndarray:
-        return self.solution.norm
+        return self._usable(self.solution.norm)
 
     @property
     def mu_ratio(self) -> np.ndarray:
-        return self.solution.mu_ratio
+        return self._usable(self.solution.mu_ratio)
 
     @property
     def patterns(self) -> list[str]:
@@ -97,8 +104,8 @@ class Sweep:
         for a, b, p in arcs(theta, patterns):
             gap = np.abs((theta - (a + b) / 2 + 180.0) % 360.0 - 180.0)
             i = int(np.argmin(np.where([q == p for q in patterns], gap, np.inf)))
-            if p == "infeasible":
-                motion = "infeasible"
+            if p in ("infeasible", "inaccurate"):
+                motion = p
             else:
                 motion = impending_motion(
                     self.grasp, p.split("/"), self.normal[i], self.tangential[i], fingers=self.fingers
@@ -112,7 +119,9 @@ class Sweep:
         for arc in self.arcs():
             states = arc["pattern"].split("/")
             who = (
-                ", ".join(f"{n} {s}" for n, s in zip(names, states)) if arc["pattern"] != "infeasible" else ""
+                ", ".join(f"{n} {s}" for n, s in zip(names, states))
+                if arc["pattern"] not in ("infeasible", "inaccurate")
+                else ""
             )
             lines.append(f"{arc['start']:7.1f} .. {arc['end']:7.1f} deg  {arc['motion']:<30} {who}")
         return "\n".join(lines)
