@@ -13,14 +13,20 @@ files, ``config.yml``, ``args.yml``, the last model; TensorBoard under
 agents.train adds what RL Zoo does not have, configured per algorithm in
 ``experiments/configs/warmstart.yml`` (``--warm-config`` picks another):
 
-1. warm start: behaviour cloning and DAgger from the optimal-force expert
-   (:mod:`agents.imitation`), with a progress bar;
+1. warm start (``--warm-start``): ``dagger`` (the default: the shipped
+   policies are fine-tuned clones, and a clone meets the targets within
+   minutes) clones the optimal-force expert by behaviour cloning, then
+   DAgger rounds (:mod:`agents.imitation`); ``bc`` stops after the cloning;
+   ``none`` trains from scratch, and then the hyperparameters come from
+   ``rlzoo_scratch.yml`` (SAC: ``rlzoo_sac_scratch.yml``), tuned for RL
+   without a clone, unless ``--conf-file`` says otherwise;
 2. the paper's evaluation (:func:`agents.evaluate.evaluate`) after the warm
    start, every ``eval.freq`` RL steps and after ``--timesteps`` RL steps (0
    skips RL); the best model by (success rate, -objective ratio), the clone
    included, is written to ``--out``;
 3. a ``.json`` sidecar beside ``--out``: the algorithm, env id and arguments,
-   hyperparameters, warm-start config, evaluation, training wall time and
+   hyperparameters, ``warm_start`` (the mode) and its config, evaluation
+   (of the best model, and ``curve``: every evaluation against RL steps), training wall time and
    environment steps per second (and ``VecNormalize`` statistics beside it
    when ``normalize`` is set).
 """
@@ -46,9 +52,11 @@ from .expert import OptimalForceExpert
 from .imitation import BCConfig, dagger
 from .policies import ALGOS, NormalizedPolicy
 
-__all__ = ["train", "main", "zoo_conf_file", "load_warm_start", "warm_start"]
+__all__ = ["train", "main", "zoo_conf_file", "load_warm_start", "clone_expert", "WARM_STARTS"]
 
 ZOO_FILES = {"ppo": "rlzoo.yml", "sac": "rlzoo_sac.yml", "td3": "rlzoo_td3.yml"}
+SCRATCH_FILES = {"ppo": "rlzoo_scratch.yml", "sac": "rlzoo_sac_scratch.yml"}
+WARM_STARTS = ("none", "bc", "dagger")
 
 
 def _check_algo(algo: str) -> str:
@@ -57,12 +65,20 @@ def _check_algo(algo: str) -> str:
     return algo
 
 
-def zoo_conf_file(algo: str, path: str | None = None) -> str:
-    """The RL Zoo hyperparameter file for ``algo`` (or the file ``path``)."""
-    file = Path(path) if path else config_file(ZOO_FILES[_check_algo(algo)])
+def zoo_conf_file(algo: str, path: str | None = None, warm_start: str = "dagger") -> str:
+    """The RL Zoo hyperparameter file for ``algo`` (or the file ``path``):
+    from scratch (``warm_start="none"``) its scratch file where there is one."""
+    names = SCRATCH_FILES if _check_warm_start(warm_start) == "none" and algo in SCRATCH_FILES else ZOO_FILES
+    file = Path(path) if path else config_file(names[_check_algo(algo)])
     if not file.is_file():
         raise ValueError(f"no RL Zoo config file {file}")
     return str(file)
+
+
+def _check_warm_start(mode: str) -> str:
+    if mode not in WARM_STARTS:
+        raise ValueError(f"unknown warm start {mode!r}; choose from {', '.join(WARM_STARTS)}")
+    return mode
 
 
 def load_warm_start(algo: str, path: str | None = None) -> dict:
@@ -76,7 +92,7 @@ def load_warm_start(algo: str, path: str | None = None) -> dict:
     return sections[algo]
 
 
-def warm_start(model, env, cfg: dict, seed: int, progress: bool = True, normalizer=None) -> list[float]:
+def clone_expert(model, env, cfg: dict, seed: int, progress: bool = True, normalizer=None) -> list[float]:
     """Start ``model`` from the optimal-force expert by BC + DAgger (``cfg``'s
     :class:`~agents.imitation.BCConfig` fields); returns the action error
     after each fit."""
@@ -88,7 +104,9 @@ def _score(metrics: dict) -> tuple:
     return (round(metrics["success_rate"], 3), -metrics["mean_objective_ratio"])
 
 
-def _experiment(algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress):
+def _experiment(
+    algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress, warm_start
+):
     """RL Zoo's ExperimentManager with ``objective`` layered on the entry's env_kwargs."""
     from rl_zoo3.exp_manager import ExperimentManager
 
@@ -116,7 +134,7 @@ def _experiment(algo, env_id, objective, timesteps, seed, conf_file, hyperparams
         log_interval=-1,  # SB3's default
         verbose=0,
         device="cpu",
-        config=zoo_conf_file(algo, conf_file),
+        config=zoo_conf_file(algo, conf_file, warm_start),
         show_progress=progress and _has("rich") and _has("tqdm"),
     )
 
@@ -132,14 +150,17 @@ def train(
     conf_file: str | None = None,
     hyperparams: dict | None = None,
     warm: dict | None = None,
+    warm_start: str = "dagger",
     log_dir: str = "runs",
     progress: bool = True,
 ) -> dict:
     """Warm-start and fine-tune ``algo`` on ``env_id`` with criterion ``objective``.
 
     ``hyperparams`` override the RL Zoo entry (as ``rl_zoo3.train -params``);
-    ``warm`` replaces the algorithm's section of ``warmstart.yml``; ``timesteps``
-    None takes the entry's ``n_timesteps``. Returns the sidecar's metadata."""
+    ``warm`` replaces the algorithm's section of ``warmstart.yml``;
+    ``warm_start`` is ``"none"``, ``"bc"`` or ``"dagger"`` (module docstring);
+    ``timesteps`` None takes the entry's ``n_timesteps``. Returns the
+    sidecar's metadata."""
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
@@ -148,10 +169,13 @@ def train(
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; choose from {', '.join(OBJECTIVES)}")
     check_env_id(env_id)
+    _check_warm_start(warm_start)
     warm = load_warm_start(algo) if warm is None else warm
     set_random_seed(seed)
     th.set_num_threads(1)
-    exp = _experiment(algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress)
+    exp = _experiment(
+        algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress, warm_start
+    )
     model, saved_hyperparams = exp.setup_experiment()
     timesteps = exp.n_timesteps if timesteps is None else int(timesteps)
     env_kwargs = dict(exp.env_kwargs)
@@ -163,10 +187,20 @@ def train(
     eval_episodes, eval_seed = int(eval_cfg.get("episodes", 20)), int(eval_cfg.get("seed", 1000))
     t_start = time.perf_counter()
     bc_env = gym.make(env_id, **env_kwargs)
-    bc_cfg = BCConfig(**warm.get("bc", {}))
-    errors = warm_start(model, bc_env, warm.get("bc", {}), seed, progress, normalizer)
+    bc = {**warm.get("bc", {}), **({"dagger_iterations": 0} if warm_start == "bc" else {})}
+    bc_cfg = BCConfig(**bc)
+    errors = [] if warm_start == "none" else clone_expert(model, bc_env, bc, seed, progress, normalizer)
     bc_time = time.perf_counter() - t_start
     best = {"metrics": evaluate(acting, eval_env, eval_episodes, eval_seed), "step": 0}
+    curve = []  # (RL steps, wall time, metrics) of every evaluation: the learning curve
+
+    def point(step: int, m: dict) -> None:
+        keys = ("success_rate", "mean_objective_ratio", "mean_force_norm", "mean_return")
+        curve.append(
+            {"step": int(step), "wall_time_s": time.perf_counter() - t_start, **{k: m[k] for k in keys}}
+        )
+
+    point(0, best["metrics"])
     out_path = Path(out)
     out_path.parent.mkdir(parents=True, exist_ok=True)
 
@@ -196,6 +230,7 @@ def train(
                 self.next += self.every
                 m = evaluate(acting, eval_env, eval_episodes, eval_seed)
                 self._record(m)
+                point(self.num_timesteps, m)
                 if _score(m) > _score(best["metrics"]):
                     best.update(metrics=m, step=self.num_timesteps)
                     save_best()
@@ -209,6 +244,7 @@ def train(
         rl_time = time.perf_counter() - t0
         rl_sps = model.num_timesteps / rl_time
         final = evaluate(acting, eval_env, eval_episodes, eval_seed)
+        point(model.num_timesteps, final)
         if _score(final) > _score(best["metrics"]):
             best.update(metrics=final, step=model.num_timesteps)
             save_best()
@@ -224,14 +260,18 @@ def train(
         "env_kwargs": env_kwargs,
         "hyperparams": dict(saved_hyperparams),
         "normalize": normalizer is not None,
-        "warm_start": warm,
+        "warm_start": warm_start,
+        "warm_start_config": {**warm, "bc": bc} if warm_start != "none" else {"eval": eval_cfg},
         "timesteps": timesteps,
         "bc_action_mse": errors,
         "best_step": best["step"],
+        "curve": curve,
         "eval": best["metrics"],
         "train_wall_time_s": wall,
         "bc_wall_time_s": bc_time,
-        "bc_env_steps": bc_cfg.expert_steps + bc_cfg.dagger_iterations * bc_cfg.dagger_steps,
+        "bc_env_steps": 0
+        if warm_start == "none"
+        else bc_cfg.expert_steps + bc_cfg.dagger_iterations * bc_cfg.dagger_steps,
         "rl_wall_time_s": rl_time,
         "rl_env_steps_per_s": rl_sps,
         "zoo_run": exp.save_path,
@@ -260,6 +300,12 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="model path (default: experiments/policies/<objective>.zip)")
     p.add_argument("--conf-file", default=None, help="RL Zoo hyperparameters (default: configs/rlzoo*.yml)")
+    p.add_argument(
+        "--warm-start",
+        choices=WARM_STARTS,
+        default="dagger",
+        help="clone the expert first: dagger (BC + DAgger, default), bc, or none (RL from scratch)",
+    )
     p.add_argument("--warm-config", default=None, help="warm start (default: configs/warmstart.yml)")
     p.add_argument("--log-dir", default="runs")
     args = p.parse_args(argv)
@@ -267,7 +313,7 @@ def main(argv=None) -> int:
         fail(p.prog, "training needs rl_zoo3: pip install 'graspgym[zoo]'")
     try:
         check_env_id(args.env)
-        zoo_conf_file(args.algo, args.conf_file)
+        zoo_conf_file(args.algo, args.conf_file, args.warm_start)
         warm = load_warm_start(args.algo, args.warm_config)
     except ValueError as exc:
         fail(p.prog, exc)
@@ -282,6 +328,7 @@ def main(argv=None) -> int:
             env_id=args.env,
             conf_file=args.conf_file,
             warm=warm,
+            warm_start=args.warm_start,
             log_dir=args.log_dir,
         )
     except ValueError as exc:  # e.g. no entry for --env in the RL Zoo file

@@ -144,6 +144,41 @@ def test_shipped_policy_loads_and_holds(objective):
     assert result["success_rate"] >= 0.8
 
 
+@pytest.mark.parametrize("mode", ["none", "bc", "dagger"])
+def test_warm_start_modes_are_recorded_and_none_clones_nothing(tmp_path, mode):
+    from agents.train import train
+
+    out = tmp_path / f"{mode}.zip"
+    params = {**TINY_PPO, "n_timesteps": 128}
+    meta = train(
+        "ppo",
+        "norm",
+        None,
+        0,
+        str(out),
+        hyperparams=params,
+        warm=TINY_WARM,
+        warm_start=mode,
+        log_dir=str(tmp_path / "runs"),
+        progress=False,
+    )
+    saved = json.loads(out.with_suffix(".json").read_text())
+    assert saved["warm_start"] == mode and out.exists()
+    fits = {"none": 0, "bc": 1, "dagger": 2}[mode]  # BC, then one DAgger round in TINY_WARM
+    assert len(meta["bc_action_mse"]) == fits
+    assert meta["bc_env_steps"] == {"none": 0, "bc": 400, "dagger": 600}[mode]
+
+
+def test_scratch_training_reads_the_scratch_hyperparameters():
+    from agents.train import zoo_conf_file
+
+    assert zoo_conf_file("ppo", warm_start="none").endswith("rlzoo_scratch.yml")
+    assert zoo_conf_file("sac", warm_start="none").endswith("rlzoo_sac_scratch.yml")
+    assert zoo_conf_file("ppo", warm_start="bc").endswith("rlzoo.yml")
+    with pytest.raises(ValueError, match="unknown warm start 'clone'"):
+        zoo_conf_file("ppo", warm_start="clone")
+
+
 def test_train_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
     from agents.train import main as train_main
 
@@ -152,6 +187,7 @@ def test_train_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
         (["--algo", "dqn"], "invalid choice: 'dqn'"),
         (["--conf-file", str(tmp_path / "missing.yml")], "no RL Zoo config file"),
         (["--warm-config", str(tmp_path / "missing.yml")], "no warm-start config file"),
+        (["--warm-start", "clone"], "invalid choice: 'clone'"),
     )
     for argv, message in bad:
         with pytest.raises(SystemExit) as exit_:

@@ -1,0 +1,24 @@
+# SAC from scratch (agents.train --algo sac --warm-start none), in RL Zoo's format (see rlzoo.yml).
+# Normalized observations and rewards, 4 envs with 2 gradient steps per 4 env
+# steps (half an update per env step keeps 20 minutes' budget at ~300k steps),
+# a short discount, a small target entropy for a precise force command.
+graspgym/ThreeFinger-v0: &sac
+  n_timesteps: 300000
+  policy: MlpPolicy
+  n_envs: 4
+  normalize: "dict(norm_obs=True, norm_reward=True, gamma=0.9)"
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  train_freq: 1
+  gradient_steps: 2
+  gamma: 0.9
+  tau: 0.02
+  ent_coef: auto
+  target_entropy: -6.0
+  policy_kwargs: "dict(net_arch=[128, 128])"
+graspgym/PolygonGrasp-v0: *sac
+graspgym/ThreeFingerBlind-v0: *sac
+graspgym/ThreeFingerDelay-v0: *sac
+graspgym/ThreeFingerUncertain-v0: *sac
