@@ -21,7 +21,8 @@ agents.train adds what RL Zoo does not have, configured per algorithm in
    ``rlzoo_scratch.yml`` (SAC: ``rlzoo_sac_scratch.yml``), tuned for RL
    without a clone, unless ``--conf-file`` says otherwise;
 2. the paper's evaluation (:func:`agents.evaluate.evaluate`) after the warm
-   start, every ``eval.freq`` RL steps and after ``--timesteps`` RL steps (0
+   start, every ``eval.freq`` RL steps (``scratch_eval`` overrides ``eval``
+   from scratch) and after ``--timesteps`` RL steps (0
    skips RL); the best model by (success rate, -objective ratio), the clone
    included, is written to ``--out``;
 3. a ``.json`` sidecar beside ``--out``: the algorithm, env id and arguments,
@@ -183,7 +184,7 @@ def train(
     acting = NormalizedPolicy(model, normalizer) if normalizer is not None else model
 
     eval_env = gym.make(env_id, **env_kwargs)
-    eval_cfg = warm.get("eval", {})
+    eval_cfg = {**warm.get("eval", {}), **(warm.get("scratch_eval", {}) if warm_start == "none" else {})}
     eval_episodes, eval_seed = int(eval_cfg.get("episodes", 20)), int(eval_cfg.get("seed", 1000))
     t_start = time.perf_counter()
     bc_env = gym.make(env_id, **env_kwargs)

@@ -1,7 +1,8 @@
 # What agents.train adds to RL Zoo's training (rlzoo*.yml), per algorithm:
 # bc: the BC + DAgger warm start from the optimal-force expert (agents.imitation.BCConfig);
 # eval: the paper's evaluation (agents.evaluate) every `freq` RL steps on `episodes`
-#       episodes from `seed`; the best model by (success rate, -objective ratio) is kept.
+#       episodes from `seed`; the best model by (success rate, -objective ratio) is kept;
+# scratch_eval: what replaces eval's entries from scratch (--warm-start none: longer runs).
 ppo:
   bc:
     expert_steps: 20000
@@ -25,6 +26,8 @@ sac:
     freq: 5000
     episodes: 20
     seed: 1000
+  scratch_eval:
+    freq: 20000
 td3:
   bc: *offpolicy_bc
   eval: *offpolicy_eval
