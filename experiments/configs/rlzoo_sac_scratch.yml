@@ -1,10 +1,10 @@
 # SAC from scratch (agents.train --algo sac --warm-start none), in RL Zoo's format (see rlzoo.yml).
 # As for PPO (rlzoo_scratch.yml): a short discount (0.8), observations
 # normalized, rewards not. 4 envs with 2 gradient steps per 4 env steps (half
-# an update per env step keeps the run within 20 minutes here); a small
+# an update per env step: 130k steps take about 15 minutes here); a small
 # target entropy for a precise force command.
 graspgym/ThreeFinger-v0: &sac
-  n_timesteps: 200000
+  n_timesteps: 130000
   policy: MlpPolicy
   n_envs: 4
   normalize: "dict(norm_obs=True, norm_reward=False)"
