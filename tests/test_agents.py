@@ -179,6 +179,15 @@ def test_scratch_training_reads_the_scratch_hyperparameters():
         zoo_conf_file("ppo", warm_start="clone")
 
 
+def test_shipped_scratch_policy_learned_without_the_expert_and_holds():
+    path = shipped_policy("scratch/ppo_norm.zip")
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["warm_start"] == "none" and meta["bc_env_steps"] == 0 and meta["bc_action_mse"] == []
+    assert meta["train_wall_time_s"] < 20 * 60 and meta["normalize"]
+    result = evaluate_specs([str(path)], "norm", episodes=5, seed=2024)[str(path)]
+    assert result["success_rate"] >= 0.8 and result["mean_objective_ratio"] < 1.5
+
+
 def test_train_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
     from agents.train import main as train_main
 
