@@ -95,14 +95,9 @@ def _write_atomic(path: Path, payload: dict) -> None:
 
 
 def _evaluate(spec: str, task: str, episodes: int, seed: int) -> dict:
-    from agents.evaluate import evaluate
-    from agents.policies import load_policy, policy_env_kwargs
+    from agents.evaluate import evaluate_specs
 
-    env = gym.make(task, objective=OBJECTIVE, **policy_env_kwargs(spec))
-    try:
-        return evaluate(load_policy(spec, env, seed), env, episodes, seed)
-    finally:
-        env.close()
+    return evaluate_specs([spec], OBJECTIVE, episodes, seed, env_id=task)[spec]
 
 
 def run_one(out: Path, task: str, name: str, seed: int, args) -> dict:
