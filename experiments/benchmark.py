@@ -40,7 +40,8 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import graspgym  # noqa: F401 - registers the environments
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # this checkout's packages first
+import graspgym  # noqa: E402, F401 - registers the environments
 
 __all__ = ["RUNS", "TASKS", "BUDGETS", "SEEDS", "plan", "run_benchmark", "aggregate", "main"]
 
