@@ -188,7 +188,7 @@ def run_benchmark(
             f"  success {m['success_rate']:.2f}, objective ratio {m['mean_objective_ratio']:.3f}, "
             f"force norm {m['mean_force_norm']:.2f} N, train {result['train_wall_time_s']:.0f} s"
         )
-    table = aggregate(out, tasks, episodes, seed)
+    table = aggregate(out, tasks, episodes, seed, scale)
     return {"ran": ran, "skipped": skipped, "table": str(table)}
 
 
@@ -202,7 +202,7 @@ def _cell(values, fmt: str) -> str:
     return fmt.format(mean) + (f" ± {fmt.format(std)}" if len(values) > 1 else "")
 
 
-def aggregate(out, tasks, episodes: int = 100, seed: int = 0) -> Path:
+def aggregate(out, tasks, episodes: int = 100, seed: int = 0, scale: float = 1.0) -> Path:
     """The Markdown table, ``summary.json`` and the learning-curve PNGs from the result files."""
     out = Path(out)
     summary, lines = (
@@ -210,7 +210,8 @@ def aggregate(out, tasks, episodes: int = 100, seed: int = 0) -> Path:
         [
             f"# Benchmark ({OBJECTIVE} criterion, {episodes} evaluation episodes from seed {seed})",
             "",
-            "mean ± std over training seeds; env steps: RL steps + the expert's BC/DAgger steps.",
+            "mean ± std over training seeds; env steps: RL steps + the expert's BC/DAgger steps "
+            f"(RL budgets: {scale:g} x the full run's, experiments/benchmark.py BUDGETS).",
             "",
         ],
     )
