@@ -231,3 +231,15 @@ def test_demo_writes_the_report_and_its_figures(tmp_path):
     for name in names:
         assert (tmp_path / name).exists() and name in text
     assert "| shipped norm policy |" in text and "| expert |" in text
+
+
+@pytest.mark.slow
+def test_ppo_from_scratch_reaches_the_targets(tmp_path):
+    """About 11 minutes: the shipped scratch/ppo_norm.zip's run (rlzoo_scratch.yml)."""
+    from agents.train import train
+
+    out = tmp_path / "ppo_norm.zip"
+    meta = train("ppo", "norm", None, 0, str(out), warm_start="none", log_dir=str(tmp_path), progress=False)
+    result = evaluate_specs([str(out)], "norm", episodes=100, seed=0)[str(out)]
+    assert result["success_rate"] >= 0.95 and result["mean_objective_ratio"] <= 1.3
+    assert meta["warm_start"] == "none" and meta["train_wall_time_s"] < 20 * 60
