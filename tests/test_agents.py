@@ -144,6 +144,50 @@ def test_shipped_policy_loads_and_holds(objective):
     assert result["success_rate"] >= 0.8
 
 
+@pytest.mark.parametrize("mode", ["none", "bc", "dagger"])
+def test_warm_start_modes_are_recorded_and_none_clones_nothing(tmp_path, mode):
+    from agents.train import train
+
+    out = tmp_path / f"{mode}.zip"
+    params = {**TINY_PPO, "n_timesteps": 128}
+    meta = train(
+        "ppo",
+        "norm",
+        None,
+        0,
+        str(out),
+        hyperparams=params,
+        warm=TINY_WARM,
+        warm_start=mode,
+        log_dir=str(tmp_path / "runs"),
+        progress=False,
+    )
+    saved = json.loads(out.with_suffix(".json").read_text())
+    assert saved["warm_start"] == mode and out.exists()
+    fits = {"none": 0, "bc": 1, "dagger": 2}[mode]  # BC, then one DAgger round in TINY_WARM
+    assert len(meta["bc_action_mse"]) == fits
+    assert meta["bc_env_steps"] == {"none": 0, "bc": 400, "dagger": 600}[mode]
+
+
+def test_scratch_training_reads_the_scratch_hyperparameters():
+    from agents.train import zoo_conf_file
+
+    assert zoo_conf_file("ppo", warm_start="none").endswith("rlzoo_scratch.yml")
+    assert zoo_conf_file("sac", warm_start="none").endswith("rlzoo_sac_scratch.yml")
+    assert zoo_conf_file("ppo", warm_start="bc").endswith("rlzoo.yml")
+    with pytest.raises(ValueError, match="unknown warm start 'clone'"):
+        zoo_conf_file("ppo", warm_start="clone")
+
+
+def test_shipped_scratch_policy_learned_without_the_expert_and_holds():
+    path = shipped_policy("scratch/ppo_norm.zip")
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["warm_start"] == "none" and meta["bc_env_steps"] == 0 and meta["bc_action_mse"] == []
+    assert meta["train_wall_time_s"] < 20 * 60 and meta["normalize"]
+    result = evaluate_specs([str(path)], "norm", episodes=5, seed=2024)[str(path)]
+    assert result["success_rate"] >= 0.8 and result["mean_objective_ratio"] < 1.5
+
+
 def test_train_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
     from agents.train import main as train_main
 
@@ -152,6 +196,7 @@ def test_train_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
         (["--algo", "dqn"], "invalid choice: 'dqn'"),
         (["--conf-file", str(tmp_path / "missing.yml")], "no RL Zoo config file"),
         (["--warm-config", str(tmp_path / "missing.yml")], "no warm-start config file"),
+        (["--warm-start", "clone"], "invalid choice: 'clone'"),
     )
     for argv, message in bad:
         with pytest.raises(SystemExit) as exit_:
@@ -203,3 +248,15 @@ def test_unloadable_policies_are_one_line_errors(capsys, tmp_path):
         assert evaluate_main(["--policy", str(spec), "--episodes", "1"]) == 2
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1, err
+
+
+@pytest.mark.slow
+def test_ppo_from_scratch_reaches_the_targets(tmp_path):
+    """About 11 minutes: the shipped scratch/ppo_norm.zip's run (rlzoo_scratch.yml)."""
+    from agents.train import train
+
+    out = tmp_path / "ppo_norm.zip"
+    meta = train("ppo", "norm", None, 0, str(out), warm_start="none", log_dir=str(tmp_path), progress=False)
+    result = evaluate_specs([str(out)], "norm", episodes=100, seed=0)[str(out)]
+    assert result["success_rate"] >= 0.95 and result["mean_objective_ratio"] <= 1.3
+    assert meta["warm_start"] == "none" and meta["train_wall_time_s"] < 20 * 60
