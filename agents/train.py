@@ -159,6 +159,60 @@ def _experiment(
     )
 
 
+class _BestKeeper:
+    """The paper's evaluation of a training run: every evaluation joins the
+    learning curve (RL steps, wall time, metrics), and the best model by
+    :func:`_score` (with the normalization it was evaluated with) is saved
+    at ``out``, starting from the model as it is (a clone, or untrained)."""
+
+    def __init__(self, model, acting, normalizer, eval_env, episodes, seed, out: Path, t_start: float):
+        self.model, self.acting, self.normalizer = model, acting, normalizer
+        self.eval_env, self.episodes, self.seed = eval_env, episodes, seed
+        self.out, self.t_start = out, t_start
+        self.curve: list[dict] = []
+        self.best, self.best_step = None, 0
+        out.parent.mkdir(parents=True, exist_ok=True)
+        self.evaluate(0)
+
+    def evaluate(self, step: int) -> dict:
+        m = evaluate(self.acting, self.eval_env, self.episodes, self.seed)
+        keys = ("success_rate", "mean_objective_ratio", "mean_force_norm", "mean_return")
+        point = {"step": int(step), "wall_time_s": time.perf_counter() - self.t_start}
+        self.curve.append({**point, **{k: m[k] for k in keys}})
+        if self.best is None or _score(m) > _score(self.best):
+            self.best, self.best_step = m, int(step)
+            self.model.save(self.out)
+            if self.normalizer is not None:
+                self.normalizer.save(str(self.out.with_suffix(".vecnormalize.pkl")))
+        return m
+
+    def callback(self, every: int):
+        """An SB3 callback that evaluates every ``every`` steps and logs ``eval/...``."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        keeper = self
+
+        class KeepBest(BaseCallback):
+            def __init__(self):
+                super().__init__()
+                self.next = every
+
+            def _record(self, m: dict) -> None:
+                self.logger.record("eval/success_rate", m["success_rate"])
+                self.logger.record("eval/mean_objective_ratio", m["mean_objective_ratio"])
+
+            def _on_training_start(self) -> None:
+                self._record(keeper.best)
+
+            def _on_step(self) -> bool:
+                if self.num_timesteps >= self.next:
+                    self.next += every
+                    self._record(keeper.evaluate(self.num_timesteps))
+                return True
+
+        return KeepBest()
+
+
 def train(
     algo: str,
     objective: str,
@@ -182,7 +236,6 @@ def train(
     ``timesteps`` None takes the entry's ``n_timesteps``. Returns the
     sidecar's metadata."""
     import torch as th
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
 
     _check_algo(algo)
@@ -211,63 +264,15 @@ def train(
     bc_cfg = BCConfig(**bc)
     errors = [] if warm_start == "none" else clone_expert(model, bc_env, bc, seed, progress, normalizer)
     bc_time = time.perf_counter() - t_start
-    best = {"metrics": evaluate(acting, eval_env, eval_episodes, eval_seed), "step": 0}
-    curve = []  # (RL steps, wall time, metrics) of every evaluation: the learning curve
-
-    def point(step: int, m: dict) -> None:
-        keys = ("success_rate", "mean_objective_ratio", "mean_force_norm", "mean_return")
-        curve.append(
-            {"step": int(step), "wall_time_s": time.perf_counter() - t_start, **{k: m[k] for k in keys}}
-        )
-
-    point(0, best["metrics"])
-    out_path = Path(out)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-
-    def save_best() -> None:  # the model and, when used, the normalization it was evaluated with
-        model.save(out_path)
-        if normalizer is not None:
-            normalizer.save(str(out_path.with_suffix(".vecnormalize.pkl")))
-
-    save_best()
-
-    class KeepBest(BaseCallback):
-        """The paper's evaluation every ``every`` steps; keeps the best model."""
-
-        def __init__(self, every: int):
-            super().__init__()
-            self.every, self.next = every, every
-
-        def _record(self, m: dict) -> None:
-            self.logger.record("eval/success_rate", m["success_rate"])
-            self.logger.record("eval/mean_objective_ratio", m["mean_objective_ratio"])
-
-        def _on_training_start(self) -> None:
-            self._record(best["metrics"])
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps >= self.next:
-                self.next += self.every
-                m = evaluate(acting, eval_env, eval_episodes, eval_seed)
-                self._record(m)
-                point(self.num_timesteps, m)
-                if _score(m) > _score(best["metrics"]):
-                    best.update(metrics=m, step=self.num_timesteps)
-                    save_best()
-            return True
-
+    keeper = _BestKeeper(model, acting, normalizer, eval_env, eval_episodes, eval_seed, Path(out), t_start)
     rl_time, rl_sps = 0.0, float("nan")
     if timesteps > 0:
-        exp.callbacks.append(KeepBest(int(eval_cfg.get("freq", 10000))))
+        exp.callbacks.append(keeper.callback(int(eval_cfg.get("freq", 10000))))
         t0 = time.perf_counter()
         exp.learn(model)
         rl_time = time.perf_counter() - t0
         rl_sps = model.num_timesteps / rl_time
-        final = evaluate(acting, eval_env, eval_episodes, eval_seed)
-        point(model.num_timesteps, final)
-        if _score(final) > _score(best["metrics"]):
-            best.update(metrics=final, step=model.num_timesteps)
-            save_best()
+        keeper.evaluate(model.num_timesteps)
     else:
         model.env.close()
     exp.save_trained_model(model)  # the last model, where rl_zoo3.enjoy finds it
@@ -284,9 +289,9 @@ def train(
         "warm_start_config": {**warm, "bc": bc} if warm_start != "none" else {"eval": eval_cfg},
         "timesteps": timesteps,
         "bc_action_mse": errors,
-        "best_step": best["step"],
-        "curve": curve,
-        "eval": best["metrics"],
+        "best_step": keeper.best_step,
+        "curve": keeper.curve,
+        "eval": keeper.best,
         "train_wall_time_s": wall,
         "bc_wall_time_s": bc_time,
         "bc_env_steps": 0
@@ -299,7 +304,7 @@ def train(
         if sys.argv[0].endswith("train.py")
         else "",
     }
-    out_path.with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
+    Path(out).with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
     for env in (eval_env, bc_env):
         env.close()
     return meta

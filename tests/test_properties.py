@@ -163,7 +163,7 @@ BAD_NUMBERS = (np.nan, np.inf, -np.inf, -1.0, 0.0, 2.5, 1e400)
 
 @settings(max_examples=120, **SETTINGS)
 @given(st.data())
-def test_invalid_input_raises_value_error_only(data):
+def test_invalid_input_raises_value_error_only(data):  # noqa: C901 - one case per kind of bad input
     src = HypothesisSource(data)
     grasp, wrench, objective, f_ref, cone_edges = random_case(src)
     bad = data.draw(st.sampled_from(BAD_NUMBERS))

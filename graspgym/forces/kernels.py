@@ -168,7 +168,7 @@ def finish_batch(X, n, kind, f_ref):
 
 
 @njit(cache=True)
-def finish_checked(x, n, nf, kind, f_ref, p, A, S, me, soc, mu, rtol, atol):
+def finish_checked(x, n, nf, kind, f_ref, p, A, S, me, soc, mu, rtol, atol):  # noqa: C901 - one compiled pass
     """:func:`finish` and the relative violation of the answer ``x_c`` (``x``
     with ``f_n`` clipped at 0) on the program ``A = [E; C]`` (``me`` equality
     rows, the first ``nf`` columns forces, the rest moments) at ``b = (p, 0)``:
@@ -283,7 +283,7 @@ def _affine_into(a, B, y, out):
 
 
 @njit(cache=True)
-def _newton(a, B, Bpinv, eps_list, work, work2):  # noqa: C901 - a compiled numeric kernel: one loop over the iterations reads best as one function
+def _newton(a, B, Bpinv, eps_list, work, work2):  # noqa: C901 - a compiled kernel: one Newton loop
     """Damped Newton on ``y`` for ``sum phi_eps(a + B y)`` (module
     :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``, in
     the work arrays (rows 0-8 of ``work``, ``work2``): returns views ``(y, u, ok)``."""
