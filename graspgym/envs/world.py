@@ -301,7 +301,7 @@ class BatchWorld:
             "keep": (box, discs, constraints, springs),
         }
 
-    def reset(self, mask=None, mu=None, mass=None) -> None:  # noqa: C901 - one pass per world, Chipmunk calls bound once
+    def reset(self, mask=None, mu=None, mass=None) -> None:  # noqa: C901 - one pass per world
         """Put the worlds where ``mask`` (all by default; a boolean array or
         indices) back at rest in their initial pose, in exactly a new world's
         state, optionally with a new world friction ``mu`` and object

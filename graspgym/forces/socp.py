@@ -209,7 +209,7 @@ def _max_step(s, ds, ml, ns):
 
 
 @njit(cache=True, error_model="numpy")
-def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):  # noqa: C901 - one Mehrotra iteration per pass
+def ipm(kind, nq, f_ref, c, A, b, Gl, hl, soc, mu, x0, tol, max_iter):  # noqa: C901 - Mehrotra iterations
     """Solve the program from ``x0`` (strictly inside every inequality).
 
     Returns ``(status, x, y, z, iterations)``: ``y`` the multipliers of
