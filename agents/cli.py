@@ -33,6 +33,14 @@ def check_env_id(env_id: str) -> str:
     return env_id
 
 
+def check_counts(**bounds) -> None:
+    """``ValueError`` naming the first argument that is not a whole number at
+    least its bound: ``check_counts(seed=(seed, 0), epochs=(epochs, 1))``."""
+    for name, (value, low) in bounds.items():
+        if int(value) != value or value < low:
+            raise ValueError(f"{name} must be a whole number >= {low}, got {value}")
+
+
 def has(module: str) -> bool:
     """Whether ``module`` (dotted names too) can be imported."""
     try:

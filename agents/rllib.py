@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import Parser, check_env_id, command_line, fail, require
+from .cli import Parser, check_counts, check_env_id, command_line, fail, require
 
 __all__ = ["ppo_config", "train_rllib", "RLlibPolicy", "is_checkpoint", "main"]
 
@@ -64,16 +64,14 @@ def ppo_config(
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
     check_env_id(env_id)
-    for name, value, low in (
-        ("env_runners", env_runners, 0),
-        ("envs_per_runner", envs_per_runner, 1),
-        ("train_batch", train_batch, 1),
-        ("minibatch", minibatch, 1),
-        ("epochs", epochs, 1),
-        ("seed", seed, 0),
-    ):
-        if value < low:
-            raise ValueError(f"{name} must be >= {low}, got {value}")
+    check_counts(
+        env_runners=(env_runners, 0),
+        envs_per_runner=(envs_per_runner, 1),
+        train_batch=(train_batch, 1),
+        minibatch=(minibatch, 1),
+        epochs=(epochs, 1),
+        seed=(seed, 0),
+    )
     native = gym.spec(env_id).vector_entry_point is not None
     return (
         PPOConfig()

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from .cli import Parser, check_env_id, fail, require
+from .cli import Parser, check_counts, check_env_id, fail, require
 from .policies import ALGOS
 from .train import zoo_conf_file
 
@@ -82,16 +82,14 @@ def tune(
     from rl_zoo3.exp_manager import ExperimentManager
     from sqlalchemy.exc import SQLAlchemyError
 
-    for name, value, low in (
-        ("trials", trials, 1),
-        ("timesteps", timesteps, 1),
-        ("evaluations", evaluations, 1),
-        ("eval_episodes", eval_episodes, 1),
-        ("startup_trials", startup_trials, 0),
-        ("seed", seed, 0),
-    ):
-        if int(value) != value or value < low:
-            raise ValueError(f"{name} must be a whole number >= {low}, got {value}")
+    check_counts(
+        trials=(trials, 1),
+        timesteps=(timesteps, 1),
+        evaluations=(evaluations, 1),
+        eval_episodes=(eval_episodes, 1),
+        startup_trials=(startup_trials, 0),
+        seed=(seed, 0),
+    )
     check_env_id(env_id)
     th.set_num_threads(1)
     if storage.startswith("sqlite:///"):

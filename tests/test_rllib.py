@@ -86,8 +86,8 @@ def test_rllib_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
     bad = (
         (["--env", "graspgym/Nope-v0"], "unknown env id 'graspgym/Nope-v0'"),
         (["--env", ENV_ID, "--objective", "maximin"], "unknown objective 'maximin'"),
-        (["--env", ENV_ID, "--env-runners", "-1"], "env_runners must be >= 0"),
-        (["--env", ENV_ID, "--seed", "-1"], "seed must be >= 0, got -1"),
+        (["--env", ENV_ID, "--env-runners", "-1"], "env_runners must be a whole number >= 0"),
+        (["--env", ENV_ID, "--seed", "-1"], "seed must be a whole number >= 0, got -1"),
     )
     for argv, message in bad:
         with pytest.raises(SystemExit) as exit_:
