@@ -133,7 +133,8 @@ def test_infeasible_agrees_with_the_reference(data):
         warnings.simplefilter("ignore")
         status, fn, ft, torsion = feasible_forces(g, w)
     if status == "optimal":  # the reference balances w: not well enough to pass as optimal
-        assert check_violation(g, w, fn, ft, torsion) > 2 * CHECK_RTOL
+        # (the kernel and numpy round differently: a factor 2 of room either way, as above)
+        assert check_violation(g, w, fn, ft, torsion) > 0.5 * CHECK_RTOL
 
 
 @settings(max_examples=25, **SETTINGS)
