@@ -47,7 +47,7 @@ import graspgym  # noqa: F401 - registers the environments
 from graspgym.objectives import OBJECTIVES
 
 from .assets import config_file
-from .cli import Parser, check_env_id, fail
+from .cli import Parser, check_env_id, command_line, fail, has, require
 from .evaluate import ENV_ID, evaluate
 from .expert import OptimalForceExpert
 from .imitation import BCConfig, dagger
@@ -146,7 +146,7 @@ def _experiment(
         algo,
         env_id,
         log_dir,
-        tensorboard_log=str(Path(log_dir) / "tb") if _has("tensorboard") else "",
+        tensorboard_log=str(Path(log_dir) / "tb") if has("tensorboard") else "",
         n_timesteps=timesteps or 0,
         eval_freq=-1,  # the paper's evaluation below replaces RL Zoo's mean-reward one
         hyperparams=dict(hyperparams or {}),
@@ -155,7 +155,7 @@ def _experiment(
         verbose=0,
         device="cpu",
         config=zoo_conf_file(algo, conf_file, warm_start),
-        show_progress=progress and _has("rich") and _has("tqdm"),
+        show_progress=progress and has("rich") and has("tqdm"),
     )
 
 
@@ -300,20 +300,12 @@ def train(
         "rl_wall_time_s": rl_time,
         "rl_env_steps_per_s": rl_sps,
         "zoo_run": exp.save_path,
-        "command": " ".join(["python -m agents.train", *sys.argv[1:]])
-        if sys.argv[0].endswith("train.py")
-        else "",
+        "command": command_line("agents.train"),
     }
     Path(out).with_suffix(".json").write_text(json.dumps(meta, indent=2, default=str))
     for env in (eval_env, bc_env):
         env.close()
     return meta
-
-
-def _has(module: str) -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec(module) is not None
 
 
 def main(argv=None) -> int:
@@ -334,9 +326,8 @@ def main(argv=None) -> int:
     p.add_argument("--warm-config", default=None, help="warm start (default: configs/warmstart.yml)")
     p.add_argument("--log-dir", default="runs")
     args = p.parse_args(argv)
-    if not _has("rl_zoo3"):
-        fail(p.prog, "training needs rl_zoo3: pip install 'graspgym[zoo]'")
     try:
+        require("training", "zoo", "rl_zoo3")
         check_env_id(args.env)
         zoo_conf_file(args.algo, args.conf_file, args.warm_start)
         warm = load_warm_start(args.algo, args.warm_config)
