@@ -25,7 +25,14 @@ from itertools import product
 
 import numpy as np
 
-from .kernels import entropy_active_set_batch, entropy_face, entropy_work, nearest, nearest_batch
+from .kernels import (
+    FACE_NO_SOLUTION,
+    entropy_active_set_batch,
+    entropy_face,
+    entropy_work,
+    nearest,
+    nearest_batch,
+)
 from .program import ForceProgram
 
 __all__ = ["EntropyActiveSet"]
@@ -143,7 +150,7 @@ class EntropyActiveSet:
             negative,
             *self._work,
         )
-        if code == 2:
+        if code == FACE_NO_SOLUTION:
             return None, none, none
         return x, face.inactive[violated], face.active[negative]
 

@@ -11,6 +11,8 @@ from numba import njit
 
 from ..objectives import MINIMAX, NORM
 
+FACE_KKT, FACE_NOT_KKT, FACE_NO_SOLUTION = 0, 1, 2  # what entropy_face finds on a face
+
 __all__ = [
     "all_finite",
     "region_solve",
@@ -366,8 +368,8 @@ def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, t
     """Newton on one face of the entropy program (see :mod:`graspgym.forces.entropy`).
 
     Writes the solution into ``x_out`` and flags violated inactive cone rows
-    and negative multipliers; returns 0 when KKT holds, 1 when they do not,
-    2 when Newton found no positive solution on the face. ``work``, ``work2``:
+    and negative multipliers; returns ``FACE_KKT`` when KKT holds, ``FACE_NOT_KKT`` when they do not,
+    ``FACE_NO_SOLUTION`` when Newton found no positive solution on the face. ``work``, ``work2``:
     :func:`entropy_work`'s arrays.
     """
     n, nx = A.shape[0], Q.shape[0]
@@ -381,11 +383,11 @@ def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, t
         u = a
         y = work[0, :0]
         if u.min() <= 0.0:
-            return 2
+            return FACE_NO_SOLUTION
     else:
         y, u, ok = _newton(a, B, Bpinv, eps_list, work, work2)
         if not ok:
-            return 2
+            return FACE_NO_SOLUTION
     for i in range(nx):
         s = 0.0
         for j in range(p.shape[0]):
@@ -399,14 +401,14 @@ def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, t
     for i in range(n):
         x_out[i] = u[i] * f_ref
     bound = -tol * _scale(p)
-    code = 0
+    code = FACE_KKT
     for i in range(Ci.shape[0]):
         s = 0.0
         for j in range(nx):
             s += Ci[i, j] * x_out[j]
         violated[i] = s < bound
         if violated[i]:
-            code = 1
+            code = FACE_NOT_KKT
     if W.shape[0] > 0:
         lu = work[10, :n]
         big = 1.0
@@ -420,7 +422,7 @@ def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, t
                 s += W[i, j] * lu[j]
             negative[i] = s < -tol * big
             if negative[i]:
-                code = 1
+                code = FACE_NOT_KKT
     return code
 
 
@@ -467,9 +469,9 @@ def entropy_active_set_batch(  # noqa: C901 - a compiled kernel: the active-set 
                     A[f], B[f, :, :rf], Bpinv[f, :rf, :], Q[f], X[f, :, :rf], Ci[f, :ci, :], W[f, :wi, :],
                     P[k], f_ref, eps_list, tol, x, violated[:ci], negative[:wi], work, work2,
                 )  # fmt: skip
-                if c == 2:
+                if c == FACE_NO_SOLUTION:
                     break
-                if c == 0:
+                if c == FACE_KKT:
                     X_out[k] = x
                     final[k] = mask
                     codes[k] = 0
