@@ -176,7 +176,8 @@ def _number(name: str, value) -> float:
 def _check_arguments(action_mode, **numbers) -> None:
     """``ValueError`` naming the first scalar constructor argument out of its
     domain (``numbers``: ``max_force``, ``pos_tol``, ``ang_tol``,
-    ``residual_scale``, ``safety``, ``obs_noise``, ``sensor_delay``, ``mu``)."""
+    ``residual_scale``, ``safety``, ``obs_noise``, ``sensor_delay``; the
+    world checks ``mu``, ``mass``, ``scale``)."""
     if action_mode not in ("absolute", "residual"):
         raise ValueError(f"action_mode must be 'absolute' or 'residual', got {action_mode!r}")
     v = {k: _number(k, x) for k, x in numbers.items()}
@@ -192,8 +193,6 @@ def _check_arguments(action_mode, **numbers) -> None:
         raise ValueError(
             f"sensor_delay must be a whole number of steps >= 0, got {numbers['sensor_delay']!r}"
         )
-    if not math.isfinite(v["mu"]) or v["mu"] < 0:
-        raise ValueError(f"mu must be a finite number >= 0, got {numbers['mu']!r}")
 
 
 class GraspEnv(gym.Env):
@@ -251,7 +250,6 @@ class GraspEnv(gym.Env):
             safety=safety,
             obs_noise=obs_noise,
             sensor_delay=sensor_delay,
-            mu=mu,
         )
         self.sensor_delay = int(sensor_delay)
         self.observe_wrench = bool(observe_wrench)
@@ -263,11 +261,12 @@ class GraspEnv(gym.Env):
         self.mu_range = _check_range("mu_range", mu_range)
         self.mass_range = _check_range("mass_range", mass_range, positive=True)
         self.magnitude_range = _check_range("magnitude_range", magnitude_range, positive=True)
-        self.mu, self.safety, self.max_force = float(mu), float(safety), float(max_force)
+        self.safety, self.max_force = float(safety), float(max_force)
         self.obs_noise = float(obs_noise)
         self.action_mode, self.residual_scale = action_mode, float(residual_scale)
         self.render_mode = render_mode
         self.world = GraspWorld(grasp, scale=scale, mass=mass, mu=mu, gravity=gravity)
+        self.mu = self.world.mu
         self._nominal_inertia = (self.world.mass, self.world.moment)
         self.task = GraspTask(
             objective,
@@ -281,7 +280,7 @@ class GraspEnv(gym.Env):
             weights=reward_weights,
         )
         n = self.n = self.world.n
-        self.design_mu = self.mu if design_mu is None else float(design_mu)
+        self.design_mu = self.mu if design_mu is None else _number("design_mu", design_mu)
         if not math.isfinite(self.design_mu) or self.design_mu < 0:
             raise ValueError(f"design_mu must be a finite number >= 0, got {design_mu!r}")
         self.design_grasp = self.world.grasp.with_mu(self.design_mu * self.safety)

@@ -72,15 +72,22 @@ _BODY_GET = _ffi.addressof(_cp, "pmSpaceBodyGetIteratorFuncBatched")
 _ARBITER_GET = _ffi.addressof(_cp, "pmSpaceArbiterIteratorFuncBatched")
 
 
+def _float(name: str, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
 def _check_mu(mu) -> float:
-    value = float(mu)
+    value = _float("mu", mu)
     if not math.isfinite(value) or value < 0:
         raise ValueError(f"mu must be a finite number >= 0, got {mu!r}")
     return value
 
 
 def _check_positive(name, value):
-    value = float(value)
+    value = _float(name, value)
     if not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive finite number, got {value!r}")
     return value
