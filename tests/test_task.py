@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 import graspgym  # noqa: F401
 from agents.expert import OptimalForceExpert
-from graspgym.envs.task import DEFAULT_REWARD_WEIGHTS, GraspTask
+from graspgym.envs.task import DEFAULT_REWARD_WEIGHTS, QUALITY_COSTS, GraspTask
 
 ENV_ID = "graspgym/ThreeFinger-v0"
 LIMIT = np.array([0.01, 0.0, 0.15])  # at both pose limits (still held)
@@ -15,7 +15,7 @@ LIMIT = np.array([0.01, 0.0, 0.15])  # at both pose limits (still held)
 def _bounds(task: GraspTask) -> tuple[float, float, float]:
     """Best and worst reward of a held step, and the reward of the drop step,
     over extreme inputs."""
-    best, _ = task.reward(1.0, np.zeros(3), False)
+    best = max(float(task.reward(r, np.zeros(3), False)[0]) for r in (0.0, 1.0))
     worst = min(
         float(task.reward(r, e, False)[0]) for r in (np.nan, np.inf, 0.0, 1e9) for e in (LIMIT, 10 * LIMIT)
     )
@@ -30,10 +30,11 @@ def _bounds(task: GraspTask) -> tuple[float, float, float]:
     quality=st.floats(0.0, 5.0),
     drop=st.floats(1.0, 3.0),
     horizon=st.integers(1, 500),
+    cost=st.sampled_from(QUALITY_COSTS),
 )
-def test_every_held_episode_outearns_every_dropped_one(hold, pose, quality, drop, horizon):
+def test_every_held_episode_outearns_every_dropped_one(hold, pose, quality, drop, horizon, cost):
     weights = {"hold": hold, "pose": pose, "quality": quality, "drop": drop}
-    task = GraspTask("norm", horizon=horizon, weights=weights)
+    task = GraspTask("norm", horizon=horizon, weights=weights, quality_cost=cost)
     best, worst, drop_step = _bounds(task)
     worst_held = horizon * worst
     best_dropped = max((k - 1) * best + drop_step for k in range(1, horizon + 1))
@@ -46,6 +47,17 @@ def test_default_reward_pays_for_holding():
     assert best == DEFAULT_REWARD_WEIGHTS["hold"]
     assert worst == pytest.approx(0.2)  # a held step earns at least hold - pose - quality
     assert drop_step == pytest.approx(-task.horizon * 0.8)
+
+
+def test_effort_cost_pays_for_less_force_and_deviation_for_the_optimum():
+    ratios = np.array([0.0, 0.5, 0.9, 1.0, 1.1, 2.0, 10.0])
+    effort = GraspTask("norm", quality_cost="effort").reward(ratios, np.zeros(3), False)[1]["quality"]
+    deviation = GraspTask("norm").reward(ratios, np.zeros(3), False)[1]["quality"]
+    assert np.all(np.diff(effort) < 0)  # every newton less earns more
+    assert effort[0] == 0.0 and np.all(effort > -DEFAULT_REWARD_WEIGHTS["quality"])
+    assert deviation[3] == 0.0 and np.all(deviation[:3] < 0)  # below the optimum costs too
+    with pytest.raises(ValueError, match="quality_cost must be one of 'deviation', 'effort', got 'l1'"):
+        GraspTask("norm", quality_cost="l1")
 
 
 def test_reward_batches_like_single_steps():

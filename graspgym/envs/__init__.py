@@ -11,7 +11,11 @@ from __future__ import annotations
 ENV_KWARGS: dict[str, dict] = {
     "graspgym/ThreeFinger-v0": {"grasp": "paper"},
     "graspgym/PolygonGrasp-v0": {"grasp": "four_finger"},
-    "graspgym/ThreeFingerBlind-v0": {"grasp": "paper", "observe_wrench": False},
+    "graspgym/ThreeFingerBlind-v0": {
+        "grasp": "paper",
+        "observe_wrench": False,
+        "quality_cost": "effort",
+    },
     "graspgym/ThreeFingerDelay-v0": {
         "grasp": "paper",
         "sensor_delay": 3,
@@ -32,6 +36,7 @@ ENV_KWARGS: dict[str, dict] = {
         "mu_range": (0.25, 0.5),
         "mass_range": (0.3, 0.8),
         "magnitude_range": (1.0, 3.0),
+        "quality_cost": "effort",
     },
 }
 ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)

@@ -40,10 +40,12 @@ contact from the centre of mass.
 Reward (:mod:`graspgym.envs.task`, weights in ``reward_weights``): while
 the object is held ``hold - pose - quality`` with ``hold = 1`` and the
 bounded, normalized costs ``pose = 0.3 min(|(dx, dy)| / pos_tol + |dphi| /
-ang_tol, 1)`` and ``quality = 0.5 d / (1 + d)``, ``d = |r - 1|``, ``r`` the objective
-ratio: the criterion's value for the commanded forces over its optimum
-``J*`` for the true disturbance (``(1 + J) / (1 + J*)`` for entropy, whose
-optimum can be 0). A held step earns at least 0.2. On the step the object
+ang_tol, 1)`` and ``quality = 0.5 d / (1 + d)``, ``d = |r - 1|`` (``d = r``
+with ``quality_cost="effort"``, which pays for holding with less than the
+design optimum), ``r`` the objective ratio: the criterion's value for the
+commanded forces over its optimum ``J*`` for the true disturbance at the
+design friction (``(1 + J) / (1 + J*)`` for entropy, whose optimum can be
+0). A held step earns at least 0.2. On the step the object
 slips out: ``drop = -T (0.3 + 0.5)`` (``T`` = ``horizon`` = 200 steps), the
 smallest penalty with which every episode held to the time limit earns more
 than every episode that drops, whatever the forces. ``shaping=True`` adds
@@ -67,7 +69,8 @@ solver uses ``design_mu * safety``), ``disturbance`` (process name, dict or
 Disturbance), ``max_force``, ``obs_noise``, ``sensor_delay`` (steps by which
 the wrench reading lags), ``observe_wrench`` (the wrist sensor is in the
 observation), ``mu_range``, ``mass_range``, ``magnitude_range`` (per-episode
-draws, below), ``reward_weights``, ``shaping`` (default off), ``gamma``,
+draws, below), ``reward_weights``, ``quality_cost`` (``"deviation"`` or
+``"effort"``, :mod:`graspgym.envs.task`), ``shaping`` (default off), ``gamma``,
 ``horizon`` (the time limit the drop penalty is sized for), ``action_mode``,
 ``residual_scale``, ``pos_tol``, ``ang_tol``, ``grasp`` (preset name or
 Grasp), ``scale`` (metres per grasp unit), ``mass``, ``gravity``,
@@ -79,7 +82,11 @@ Each variant is ThreeFinger-v0 registered with other arguments
 (:data:`graspgym.envs.ENV_KWARGS`; ``gym.make`` overrides any of them). The
 reference optimum ``f*`` of the reward and of the objective ratio stays the
 solver's for the true wrench at the design friction; controllers see only
-the observation.
+the observation. Blind and Uncertain pay for effort
+(``quality_cost="effort"``): the design optimum carries the safety factor
+(and on Uncertain a nominal friction), a margin the expert needs for the
+wrench it estimates or the friction it is not told, and a learner is paid
+for holding with less.
 
 * ``graspgym/ThreeFingerBlind-v0`` (``observe_wrench=False``): no wrist
   force/torque sensor. The observation (15 entries) drops the disturbance;
@@ -223,6 +230,7 @@ class GraspEnv(gym.Env):
         mass_range=None,
         magnitude_range=None,
         reward_weights: dict | None = None,
+        quality_cost: str = "deviation",
         shaping: bool = False,
         gamma: float = 0.99,
         horizon: int = EPISODE_STEPS,
@@ -278,6 +286,7 @@ class GraspEnv(gym.Env):
             shaping=bool(shaping),
             gamma=float(gamma),
             weights=reward_weights,
+            quality_cost=quality_cost,
         )
         n = self.n = self.world.n
         self.design_mu = self.mu if design_mu is None else _number("design_mu", design_mu)

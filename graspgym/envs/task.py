@@ -10,7 +10,8 @@ Reward, term by term (weights ``w`` in ``reward_weights``, defaults in
 
     hold     +w_hold                                   while the object is held
     pose     -w_pose    min(|(dx, dy)| / pos_tol + |dphi| / ang_tol, 1)
-    quality  -w_quality d / (1 + d),  d = |r - 1|      r: objective ratio (NaN: cost w_quality)
+    quality  -w_quality d / (1 + d)                    r: objective ratio (NaN: cost w_quality)
+             d = |r - 1| (quality_cost="deviation", the default) or d = r ("effort")
     drop     -w_drop T (w_pose + w_quality)            once, when the object slips out
     shaping  w_shaping (gamma phi(s') - phi(s)),  phi = -|f_cmd - f*| / max_force   (optional)
 
@@ -28,6 +29,13 @@ drops, whatever the forces: the best dropping episode earns at most
 the optimal policy unchanged; it is off by default, and the bound above is
 stated without it.
 
+``quality_cost`` says what the quality term pays for. ``"deviation"`` pulls
+the forces to the design optimum ``f*`` from either side. ``"effort"`` pays
+for the criterion itself (``d = r``, increasing in the forces): the design
+optimum carries the safety factor and the design friction, and a learner that
+holds with less is paid for it, so only the pose cost and the drop stop it
+from squeezing below what the world's friction allows.
+
 Termination: the object slips out, ``|(dx, dy)| > pos_tol`` or ``|dphi| >
 ang_tol``, or the physics blows up. Contact states of the measured forces use
 :func:`graspgym.quality.limit_states` with the measurement thresholds
@@ -44,12 +52,20 @@ import numpy as np
 from ..objectives import check_objective, criterion_value, objective_ratio
 from ..quality import friction_ratio, limit_states
 
-__all__ = ["GraspTask", "DEFAULT_REWARD_WEIGHTS", "SEPARATION_FORCE", "SLIP_TOL", "REWARD_TERMS"]
+__all__ = [
+    "GraspTask",
+    "DEFAULT_REWARD_WEIGHTS",
+    "SEPARATION_FORCE",
+    "SLIP_TOL",
+    "REWARD_TERMS",
+    "QUALITY_COSTS",
+]
 
 DEFAULT_REWARD_WEIGHTS = {"hold": 1.0, "pose": 0.3, "quality": 0.5, "drop": 1.0, "shaping": 1.0}
 REWARD_TERMS: tuple[str, ...] = tuple(DEFAULT_REWARD_WEIGHTS)
 SEPARATION_FORCE = 1e-3  # [N] a measured normal force at or below this counts as separated
 SLIP_TOL = 0.02  # a measured friction ratio within this of 1 counts as slipping
+QUALITY_COSTS = ("deviation", "effort")
 
 
 def check_reward_weights(weights: dict | None) -> dict:
@@ -83,9 +99,14 @@ class GraspTask:
     shaping: bool = False
     gamma: float = 0.99
     weights: dict = field(default_factory=lambda: dict(DEFAULT_REWARD_WEIGHTS))
+    quality_cost: str = "deviation"
 
     def __post_init__(self):
         check_objective(self.objective)
+        if self.quality_cost not in QUALITY_COSTS:
+            raise ValueError(
+                f"quality_cost must be one of {', '.join(map(repr, QUALITY_COSTS))}, got {self.quality_cost!r}"
+            )
         object.__setattr__(self, "weights", check_reward_weights(self.weights))
         if int(self.horizon) != self.horizon or self.horizon < 1:
             raise ValueError(f"horizon must be a whole number of steps >= 1, got {self.horizon!r}")
@@ -122,7 +143,8 @@ class GraspTask:
         """Total reward and its terms (module docstring)."""
         w = self.weights
         held = 1.0 - np.asarray(dropped, float)  # 1 while held, 0 on the drop
-        d = np.abs(np.asarray(ratio, float) - 1.0)
+        r = np.asarray(ratio, float)
+        d = np.abs(r - 1.0) if self.quality_cost == "deviation" else np.maximum(r, 0.0)
         miss = np.fmin(1.0 - 1.0 / (1.0 + d), 1.0)  # d / (1 + d), 1 at d = inf; fmin: NaN costs 1
         pose = np.fmin(self.pose_cost(pose_error), 1.0)  # a NaN pose (a blown-up world) costs 1
         terms = {
