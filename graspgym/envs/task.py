@@ -105,7 +105,8 @@ class GraspTask:
         check_objective(self.objective)
         if self.quality_cost not in QUALITY_COSTS:
             raise ValueError(
-                f"quality_cost must be one of {', '.join(map(repr, QUALITY_COSTS))}, got {self.quality_cost!r}"
+                f"quality_cost must be one of {', '.join(map(repr, QUALITY_COSTS))},"
+                f" got {self.quality_cost!r}"
             )
         object.__setattr__(self, "weights", check_reward_weights(self.weights))
         if int(self.horizon) != self.horizon or self.horizon < 1:
