@@ -155,6 +155,16 @@ def result_path(out: Path, task: str, name: str, seed: int) -> Path:
     return out / "runs" / _slug(task) / name / f"seed{seed}.json"
 
 
+def _check_same_settings(path: Path, scale: float, episodes: int, seed: int) -> None:
+    """A finished run is reused only under the settings it ran with."""
+    want = {"scale": scale, "episodes": episodes, "eval_seed": seed}
+    have = json.loads(path.read_text()).get("settings")
+    if have is not None and have != want:
+        raise ValueError(
+            f"{path} ran with {have}, not {want}: rerun with those settings or another --out"
+        )
+
+
 def run_benchmark(
     out,
     tasks=None,
@@ -177,10 +187,12 @@ def run_benchmark(
     for task, name, k in plan(tasks, seeds):
         path = result_path(out, task, name, k)
         if path.exists():
+            _check_same_settings(path, scale, episodes, seed)
             skipped.append(str(path))
             continue
         log(f"benchmark: {task} {name} seed {k} ...")
         result = run_one(out, task, name, k, args)
+        result["settings"] = {"scale": scale, "episodes": episodes, "eval_seed": seed}
         _write_atomic(path, result)
         ran.append(str(path))
         m = result["eval"]
@@ -323,7 +335,11 @@ def main(argv=None) -> int:
     if unknown:
         print(f"{p.prog}: error: unknown env id {unknown[0]!r}", file=sys.stderr)
         return 2
-    done = run_benchmark(args.out, args.task, args.seeds, args.scale, args.episodes, args.seed)
+    try:
+        done = run_benchmark(args.out, args.task, args.seeds, args.scale, args.episodes, args.seed)
+    except ValueError as e:  # finished runs of other settings in --out
+        print(f"benchmark.py: error: {e}", file=sys.stderr)
+        return 2
     print(f"{len(done['ran'])} runs done, {len(done['skipped'])} already finished; table: {done['table']}")
     return 0
 

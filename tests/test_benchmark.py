@@ -77,6 +77,8 @@ def test_tiny_benchmark_writes_the_table_and_a_rerun_skips_finished_runs(bench, 
     random_run.unlink()
     third = bench.run_benchmark(tmp_path, **kwargs)
     assert third["ran"] == [str(random_run)] and random_run.exists()
+    with pytest.raises(ValueError, match="ran with .*'scale': 0.001.*another --out"):
+        bench.run_benchmark(tmp_path, **{**kwargs, "scale": 2e-3})
 
 
 def test_bad_arguments_are_one_line_and_status_2(bench, capsys, tmp_path):
