@@ -24,6 +24,20 @@ graspgym/ThreeFinger-v0: &ppo
   ent_coef: 0.0
   policy_kwargs: "dict(net_arch=[128, 128])"
 graspgym/PolygonGrasp-v0: *ppo
-graspgym/ThreeFingerBlind-v0: *ppo
 graspgym/ThreeFingerDelay-v0: *ppo
-graspgym/ThreeFingerUncertain-v0: *ppo
+# Blind and Uncertain pay for effort (quality_cost="effort"): the fine-tune has
+# forces to take off the clone, so it steps further (learning rate, 8 envs).
+graspgym/ThreeFingerBlind-v0: &effort
+  n_timesteps: 300000
+  policy: MlpPolicy
+  n_envs: 8
+  learning_rate: 3.0e-4
+  n_steps: 256
+  batch_size: 256
+  n_epochs: 5
+  gamma: 0.95
+  gae_lambda: 0.9
+  clip_range: 0.1
+  ent_coef: 0.0
+  policy_kwargs: "dict(net_arch=[128, 128])"
+graspgym/ThreeFingerUncertain-v0: *effort

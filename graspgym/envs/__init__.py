@@ -15,6 +15,7 @@ ENV_KWARGS: dict[str, dict] = {
         "grasp": "paper",
         "observe_wrench": False,
         "quality_cost": "effort",
+        "reward_weights": {"pose": 0.1, "quality": 0.7},
     },
     "graspgym/ThreeFingerDelay-v0": {
         "grasp": "paper",
@@ -37,6 +38,7 @@ ENV_KWARGS: dict[str, dict] = {
         "mass_range": (0.3, 0.8),
         "magnitude_range": (1.0, 3.0),
         "quality_cost": "effort",
+        "reward_weights": {"pose": 0.1, "quality": 0.7},
     },
 }
 ENV_IDS: tuple[str, ...] = tuple(ENV_KWARGS)

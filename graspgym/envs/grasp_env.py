@@ -83,7 +83,8 @@ Each variant is ThreeFinger-v0 registered with other arguments
 reference optimum ``f*`` of the reward and of the objective ratio stays the
 solver's for the true wrench at the design friction; controllers see only
 the observation. Blind and Uncertain pay for effort
-(``quality_cost="effort"``): the design optimum carries the safety factor
+(``quality_cost="effort"``, with ``reward_weights`` pose 0.1 and quality
+0.7, so the effort term outweighs small pose errors): the design optimum carries the safety factor
 (and on Uncertain a nominal friction), a margin the expert needs for the
 wrench it estimates or the friction it is not told, and a learner is paid
 for holding with less.
