@@ -26,12 +26,13 @@ graspgym/ThreeFinger-v0: &ppo
 graspgym/PolygonGrasp-v0: *ppo
 graspgym/ThreeFingerDelay-v0: *ppo
 # Blind and Uncertain pay for effort (quality_cost="effort"): the fine-tune has
-# forces to take off the clone, so it steps further (learning rate, 8 envs).
+# forces to take off the clone, so it steps further and longer (learning rate,
+# 8 envs, 1.2M steps; with warmstart_effort.yml: experiments/train_policies.sh).
 graspgym/ThreeFingerBlind-v0: &effort
-  n_timesteps: 300000
+  n_timesteps: 1200000
   policy: MlpPolicy
   n_envs: 8
-  learning_rate: 3.0e-4
+  learning_rate: lin_3.0e-4
   n_steps: 256
   batch_size: 256
   n_epochs: 5
