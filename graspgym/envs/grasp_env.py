@@ -119,9 +119,8 @@ from gymnasium import spaces
 from ..forces.kernels import all_finite
 from ..forces.solver import ForceSolution, ForceSolver
 from ..objectives import check_objective
-from ..quality import pattern
 from .disturbances import Disturbance, make_disturbance
-from .task import DEFAULT_REWARD_WEIGHTS, GraspTask
+from .task import DEFAULT_REWARD_WEIGHTS, REWARD_TERMS, Evaluation, GraspTask
 from .world import GraspWorld
 
 __all__ = ["GraspEnv", "DEFAULT_REWARD_WEIGHTS", "EPISODE_STEPS"]
@@ -388,7 +387,7 @@ class GraspEnv(gym.Env):
         self._prev_action = self.force_to_action(self._command)
         self._potential = self._phi()
         obs = self._observation()
-        info = self._info(self._command, self.task.quality(self._command, self._optimum()))
+        info = self._info(self._command, self._evaluate(self._command, 0.0, 0.0), terms=False)
         info["episode_params"] = dict(self.episode_params)
         if self.render_mode == "human":
             self.render()
@@ -401,16 +400,15 @@ class GraspEnv(gym.Env):
         self._command, self._prev_action = forces, _clip(action, -1.0, 1.0).astype(np.float32)
         self._wrench = self._episode_disturbance.step(self.np_random)
         self._sense()
-        dropped = bool(self.task.dropped(self.world.pose_error, self.world.blew_up))
-        quality = self.task.quality(forces, self._optimum())  # (value, ratio)
         phi = self._phi()
-        reward, terms = self.task.reward(quality[1], self.world.pose_error, dropped, phi, self._potential)
+        rules = self._evaluate(forces, phi, self._potential)
         self._potential = phi
-        info = self._info(forces, quality, terms)
+        dropped = bool(rules.dropped[0])
+        info = self._info(forces, rules, terms=True)
         info["is_success"] = not dropped  # held so far: on the episode's last step, its outcome
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward), dropped, False, info
+        return self._observation(), float(rules.reward[0]), dropped, False, info
 
     # -- parts of reset and step --------------------------------------------------------
     def _reset_world(self) -> None:
@@ -476,23 +474,24 @@ class GraspEnv(gym.Env):
         obs[k:] = self._prev_action
         return obs
 
-    def _info(self, forces, quality, terms: dict | None = None) -> dict:
-        value, ratio = quality
-        mu_ratio, states = self.task.contact_states(
-            self.world.contact_normal, self.world.contact_tangent, self.world.mu
-        )
+    def _evaluate(self, forces, phi: float, phi_prev: float) -> Evaluation:
+        """The task's rules on this step (a batch of one)."""
+        one = np.array([self._optimum(), phi, phi_prev])
+        return self.task.evaluate(forces[None], one[:1], self.world.batch, one[1:2], one[2:])
+
+    def _info(self, forces, rules: Evaluation, terms: bool) -> dict:
         return {
             "optimal_normal_forces": self._optimal.normal,
             "normal_forces": np.asarray(forces, float),
-            "objective": float(value),
+            "objective": float(rules.value[0]),
             "optimal_objective": self._optimal.objective,
-            "objective_ratio": float(ratio),
-            "mu_ratio": mu_ratio,
+            "objective_ratio": float(rules.ratio[0]),
+            "mu_ratio": rules.mu_ratio[0],
             "pose_error": self.world.pose_error,
-            "pattern": pattern(states),
+            "pattern": rules.pattern[0],
             "disturbance": self._wrench,
             "blew_up": self.world.blew_up,
-            "reward_terms": {k: float(v) for k, v in (terms or {}).items()},
+            "reward_terms": dict(zip(REWARD_TERMS, rules.terms[0].tolist())) if terms else {},
         }
 
     # -- rendering -----------------------------------------------------------------------

@@ -29,27 +29,142 @@ the optimal policy unchanged; it is off by default, and the bound above is
 stated without it.
 
 Termination: the object slips out, ``|(dx, dy)| > pos_tol`` or ``|dphi| >
-ang_tol``, or the physics blows up. Contact states of the measured forces use
-:func:`graspgym.quality.limit_states` with the measurement thresholds
-:data:`SEPARATION_FORCE` and :data:`SLIP_TOL`.
+ang_tol``, or the physics blows up. Contact states of the measured forces
+are those of :func:`graspgym.quality.limit_states` at the measurement
+thresholds :data:`SEPARATION_FORCE` and :data:`SLIP_TOL`.
+
+The rules are compiled per element; :meth:`GraspTask.evaluate` applies all
+of a step's in one call to a batch of rows (the single env is a batch of one).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from ..objectives import check_objective, criterion_value, objective_ratio
-from ..quality import friction_ratio, limit_states
+from ..objectives import ENTROPY, check_objective, code, criterion_value
+from ..quality import pattern
 
-__all__ = ["GraspTask", "DEFAULT_REWARD_WEIGHTS", "SEPARATION_FORCE", "SLIP_TOL", "REWARD_TERMS"]
+__all__ = [
+    "GraspTask",
+    "DEFAULT_REWARD_WEIGHTS",
+    "SEPARATION_FORCE",
+    "SLIP_TOL",
+    "REWARD_TERMS",
+    "Evaluation",
+]
 
 DEFAULT_REWARD_WEIGHTS = {"hold": 1.0, "pose": 0.3, "quality": 0.5, "drop": 1.0, "shaping": 1.0}
 REWARD_TERMS: tuple[str, ...] = tuple(DEFAULT_REWARD_WEIGHTS)
 SEPARATION_FORCE = 1e-3  # [N] a measured normal force at or below this counts as separated
 SLIP_TOL = 0.02  # a measured friction ratio within this of 1 counts as slipping
+STATE_NAMES = ("stick", "slip", "separate")  # the contact state codes 0, 1, 2
+# indices of GraspTask._rules, the compiled rules' constants
+_KIND, _POS_TOL, _ANG_TOL, _HOLD, _POSE, _QUALITY, _DROP, _SHAPING, _GAMMA, _SHAPED = range(10)
+
+
+# -- the rules, compiled: one element each (numpy's operations in numpy's order, so
+# the results are bitwise those of the array expressions in the docstrings) ----------
+@njit(cache=True)
+def _pose_cost(dx, dy, dphi, c):
+    return math.hypot(dx, dy) / c[_POS_TOL] + abs(dphi) / c[_ANG_TOL]
+
+
+@njit(cache=True)
+def _dropped(dx, dy, dphi, blew, c):
+    return math.hypot(dx, dy) > c[_POS_TOL] or abs(dphi) > c[_ANG_TOL] or blew
+
+
+@njit(cache=True)
+def _ratio(value, optimum, c):
+    """``J / J*`` (``(1 + J) / (1 + J*)`` for entropy); NaN unless ``0 < J* < inf``."""
+    if c[_KIND] == ENTROPY:
+        value, optimum = 1.0 + value, 1.0 + optimum
+    return value / optimum if optimum > 0 and optimum < np.inf else np.nan
+
+
+@njit(cache=True)
+def _reward(ratio, cost, dropped, phi, phi_prev, c, terms):
+    """The terms (module docstring) into ``terms`` in REWARD_TERMS' order; their sum."""
+    held = 0.0 if dropped else 1.0
+    d = abs(ratio - 1.0)
+    miss = 1.0 - 1.0 / (1.0 + d)
+    miss = miss if miss < 1.0 else 1.0  # fmin: NaN costs 1
+    pose = cost if cost < 1.0 else 1.0  # a NaN pose (a blown-up world) costs 1
+    terms[0] = c[_HOLD] * held
+    terms[1] = -c[_POSE] * pose * held
+    terms[2] = -c[_QUALITY] * miss * held
+    terms[3] = -c[_DROP] * (1.0 - held)
+    terms[4] = c[_SHAPING] * (c[_GAMMA] * phi * held - phi_prev) if c[_SHAPED] else 0.0 * held
+    return 0.0 + terms[0] + terms[1] + terms[2] + terms[3] + terms[4]
+
+
+@njit(cache=True)
+def _contacts(normal, tangent, mu, ratio, states):
+    """Friction ratios ``|f_t| / (mu f_n)`` (NaN where separated or ``mu = 0``)
+    and state codes (:data:`STATE_NAMES`) of one row of contacts (``mu`` one per contact)."""
+    limit = 1.0 - SLIP_TOL
+    for i in range(normal.shape[0]):
+        fn = normal[i]
+        separated = fn <= SEPARATION_FORCE * 1.0
+        r = np.nan if separated or mu[i] == 0 else abs(tangent[i]) / (mu[i] * fn)
+        ratio[i] = r
+        slip = r >= limit or (limit <= 0.0 and np.isnan(r))
+        states[i] = 2 if separated else (1 if slip else 0)
+
+
+@njit(cache=True)
+def _rows_reward(ratio, pose, dropped, phi, phi_prev, c, terms, total):
+    for k in range(ratio.shape[0]):
+        cost = _pose_cost(pose[k, 0], pose[k, 1], pose[k, 2], c)
+        total[k] = _reward(ratio[k], cost, dropped[k], phi[k], phi_prev[k], c, terms[k])
+
+
+@njit(cache=True)
+def _rows_contacts(normal, tangent, mu, ratio, states):
+    for k in range(normal.shape[0]):
+        _contacts(normal[k], tangent[k], mu[k], ratio[k], states[k])
+
+
+@njit(cache=True)
+def _rows_ratio(value, optimum, c, ratio):
+    for k in range(value.shape[0]):
+        ratio[k] = _ratio(value[k], optimum[k], c)
+
+
+@njit(cache=True)
+def _rows(value, optimum, pose, blew, normal, tangent, mu, phi, phi_prev, c, out):  # noqa: PLR0913
+    """Every rule of a step, row by row (:meth:`GraspTask.evaluate`)."""
+    dropped, ratio, terms, total, mu_ratio, states, digits = out
+    n = normal.shape[1]
+    for k in range(value.shape[0]):
+        dx, dy, dphi = pose[k, 0], pose[k, 1], pose[k, 2]
+        dropped[k] = _dropped(dx, dy, dphi, blew[k], c)
+        ratio[k] = _ratio(value[k], optimum[k], c)
+        cost = _pose_cost(dx, dy, dphi, c)
+        total[k] = _reward(ratio[k], cost, dropped[k], phi[k], phi_prev[k], c, terms[k])
+        _contacts(normal[k], tangent[k], mu[k], mu_ratio[k], states[k])
+        d = 0
+        for i in range(n - 1, -1, -1):
+            d = 3 * d + states[k, i]
+        digits[k] = d
+
+
+class Evaluation(NamedTuple):
+    """A step's rules on a batch of rows (:meth:`GraspTask.evaluate`)."""
+
+    value: np.ndarray  # (N,) the criterion of the commanded forces
+    ratio: np.ndarray  # (N,) its ratio to the optimum
+    dropped: np.ndarray  # (N,) bool
+    reward: np.ndarray  # (N,)
+    terms: np.ndarray  # (N, 5) in REWARD_TERMS' order
+    mu_ratio: np.ndarray  # (N, n) measured friction ratios
+    states: np.ndarray  # (N, n) contact state codes (STATE_NAMES)
+    pattern: np.ndarray  # (N,) the states' pattern strings
 
 
 def check_reward_weights(weights: dict | None) -> dict:
@@ -89,11 +204,21 @@ class GraspTask:
         object.__setattr__(self, "weights", check_reward_weights(self.weights))
         if int(self.horizon) != self.horizon or self.horizon < 1:
             raise ValueError(f"horizon must be a whole number of steps >= 1, got {self.horizon!r}")
+        object.__setattr__(self, "_c", self._constants())
+        object.__setattr__(self, "_pattern_tables", {})
 
     @property
     def drop_penalty(self) -> float:
         w = self.weights
         return w["drop"] * self.horizon * (w["pose"] + w["quality"])
+
+    def _constants(self) -> np.ndarray:
+        """The compiled rules' constants (indices ``_KIND`` ...)."""
+        w = self.weights
+        return np.array(
+            [code(self.objective), self.pos_tol, self.ang_tol, w["hold"], w["pose"], w["quality"],
+             self.drop_penalty, w["shaping"], self.gamma, float(self.shaping)]
+        )  # fmt: skip
 
     def pose_cost(self, pose_error) -> np.ndarray:
         """``|(dx, dy)| / pos_tol + |dphi| / ang_tol`` (1 at either limit)."""
@@ -107,10 +232,14 @@ class GraspTask:
         return out | np.asarray(blew_up, bool)
 
     def quality(self, forces, optimal_objective) -> tuple[np.ndarray, np.ndarray]:
-        """The criterion's value ``J`` of the commanded normal forces and its
-        ratio to the optimum (:func:`graspgym.objectives.objective_ratio`)."""
+        """The criterion's value ``J`` of the commanded normal forces (clipped
+        at 0) and its ratio to the optimum ``J*``: ``J / J*`` (``(1 + J) / (1 +
+        J*)`` for entropy, whose optimum can be 0), NaN unless ``0 < J* < inf``."""
         value = criterion_value(self.objective, np.maximum(np.asarray(forces, float), 0.0))
-        return value, objective_ratio(self.objective, value, optimal_objective)
+        v, o = np.broadcast_arrays(np.asarray(value, float), np.asarray(optimal_objective, float))
+        ratio = np.empty(v.size)
+        _rows_ratio(np.ascontiguousarray(v).ravel(), np.ascontiguousarray(o).ravel(), self._c, ratio)
+        return value, float(ratio[0]) if v.ndim == 0 else ratio.reshape(v.shape)
 
     def potential(self, command, optimal) -> np.ndarray:
         """``phi = -|f_cmd - f*| / max_force`` (0 where ``f*`` is unknown)."""
@@ -120,27 +249,60 @@ class GraspTask:
 
     def reward(self, ratio, pose_error, dropped, phi=0.0, phi_prev=0.0) -> tuple[np.ndarray, dict]:
         """Total reward and its terms (module docstring)."""
-        w = self.weights
-        held = 1.0 - np.asarray(dropped, float)  # 1 while held, 0 on the drop
-        d = np.abs(np.asarray(ratio, float) - 1.0)
-        miss = np.fmin(1.0 - 1.0 / (1.0 + d), 1.0)  # d / (1 + d), 1 at d = inf; fmin: NaN costs 1
-        pose = np.fmin(self.pose_cost(pose_error), 1.0)  # a NaN pose (a blown-up world) costs 1
-        terms = {
-            "hold": w["hold"] * held,
-            "pose": -w["pose"] * pose * held,
-            "quality": -w["quality"] * miss * held,
-            "drop": -self.drop_penalty * (1.0 - held),
-            "shaping": 0.0 * held,
-        }
-        if self.shaping:
-            terms["shaping"] = w["shaping"] * (self.gamma * np.asarray(phi) * held - phi_prev)
-        return sum(terms.values()), terms
+        pose = np.asarray(pose_error, float)
+        ratio, dropped, phi, phi_prev = np.broadcast_arrays(
+            np.asarray(ratio, float), np.asarray(dropped, bool), np.asarray(phi, float),
+            np.asarray(phi_prev, float), np.empty(pose.shape[:-1]),
+        )[:4]  # fmt: skip
+        shape = ratio.shape
+        pose = np.broadcast_to(pose, shape + (3,)).reshape(-1, 3)
+        terms, total = np.empty((pose.shape[0], len(REWARD_TERMS))), np.empty(pose.shape[0])
+        rows = [a.ravel() for a in (ratio, dropped, phi, phi_prev)]
+        _rows_reward(rows[0], pose, rows[1], rows[2], rows[3], self._c, terms, total)
+        out = {k: terms[:, j].reshape(shape) for j, k in enumerate(REWARD_TERMS)}
+        return total.reshape(shape), out
 
     def contact_states(self, normal, tangent, mu=None) -> tuple[np.ndarray, np.ndarray]:
-        """Measured friction ratios ``|f_t| / (mu f_n)`` (NaN where separated)
-        and limit states of the measured contact forces; ``mu`` (default
-        :attr:`mu`) is the world friction, per episode where it is drawn
-        (broadcast against ``normal``)."""
+        """Measured friction ratios ``|f_t| / (mu f_n)`` (NaN where separated
+        or ``mu = 0``) and limit states of the measured contact forces:
+        ``separate`` (``f_n <= SEPARATION_FORCE``), ``slip`` (ratio ``>= 1 -
+        SLIP_TOL``), ``stick``; ``mu`` (default :attr:`mu`) is the world
+        friction, per episode where it is drawn (broadcast against ``normal``)."""
         mu = self.mu if mu is None else mu
-        ratio = friction_ratio(normal, tangent, mu, separation_tol=SEPARATION_FORCE)
-        return ratio, limit_states(normal, ratio, separation_tol=SEPARATION_FORCE, slip_tol=SLIP_TOL)
+        normal, tangent, mu = np.broadcast_arrays(
+            np.asarray(normal, float), np.asarray(tangent, float), np.asarray(mu, float)
+        )
+        n = normal.shape[-1] if normal.ndim else 1
+        rows = [np.ascontiguousarray(a).reshape(-1, n) for a in (normal, tangent, mu)]
+        ratio, states = np.empty(rows[0].shape), np.empty(rows[0].shape, dtype=np.int64)
+        _rows_contacts(*rows, ratio, states)
+        return ratio.reshape(normal.shape), np.array(STATE_NAMES)[states].reshape(normal.shape)
+
+    def evaluate(self, forces, optimum, world, phi, phi_prev) -> Evaluation:
+        """Every rule of a step on a batch of ``N`` rows at once: the quality
+        of ``forces`` (N, n) against the optima ``optimum`` (N,), termination,
+        reward (shaping potentials ``phi``, ``phi_prev`` (N,)) and the contact
+        states of ``world`` (a :class:`graspgym.envs.world.BatchWorld`: its
+        pose errors, ``blew_up``, measured contact forces and friction ``mus``)."""
+        N, n = forces.shape
+        c = self._c
+        value = criterion_value(self.objective, np.maximum(forces, 0.0))
+        out = (
+            np.empty(N, dtype=np.bool_), np.empty(N), np.empty((N, len(REWARD_TERMS))), np.empty(N),
+            np.empty((N, n)), np.empty((N, n), dtype=np.int64), np.empty(N, dtype=np.int64),
+        )  # fmt: skip
+        _rows(
+            value, optimum, world.pose_error, world.blew_up, world.contact_normal,
+            world.contact_tangent, np.broadcast_to(world.mus[:, None], (N, n)), phi, phi_prev, c, out,
+        )  # fmt: skip
+        dropped, ratio, terms, total, mu_ratio, states, digits = out
+        return Evaluation(value, ratio, dropped, total, terms, mu_ratio, states, self._patterns(n)[digits])
+
+    def _patterns(self, n: int) -> np.ndarray:
+        """Pattern strings of the ``3^n`` state rows, by the code ``sum_i s_i 3^i``."""
+        if n not in self._pattern_tables:
+            rows = np.array(np.meshgrid(*[range(3)] * n, indexing="ij")).reshape(n, -1).T
+            rows = rows[np.argsort(rows @ 3 ** np.arange(n))]  # row r has the code r
+            table = np.array([pattern([STATE_NAMES[d] for d in row]) for row in rows], dtype=object)
+            self._pattern_tables[n] = table
+        return self._pattern_tables[n]

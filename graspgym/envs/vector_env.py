@@ -39,9 +39,8 @@ from gymnasium.vector.utils import batch_space
 
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL
-from ..quality import pattern
 from .grasp_env import EPISODE_STEPS, OBS_BOUND, GraspEnv, _clip
-from .task import REWARD_TERMS
+from .task import REWARD_TERMS, Evaluation
 from .world import BatchWorld
 
 __all__ = ["GraspVectorEnv"]
@@ -122,11 +121,6 @@ class GraspVectorEnv(VectorEnv):
         self._ended = np.zeros(N, dtype=bool)
         self._params = np.tile([env.mu, env.object_inertia()[0], env.disturbance.hi], (N, 1))  # mu, mass, F
         self._renderer = None
-        names = ("stick", "slip", "separate")
-        self._digit_weights = 3 ** np.arange(n)
-        rows = np.array(np.meshgrid(*[range(3)] * n, indexing="ij")).reshape(n, -1).T
-        rows = rows[np.argsort(rows @ self._digit_weights)]  # row r has digits @ weights == r
-        self._patterns = np.array([pattern([names[d] for d in row]) for row in rows], dtype=object)
 
     # -- seeding and the solver ------------------------------------------------------
     def _rng(self, i: int) -> np.random.Generator:
@@ -250,7 +244,9 @@ class GraspVectorEnv(VectorEnv):
         """The single env's reset info for ``envs``, with ``episode_params``."""
         if not self.full_info:
             return {}
-        info = self._info(envs, self._command, self.task.quality(self._command, self._objective), None)
+        zero = np.zeros(self.num_envs)
+        rules = self.task.evaluate(self._command, self._objective, self.world, zero, zero)
+        info = self._info(envs, self._command, rules, terms=False)
         p = self._params
         info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "magnitude": p[:, 2].copy()}
         info["_episode_params"] = info["_pose_error"].copy()
@@ -320,17 +316,16 @@ class GraspVectorEnv(VectorEnv):
             self._wrench[i] = self._processes[i].step(self._rngs[i])
         self._sense(envs, first=False)
         w = self.world
-        dropped = np.asarray(self.task.dropped(w.pose_error, w.blew_up), bool)
-        quality = self.task.quality(forces, self._objective)
         phi = self._phi(np.arange(N))
-        reward, terms = self.task.reward(quality[1], w.pose_error, dropped, phi, self._potential)
+        rules = self.task.evaluate(forces, self._objective, w, phi, self._potential)
+        dropped, reward = rules.dropped, rules.reward
         self._potential = np.where(going, phi, self._potential)
         self._steps += going
         terminated = dropped & going
         truncated = np.zeros(N, dtype=bool)
         if self.max_episode_steps is not None:
             truncated = (self._steps >= self.max_episode_steps) & going
-        info = self._info(envs, forces, quality, terms)
+        info = self._info(envs, forces, rules, terms=True)
         info["is_success"], info["_is_success"] = ~dropped & going, going.copy()
         ended = terminated | truncated
         reward = np.where(going, reward, 0.0)
@@ -362,30 +357,26 @@ class GraspVectorEnv(VectorEnv):
         obs[:, k:] = self._prev_action
         return obs
 
-    def _info(self, envs: np.ndarray, forces, quality, terms) -> dict:
+    def _info(self, envs: np.ndarray, forces, rules: Evaluation, terms: bool) -> dict:
         """The single env's info for every sub-env, as arrays; ``_key`` marks
         ``envs`` (nothing without ``full_info``)."""
         if not self.full_info:
             return {}
         N, w = self.num_envs, self.world
-        value, ratio = quality
-        mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent, w.mus[:, None])
-        digits = (states == "slip") + 2 * (states == "separate")  # the row's index in _PATTERNS' order
-        patterns = self._patterns[digits @ self._digit_weights]
         info = {
             "optimal_normal_forces": self._optimal.copy(),
             "normal_forces": np.asarray(forces, float).copy(),
-            "objective": np.asarray(value, float),
+            "objective": rules.value,
             "optimal_objective": self._objective.copy(),
-            "objective_ratio": np.asarray(ratio, float),
-            "mu_ratio": mu_ratio,
+            "objective_ratio": rules.ratio,
+            "mu_ratio": rules.mu_ratio,
             "pose_error": w.pose_error,
-            "pattern": patterns,
+            "pattern": rules.pattern,
             "disturbance": self._wrench.copy(),
             "blew_up": w.blew_up,
         }
-        if terms is not None:  # the task's terms are new arrays over the sub-envs
-            info["reward_terms"] = {k: np.asarray(terms[k], float) for k in REWARD_TERMS}
+        if terms:
+            info["reward_terms"] = {k: rules.terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)}
         mask = np.zeros(N, dtype=bool)
         mask[envs] = True
         for key in list(info):  # one mask for all keys: infos replace masks, never write into them

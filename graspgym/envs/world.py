@@ -469,6 +469,11 @@ class GraspWorld:
         return (_new_world, self._args)
 
     @property
+    def batch(self) -> BatchWorld:
+        """The :class:`BatchWorld` of one that simulates it (its arrays have a leading axis of 1)."""
+        return self._batch
+
+    @property
     def control_dt(self) -> float:
         """Duration of one control step [s]."""
         return self._batch.control_dt
