@@ -106,12 +106,13 @@ def _reward(ratio, cost, dropped, phi, phi_prev, c, terms):
 @njit(cache=True)
 def _contacts(normal, tangent, mu, ratio, states):
     """Friction ratios ``|f_t| / (mu f_n)`` (NaN where separated or ``mu = 0``)
-    and state codes (:data:`STATE_NAMES`) of one row of contacts (``mu`` one per contact)."""
+    and state codes (:data:`STATE_NAMES`) of one row of contacts (``mu`` one per contact, or one for all)."""
     limit = 1.0 - SLIP_TOL
     for i in range(normal.shape[0]):
         fn = normal[i]
         separated = fn <= SEPARATION_FORCE * 1.0
-        r = np.nan if separated or mu[i] == 0 else abs(tangent[i]) / (mu[i] * fn)
+        m = mu[i] if mu.shape[0] > 1 else mu[0]
+        r = np.nan if separated or m == 0 else abs(tangent[i]) / (m * fn)
         ratio[i] = r
         slip = r >= limit or (limit <= 0.0 and np.isnan(r))
         states[i] = 2 if separated else (1 if slip else 0)
@@ -137,21 +138,22 @@ def _rows_ratio(value, optimum, c, ratio):
 
 
 @njit(cache=True)
-def _rows(value, optimum, pose, blew, normal, tangent, mu, phi, phi_prev, c, out):  # noqa: PLR0913
-    """Every rule of a step, row by row (:meth:`GraspTask.evaluate`)."""
-    dropped, ratio, terms, total, mu_ratio, states, digits = out
+def _rows(value, optimum, pose, blew, normal, tangent, mu, phi, phi_prev, c, dropped, real, codes):
+    """Every rule of a step, row by row (:meth:`GraspTask.evaluate`): into
+    ``real`` the ratio, the reward, its terms and the friction ratios, into
+    ``codes`` the pattern's code ``sum_i s_i 3^i`` and the states ``s_i``."""
     n = normal.shape[1]
     for k in range(value.shape[0]):
         dx, dy, dphi = pose[k, 0], pose[k, 1], pose[k, 2]
         dropped[k] = _dropped(dx, dy, dphi, blew[k], c)
-        ratio[k] = _ratio(value[k], optimum[k], c)
+        real[k, 0] = _ratio(value[k], optimum[k], c)
         cost = _pose_cost(dx, dy, dphi, c)
-        total[k] = _reward(ratio[k], cost, dropped[k], phi[k], phi_prev[k], c, terms[k])
-        _contacts(normal[k], tangent[k], mu[k], mu_ratio[k], states[k])
+        real[k, 1] = _reward(real[k, 0], cost, dropped[k], phi[k], phi_prev[k], c, real[k, 2:7])
+        _contacts(normal[k], tangent[k], mu[k : k + 1], real[k, 7:], codes[k, 1:])
         d = 0
-        for i in range(n - 1, -1, -1):
-            d = 3 * d + states[k, i]
-        digits[k] = d
+        for i in range(n, 0, -1):
+            d = 3 * d + codes[k, i]
+        codes[k, 0] = d
 
 
 class Evaluation(NamedTuple):
@@ -287,16 +289,14 @@ class GraspTask:
         N, n = forces.shape
         c = self._c
         value = criterion_value(self.objective, np.maximum(forces, 0.0))
-        out = (
-            np.empty(N, dtype=np.bool_), np.empty(N), np.empty((N, len(REWARD_TERMS))), np.empty(N),
-            np.empty((N, n)), np.empty((N, n), dtype=np.int64), np.empty(N, dtype=np.int64),
-        )  # fmt: skip
+        dropped, real, codes = np.empty(N, np.bool_), np.empty((N, 7 + n)), np.empty((N, 1 + n), np.int64)
         _rows(
             value, optimum, world.pose_error, world.blew_up, world.contact_normal,
-            world.contact_tangent, np.broadcast_to(world.mus[:, None], (N, n)), phi, phi_prev, c, out,
+            world.contact_tangent, world.mus, phi, phi_prev, c, dropped, real, codes,
         )  # fmt: skip
-        dropped, ratio, terms, total, mu_ratio, states, digits = out
-        return Evaluation(value, ratio, dropped, total, terms, mu_ratio, states, self._patterns(n)[digits])
+        pattern = self._patterns(n)[codes[:, 0]]
+        ratio, reward, terms, mu_ratio = real[:, 0], real[:, 1], real[:, 2:7], real[:, 7:]
+        return Evaluation(value, ratio, dropped, reward, terms, mu_ratio, codes[:, 1:], pattern)
 
     def _patterns(self, n: int) -> np.ndarray:
         """Pattern strings of the ``3^n`` state rows, by the code ``sum_i s_i 3^i``."""
