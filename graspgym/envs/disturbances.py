@@ -84,6 +84,8 @@ class Disturbance:
         self.theta = self.magnitude = self.moment = 0.0
         self._kick = np.zeros(3)
         self._kick_left = 0
+        self._current = None  # the wrench of the current state (read-only), once made
+        self._parent = None  # the process this one is an unchanged episode copy of
 
     @property
     def params(self) -> dict:
@@ -116,6 +118,20 @@ class Disturbance:
             raise ValueError(f"unknown disturbance arguments {unknown}; choose from {', '.join(params)}")
         return Disturbance(**{**params, **changes})
 
+    def episode(self, previous: Disturbance | None = None, magnitude: float | None = None, **changes):
+        """The process of a new episode: :meth:`replaced` with ``changes``,
+        scaled so that its largest force ``hi`` is ``magnitude`` when given;
+        ``previous`` itself (the last episode's) when both made it without
+        changes or magnitude: :meth:`reset` sets its whole state."""
+        plain = not changes and magnitude is None
+        if plain and previous is not None and previous._parent is self:
+            return previous
+        process = self.replaced(**changes)
+        if magnitude is not None:
+            process = process.scaled(magnitude / process.hi)
+        process._parent = self if plain else None
+        return process
+
     def grid(self, step_deg: float = GRID_STEP_DEG, magnitudes=None) -> np.ndarray:
         """Wrenches ``(m cos t, m sin t, M)`` on a grid of directions ``t`` every
         ``step_deg`` degrees, for each force ``m`` in ``magnitudes`` (default:
@@ -135,6 +151,7 @@ class Disturbance:
         return self.hi * (1.0 + (self.impulse_scale if self.process in _KICKS else 0.0))
 
     def _draw(self, rng: np.random.Generator) -> None:
+        self._current = None
         self.theta = float(rng.uniform(0.0, 2 * math.pi))
         self.magnitude = float(rng.uniform(self.lo, self.hi))
         self.moment = float(rng.uniform(-self.torque, self.torque)) if self.torque else 0.0
@@ -152,13 +169,20 @@ class Disturbance:
             if not math.isfinite(v):
                 raise ValueError(f"disturbance {name} must be finite, got {v!r}")
         self._kick_left = 0
+        self._current = None
         return self.wrench()
 
     def wrench(self) -> np.ndarray:
-        w = np.array(
-            [self.magnitude * math.cos(self.theta), self.magnitude * math.sin(self.theta), self.moment]
-        )
-        return w + self._kick if self._kick_left > 0 else w
+        """The current wrench: one read-only array for as long as it holds
+        (a new array means a new wrench)."""
+        if self._current is None:
+            w = np.array(
+                [self.magnitude * math.cos(self.theta), self.magnitude * math.sin(self.theta), self.moment]
+            )
+            w = w + self._kick if self._kick_left > 0 else w
+            w.flags.writeable = False
+            self._current = w
+        return self._current
 
     def step(self, rng: np.random.Generator) -> np.ndarray:
         """Advance one control step; returns the new wrench."""
@@ -166,6 +190,7 @@ class Disturbance:
             if rng.random() < self.switch_prob:
                 self._draw(rng)
         if self.process in _WALKS:
+            self._current = None
             da, dm, dt = rng.standard_normal(3)
             self.theta = (self.theta + self.walk_angle * da) % (2 * math.pi)
             span = self.hi - self.lo
@@ -180,7 +205,10 @@ class Disturbance:
         if self.process in _KICKS:
             if self._kick_left > 0:
                 self._kick_left -= 1
+                if not self._kick_left:  # the kick ends
+                    self._current = None
             elif rng.random() < self.impulse_prob:
+                self._current = None
                 a = rng.uniform(0.0, 2 * math.pi)
                 k = rng.uniform(0.0, self.impulse_scale * self.hi)
                 self._kick = np.array([k * math.cos(a), k * math.sin(a), 0.0])

@@ -303,6 +303,7 @@ class GraspEnv(gym.Env):
         """this episode's world friction, object mass and largest disturbance force
         (the process's ``hi``; drawn at reset where ranged)"""
         self._renderer = None
+        self._episode_disturbance = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
         self._command = np.zeros(n)
@@ -377,10 +378,8 @@ class GraspEnv(gym.Env):
         self._reset_world()
         self._solver = self._template.copy()
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
-        self._episode_disturbance = self.disturbance.replaced(**spec)
-        if self.magnitude_range is not None:
-            scale = self.episode_params["magnitude"] / self._episode_disturbance.hi
-            self._episode_disturbance = self._episode_disturbance.scaled(scale)
+        largest = None if self.magnitude_range is None else self.episode_params["magnitude"]
+        self._episode_disturbance = self.disturbance.episode(self._episode_disturbance, largest, **spec)
         self._wrench = self._episode_disturbance.reset(self.np_random, **first)
         self._sense(first=True)
         self._command = self._optimal.normal.copy() if self._optimal.usable else np.zeros(self.n)
@@ -489,7 +488,7 @@ class GraspEnv(gym.Env):
             "mu_ratio": rules.mu_ratio[0],
             "pose_error": self.world.pose_error,
             "pattern": rules.pattern[0],
-            "disturbance": self._wrench,
+            "disturbance": self._wrench.copy(),
             "blew_up": self.world.blew_up,
             "reward_terms": dict(zip(REWARD_TERMS, rules.terms[0].tolist())) if terms else {},
         }

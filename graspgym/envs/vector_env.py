@@ -106,7 +106,6 @@ class GraspVectorEnv(VectorEnv):
         self._rngs: list = [None] * N
         self._solvers: list = [None] * N
         self._processes: list = [None] * N
-        self._plain = [False] * N  # the process is the env's own (no reset options changed it)
         self._history: list = [None] * N
         self._wrench = np.zeros((N, 3))
         self._measured = np.zeros((N, 3))
@@ -274,15 +273,8 @@ class GraspVectorEnv(VectorEnv):
             self.world.reset(envs, mu=params[envs, 0], mass=params[envs, 1])
         for i in envs.tolist():
             self._solvers[i] = None  # the template answers until this episode meets a new wrench
-            process = self._processes[i]
-            if rest or magnitude_range is not None or process is None or not self._plain[i]:
-                # the single env's fresh process; else the last one, made as replaced() without
-                # changes makes it: its reset sets its whole state
-                process = env.disturbance.replaced(**rest)
-                if magnitude_range is not None:
-                    process = process.scaled(params[i, 2] / process.hi)
-                self._processes[i] = process
-                self._plain[i] = not rest and magnitude_range is None
+            largest = None if magnitude_range is None else params[i, 2]
+            process = self._processes[i] = env.disturbance.episode(self._processes[i], largest, **rest)
             self._wrench[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)

@@ -336,6 +336,7 @@ class BatchWorld:
         update, set_angle, set_position = cp.cpBodyUpdatePosition, cp.cpBodySetAngle, cp.cpBodySetPosition
         set_velocity, set_spin = cp.cpBodySetVelocity, cp.cpBodySetAngularVelocity
         set_force, set_torque, init_groove = cp.cpBodySetForce, cp.cpBodySetTorque, cp.cpGrooveJointInit
+        blown = self.blew_up[idx].tolist()
         for j, k in enumerate(idx.tolist()):
             w = self._worlds[k]
             s = self._space_h[k]
@@ -353,7 +354,7 @@ class BatchWorld:
                 cp.cpBodySetMass(w["body"]._body, self.masses[k])
                 cp.cpBodySetMoment(w["body"]._body, self._moment(self.masses[k]))
             places = w["places"]
-            for h, p in places if self.blew_up[k] else places[:1]:  # every state variable
+            for h, p in places if blown[j] else places[:1]:  # every state variable
                 update(h, dt)  # clears the bias velocities
                 set_angle(h, 0.0)
                 set_position(h, p)
@@ -361,7 +362,7 @@ class BatchWorld:
                 set_spin(h, 0.0)
                 set_force(h, zero)
                 set_torque(h, 0.0)
-            if not self.blew_up[k]:
+            if not blown[j]:
                 # finite fingers never turn (infinite moment: no spin, no bias spin) nor carry a
                 # force (the springs push by impulses), and Chipmunk zeroes forces every step
                 for h, p in places[1:]:
@@ -377,12 +378,13 @@ class BatchWorld:
                 add_constraint(s, h)
             cp.cpSpaceSetCurrentTimeStep(s, 0.0)  # a new space's: no warm start on the first step
             w["added"] = True
-        for a in ("pose_error", "velocity", "contact_normal", "contact_tangent", "time"):
-            v = getattr(self, a).copy()
-            v[idx] = 0.0
+        for a in ("pose_error", "velocity", "contact_normal", "contact_tangent", "time", "blew_up"):
+            if mask is None:
+                v = np.zeros_like(getattr(self, a))
+            else:
+                v = getattr(self, a).copy()
+                v[idx] = 0
             setattr(self, a, v)
-        self.blew_up = self.blew_up.copy()
-        self.blew_up[idx] = False
 
     # -- stepping ------------------------------------------------------------------
     def step(self, normal_forces, wrenches, active=None) -> None:
