@@ -290,7 +290,7 @@ class GraspEnv(gym.Env):
             f_max *= self.magnitude_range[1] / self.disturbance.hi
         self._wrench_scale = np.array([f_max, f_max, f_max * self.world.reach])
         self._template = _template_solver(self.design_grasp, objective, self.disturbance)
-        self._solver = self._template.copy()
+        self._solver, self._held = self._template.copy(), None
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self._k0 = 3 if self.observe_wrench else 0  # where the pose error starts in the observation
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self._k0 + 6 + 3 * n,), np.float32)
@@ -376,7 +376,7 @@ class GraspEnv(gym.Env):
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; the only option is 'disturbance'")
         self._reset_world()
-        self._solver = self._template.copy()
+        self._solver, self._held = self._template.copy(), None
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
         largest = None if self.magnitude_range is None else self.episode_params["magnitude"]
         self._episode_disturbance = self.disturbance.episode(self._episode_disturbance, largest, **spec)
@@ -449,7 +449,7 @@ class GraspEnv(gym.Env):
         if self.obs_noise:
             wrench = wrench + self.np_random.normal(0.0, self.obs_noise, 3) * self._wrench_scale
         self._measured = wrench
-        self._optimal = self._solver.solve(self._wrench)
+        self._optimal, self._held = self._solver.solve_held(self._wrench, self._held)
         self._base = self.residual_base(
             self._optimal if wrench is self._wrench else self._solver.solve(wrench)
         )
@@ -480,7 +480,7 @@ class GraspEnv(gym.Env):
 
     def _info(self, forces, rules: Evaluation, terms: bool) -> dict:
         return {
-            "optimal_normal_forces": self._optimal.normal,
+            "optimal_normal_forces": self._optimal.normal.copy(),
             "normal_forces": np.asarray(forces, float),
             "objective": float(rules.value[0]),
             "optimal_objective": self._optimal.objective,

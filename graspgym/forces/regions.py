@@ -61,6 +61,8 @@ class RegionCache:
         self.max_regions = max_regions
         self._regions: list[_Region] = []
         self._known: dict[frozenset, _Region | None] = {}
+        self.revision = 0
+        """counts the changes to what the cache knows (its answers change only with it)"""
         self._T = np.zeros((0, self.D_E.shape[1]))
         self._starts = np.zeros(0, dtype=np.int64)
         self._ends = np.zeros(0, dtype=np.int64)
@@ -110,12 +112,14 @@ class RegionCache:
         T = np.where(size > 0, T / np.where(size > 0, size, 1.0), 0.0) if False else T
         reg = _Region(active, Q, T)
         self._known[active] = reg
+        self.revision += 1
         return reg
 
     def _insert(self, reg: _Region) -> None:
         if len(self._regions) >= self.max_regions:
             return
         self._regions.append(reg)
+        self.revision += 1
         self._T = np.ascontiguousarray(np.vstack([self._T, reg.T]))
         ends = np.cumsum([r.T.shape[0] for r in self._regions])
         self._ends = ends.astype(np.int64)
@@ -158,6 +162,7 @@ class RegionCache:
     def reject(self, active: frozenset) -> None:
         """Forget the region of ``active`` for good (its answer failed the caller's check)."""
         self._known[active] = None
+        self.revision += 1
         keep = [r for r in self._regions if r.active != active]
         if len(keep) != len(self._regions):
             self._regions, self._T = [], np.zeros((0, self.D_E.shape[1]))

@@ -178,6 +178,28 @@ class ForceSolver:
         return self
 
     # -- single ------------------------------------------------------------------
+    @property
+    def revision(self) -> tuple | None:
+        """Changes whenever the solver learns, so :meth:`solve` of one wrench
+        gives the same answer while it holds; ``None`` where it is not tracked
+        (the entropy and spatial paths learn on every call)."""
+        if not self._fast or self.objective == "entropy":
+            return None
+        tie = self._tie.revision if self._tie is not None else 0
+        return self._qp.revision, tie, len(getattr(self, "_duals", ()))
+
+    def solve_held(self, wrench: np.ndarray, last: tuple | None) -> tuple[ForceSolution, tuple]:
+        """:meth:`solve` of ``wrench``, or the answer in ``last`` (this method's
+        previous return value) when that was for the same wrench and the
+        solver has learned nothing since: the same answer without solving.
+        Returns the answer and the new ``last``."""
+        key, now = wrench.tobytes(), self.revision
+        if last is not None and last[0] == key and now is not None and last[1] == now:
+            return last[2], last
+        sol = self.solve(wrench)
+        held = now if self.revision == now else None  # a solve that learned may answer otherwise next time
+        return sol, (key, held, sol)
+
     def solve(self, wrench) -> ForceSolution:
         """Solve for one external wrench (``(fx, fy, mz)`` or ``(f, m)``)."""
         w = self._check_wrench(wrench)
