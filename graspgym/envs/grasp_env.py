@@ -115,6 +115,7 @@ import math
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from ..forces.kernels import all_finite
 from ..forces.solver import ForceSolution, ForceSolver
@@ -135,6 +136,32 @@ _TEMPLATES: dict = {}
 def _clip(x, lo: float, hi: float) -> np.ndarray:
     """``np.clip`` without its dispatch overhead (small arrays, every step)."""
     return np.minimum(np.maximum(x, lo), hi)
+
+
+@njit(cache=True)
+def observe(measured, pose, velocity, normal, tangent, prev_action, scale, out) -> None:
+    """Observation rows into ``out`` (N, k + 3n) float32: ``(measured wrench
+    (unless ``scale`` has only 6 + 2n entries: no wrist sensor), pose error,
+    velocity, contact normal, contact tangent) * scale`` clipped to
+    ``+-OBS_BOUND`` (NaN stays NaN), then the previous action."""
+    n = normal.shape[1]
+    k0 = scale.shape[0] - 6 - 2 * n
+    for r in range(out.shape[0]):
+        for j in range(scale.shape[0]):
+            if j < k0:
+                x = measured[r, j]
+            elif j < k0 + 3:
+                x = pose[r, j - k0]
+            elif j < k0 + 6:
+                x = velocity[r, j - k0 - 3]
+            elif j < k0 + 6 + n:
+                x = normal[r, j - k0 - 6]
+            else:
+                x = tangent[r, j - k0 - 6 - n]
+            v = x * scale[j]
+            out[r, j] = -OBS_BOUND if v < -OBS_BOUND else (OBS_BOUND if v > OBS_BOUND else v)
+        for i in range(n):
+            out[r, scale.shape[0] + i] = prev_action[r, i]
 
 
 def _check_range(name: str, value, positive: bool = False):
@@ -464,14 +491,13 @@ class GraspEnv(gym.Env):
         return self._optimal.objective if self._optimal.usable else math.nan
 
     def _observation(self) -> np.ndarray:
-        w = self.world
-        parts = [w.pose_error, w.velocity, w.contact_normal, w.contact_tangent]
-        raw = np.concatenate([self._measured, *parts] if self._k0 else parts)
-        k = self._k0 + 6 + 2 * self.n
-        obs = np.empty(k + self.n, dtype=np.float32)
-        obs[:k] = _clip(raw * self._obs_scale, -OBS_BOUND, OBS_BOUND)
-        obs[k:] = self._prev_action
-        return obs
+        w = self.world.batch
+        obs = np.empty((1, self._k0 + 6 + 3 * self.n), dtype=np.float32)
+        observe(
+            self._measured[None], w.pose_error, w.velocity, w.contact_normal, w.contact_tangent,
+            self._prev_action[None], self._obs_scale, obs,
+        )  # fmt: skip
+        return obs[0]
 
     def _evaluate(self, forces, phi: float, phi_prev: float) -> Evaluation:
         """The task's rules on this step (a batch of one)."""

@@ -39,7 +39,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL
-from .grasp_env import EPISODE_STEPS, OBS_BOUND, GraspEnv, _clip
+from .grasp_env import EPISODE_STEPS, GraspEnv, _clip, observe
 from .task import REWARD_TERMS, Evaluation
 from .world import BatchWorld
 
@@ -341,12 +341,11 @@ class GraspVectorEnv(VectorEnv):
     # -- observation and info ------------------------------------------------------------
     def _observation(self) -> np.ndarray:
         w, env = self.world, self.env
-        parts = [w.pose_error, w.velocity, w.contact_normal, w.contact_tangent]
-        raw = np.concatenate([self._measured, *parts] if env._k0 else parts, axis=1)
-        k = env._k0 + 6 + 2 * self.n
-        obs = np.empty((self.num_envs, k + self.n), dtype=np.float32)
-        obs[:, :k] = _clip(raw * env._obs_scale, -OBS_BOUND, OBS_BOUND)
-        obs[:, k:] = self._prev_action
+        obs = np.empty((self.num_envs, env._k0 + 6 + 3 * self.n), dtype=np.float32)
+        observe(
+            self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent,
+            self._prev_action, env._obs_scale, obs,
+        )  # fmt: skip
         return obs
 
     def _info(self, envs: np.ndarray, forces, rules: Evaluation, terms: bool) -> dict:

@@ -111,27 +111,29 @@ def _reader(fields, floats: int, ints: int) -> tuple:
 
 
 @njit(cache=True)
-def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, pose, vel, fn, ft, blew):
-    """Write the worlds' new state from the batched reads: ``states`` (live
-    worlds, bodies, ``(angle, x, y, vx, vy, omega)``, the object first) into
-    ``pose``, ``vel`` and ``blew``; the arbiters' total impulses into the
-    contact forces ``fn``, ``ft`` of each object, in the contact frames.
-    ``table`` (sorted body ids) and ``owner`` (world, finger or -1 for the
-    object) name the bodies; the impulse on the object is ``+J`` when it is
-    body A, ``-J`` when it is body B; it is rotated into the object frame,
-    divided by the substep and projected on ``(n_i, t_i)``."""
+def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, control_dt, block, blew):
+    """Write the worlds' new state from the batched reads into ``block`` (the
+    rows of :meth:`BatchWorld._publish`) and ``blew``: ``states`` (live
+    worlds, bodies, ``(angle, x, y, vx, vy, omega)``, the object first) give
+    the pose and velocity, the arbiters' total impulses the contact forces of
+    each object in the contact frames, and a live world's clock advances by
+    ``control_dt``. ``table`` (sorted body ids) and ``owner`` (world, finger
+    or -1 for the object) name the bodies; the impulse on the object is
+    ``+J`` when it is body A, ``-J`` when it is body B; it is rotated into
+    the object frame, divided by the substep and projected on ``(n_i, t_i)``."""
+    n = normals.shape[0]
     for r in range(live.shape[0]):
         k = live[r]
         angle, x, y = states[r, 0, 0], states[r, 0, 1], states[r, 0, 2]
         vx, vy, spin = states[r, 0, 3], states[r, 0, 4], states[r, 0, 5]
-        pose[k, 0], pose[k, 1], pose[k, 2] = x, y, angle
-        vel[k, 0], vel[k, 1], vel[k, 2] = vx, vy, spin
+        block[k, 0], block[k, 1], block[k, 2] = x, y, angle
+        block[k, 3], block[k, 4], block[k, 5] = vx, vy, spin
         finite = np.isfinite(x) and np.isfinite(y) and np.isfinite(angle)
         finite = finite and np.isfinite(vx) and np.isfinite(vy) and np.isfinite(spin)
         blew[k] = not finite or math.hypot(vx, vy) > MAX_SPEED or abs(spin) > MAX_SPIN
-        for i in range(fn.shape[1]):
-            fn[k, i] = 0.0
-            ft[k, i] = 0.0
+        for i in range(2 * n):
+            block[k, 6 + i] = 0.0
+        block[k, 6 + 2 * n] += control_dt
     for r in range(ids.shape[0]):
         ka = np.searchsorted(table, ids[r, 0])
         kb = np.searchsorted(table, ids[r, 1])
@@ -142,11 +144,11 @@ def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, pose, 
             i, jx, jy = fa, -impulses[r, 0], -impulses[r, 1]
         else:
             continue  # finger against finger: not a grasp contact
-        c, s = math.cos(pose[w, 2]), math.sin(pose[w, 2])
+        c, s = math.cos(block[w, 2]), math.sin(block[w, 2])
         fx, fy = inv_dt * (c * jx + s * jy), inv_dt * (-s * jx + c * jy)
         nx, ny = normals[i, 0], normals[i, 1]
-        fn[w, i] += fx * nx + fy * ny
-        ft[w, i] += -fx * ny + fy * nx
+        block[w, 6 + i] += fx * nx + fy * ny
+        block[w, 6 + n + i] += -fx * ny + fy * nx
 
 
 class BatchWorld:
@@ -225,12 +227,8 @@ class BatchWorld:
             _ARBITER_FIELDS, 2 * pairs, 2 * pairs
         )
         self._all = np.arange(N)
-        self.pose_error = np.zeros((N, 3))
-        self.velocity = np.zeros((N, 3))
-        self.contact_normal = np.zeros((N, self.n))
-        self.contact_tangent = np.zeros((N, self.n))
+        self._publish(np.zeros((N, 7 + 2 * self.n)))
         self.blew_up = np.zeros(N, dtype=bool)
-        self.time = np.zeros(N)
         self.mus = np.full(N, self.mu)
         """world friction of each world (``reset(mu=...)`` changes it)"""
         self.masses = np.full(N, self.mass)
@@ -245,6 +243,15 @@ class BatchWorld:
     def control_dt(self) -> float:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
+
+    def _publish(self, block: np.ndarray) -> None:
+        """Make ``block`` (N, 7 + 2n), rows ``(pose error, velocity, contact
+        normal, contact tangent, time)``, the state: the attributes are its views."""
+        n = self.n
+        self._block = block
+        self.pose_error, self.velocity = block[:, 0:3], block[:, 3:6]
+        self.contact_normal, self.contact_tangent = block[:, 6 : 6 + n], block[:, 6 + n : 6 + 2 * n]
+        self.time = block[:, 6 + 2 * n]
 
     def _moment(self, mass: float) -> float:
         """Moment of inertia of the uniform plate about its centre of mass [kg m^2]."""
@@ -378,13 +385,13 @@ class BatchWorld:
                 add_constraint(s, h)
             cp.cpSpaceSetCurrentTimeStep(s, 0.0)  # a new space's: no warm start on the first step
             w["added"] = True
-        for a in ("pose_error", "velocity", "contact_normal", "contact_tangent", "time", "blew_up"):
-            if mask is None:
-                v = np.zeros_like(getattr(self, a))
-            else:
-                v = getattr(self, a).copy()
-                v[idx] = 0
-            setattr(self, a, v)
+        if mask is None:
+            self._publish(np.zeros_like(self._block))
+            self.blew_up = np.zeros_like(self.blew_up)
+        else:
+            block, self.blew_up = self._block.copy(), self.blew_up.copy()
+            block[idx], self.blew_up[idx] = 0.0, False
+            self._publish(block)
 
     # -- stepping ------------------------------------------------------------------
     def step(self, normal_forces, wrenches, active=None) -> None:
@@ -432,17 +439,13 @@ class BatchWorld:
         states = self._states[: 6 * len(live) * self._records].reshape(len(live), self._records, 6)
         m = abuf._int_arr.num
         impulses, ids = self._impulses[:m].reshape(-1, 2), self._ids[:m].reshape(-1, 2)
-        pose, vel = self.pose_error.copy(), self.velocity.copy()
-        fn, ft, blew = self.contact_normal.copy(), self.contact_tangent.copy(), self.blew_up.copy()
+        block, blew = self._block.copy(), self.blew_up.copy()
         _read_out(
             states, live, ids, impulses, self._table, self._owner, self._normals_c, 1.0 / dt,
-            pose, vel, fn, ft, blew,
+            self.control_dt, block, blew,
         )  # fmt: skip
-        self.pose_error, self.velocity, self.contact_normal, self.contact_tangent = pose, vel, fn, ft
+        self._publish(block)
         self.blew_up = blew
-        time = self.time.copy()
-        time[live] += self.control_dt
-        self.time = time
 
 
 class GraspWorld:
