@@ -363,7 +363,10 @@ class GraspEnv(gym.Env):
     # -- action mapping --------------------------------------------------------------
     def action_to_force(self, action) -> np.ndarray:
         """Normal forces [N] for an action (clipped to the action box)."""
-        a = _clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        return self._to_force(_clip(np.asarray(action, dtype=float), -1.0, 1.0))
+
+    def _to_force(self, a: np.ndarray) -> np.ndarray:
+        """Normal forces [N] for an action inside the box."""
         if self.action_mode == "absolute":
             return (a + 1.0) * (0.5 * self.max_force)
         return _clip(self._base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
@@ -420,10 +423,10 @@ class GraspEnv(gym.Env):
         return obs, info
 
     def step(self, action):
-        action = self._check_action(action)
-        forces = self.action_to_force(action)
+        action = _clip(self._check_action(action), -1.0, 1.0)
+        forces = self._to_force(action)
         self.world.step(forces, self._wrench)
-        self._command, self._prev_action = forces, _clip(action, -1.0, 1.0).astype(np.float32)
+        self._command, self._prev_action = forces, action.astype(np.float32)
         self._wrench = self._episode_disturbance.step(self.np_random)
         self._sense()
         phi = self._phi()
@@ -476,10 +479,12 @@ class GraspEnv(gym.Env):
         if self.obs_noise:
             wrench = wrench + self.np_random.normal(0.0, self.obs_noise, 3) * self._wrench_scale
         self._measured = wrench
+        previous = self._optimal
         self._optimal, self._held = self._solver.solve_held(self._wrench, self._held)
-        self._base = self.residual_base(
-            self._optimal if wrench is self._wrench else self._solver.solve(wrench)
-        )
+        if self.sensor_delay or self.obs_noise:  # the sensed wrench is another
+            self._base = self.residual_base(self._solver.solve(wrench))
+        elif self._optimal is not previous:
+            self._base = self.residual_base(self._optimal)
 
     def _phi(self) -> float:
         if not (self.task.shaping and self._optimal.usable):
