@@ -59,3 +59,19 @@ def test_entropy_batch_is_bitwise_n_solves_on_random_grasps(seed):
     cold = ForceSolver(grasp, "entropy")
     cold.solve_batch(W)
     _assert_same(cold.copy().solve_batch(W), [cold.copy().solve(w) for w in W])
+
+
+def test_nearest_sorted_finds_the_linear_scans_row():
+    """The batch's pruned search returns nearest()'s row, ties (lowest index) included."""
+    from graspgym.forces.kernels import nearest, nearest_sorted
+
+    rng = np.random.default_rng(0)
+    for trial in range(2000):
+        count = int(rng.integers(0, 40))
+        table = np.zeros((48, 3))
+        grid = trial % 2 == 0  # coarse grid values: many equal distances
+        table[:count] = rng.integers(-2, 3, (count, 3)) * 0.5 if grid else rng.normal(0, 1, (count, 3))
+        p = rng.integers(-2, 3, 3) * 0.5 if grid else rng.normal(0, 1, 3)
+        first = table[:count, 0]
+        order = np.argsort(first, kind="stable")
+        assert nearest_sorted(table, order, np.ascontiguousarray(first[order]), p) == nearest(table, count, p)

@@ -74,6 +74,7 @@ class EntropyActiveSet:
         self._seen_face: list[frozenset] = []
         self._seen_mask = np.zeros(_MEMORY, dtype=np.int64)  # the same active sets as bit masks
         self._next = 0
+        self._sorted = None  # (_next when made, row order by first entry, those entries)
         self._packed = None
         self._work = entropy_work(program.n, program.nx)
 
@@ -244,10 +245,10 @@ class EntropyActiveSet:
         if packed is None or N == 0:
             return X, np.zeros(N, dtype=bool)
         P = np.ascontiguousarray(P, dtype=float)
-        count = len(self._seen_face)
-        start = (
-            self._seen_mask[nearest_batch(self._seen_p, count, P)] if count else np.zeros(N, dtype=np.int64)
-        )
+        if self._seen_face:
+            start = self._seen_mask[nearest_batch(self._seen_p, *self._by_first(), P)]
+        else:
+            start = np.zeros(N, dtype=np.int64)
         final = np.zeros(N, dtype=np.int64)
         k = packed
         codes = entropy_active_set_batch(
@@ -261,6 +262,20 @@ class EntropyActiveSet:
             for i in np.flatnonzero(ok & (final != start)).tolist():
                 self._remember(P[i], frozenset(np.flatnonzero((int(final[i]) >> np.arange(63)) & 1).tolist()))
         return X, ok
+
+    @property
+    def revision(self) -> tuple[int, int]:
+        """Changes with what answers depend on: the remembered guesses (and the built faces)."""
+        return self._next, len(self._faces)
+
+    def _by_first(self) -> tuple[np.ndarray, np.ndarray]:
+        """The remembered parameters' order by their first entry, and those
+        entries (for :func:`graspgym.forces.kernels.nearest_sorted`)."""
+        if self._sorted is None or self._sorted[0] != self._next:
+            first = self._seen_p[: len(self._seen_face), 0]
+            order = np.argsort(first, kind="stable")
+            self._sorted = (self._next, order, np.ascontiguousarray(first[order]))
+        return self._sorted[1], self._sorted[2]
 
     def _remember(self, p: np.ndarray, active: frozenset) -> None:
         slot = self._next % _MEMORY

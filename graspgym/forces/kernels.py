@@ -131,11 +131,55 @@ def nearest(table, count, p):
 
 
 @njit(cache=True)
-def nearest_batch(table, count, P):
-    """:func:`nearest` for every row of ``P``."""
+def _nearer(table, r, p, best, arg):
+    """Squared distance of row ``r`` to ``p`` (as :func:`nearest` sums it) and
+    whether it beats ``(best, arg)``: nearer, or as near with a lower index."""
+    d = 0.0
+    for j in range(p.shape[0]):
+        e = table[r, j] - p[j]
+        d += e * e
+    return d, d < best or (d == best and r < arg)
+
+
+@njit(cache=True)
+def nearest_sorted(table, order, keys, p):
+    """:func:`nearest` over the rows ``order`` of ``table`` sorted by their
+    first entries ``keys``: the same row (the lowest index among the
+    nearest), found by walking out from ``p[0]`` along ``keys`` while the
+    first coordinate's share ``e_0^2`` of a distance (the sum only grows from
+    it) does not exceed the best distance so far."""
+    m = order.shape[0]
+    best, arg = np.inf, -1
+    hi = np.searchsorted(keys, p[0])
+    lo = hi - 1
+    while lo >= 0 or hi < m:
+        if hi < m:
+            e = keys[hi] - p[0]
+            if e * e > best:
+                hi = m
+            else:
+                d, better = _nearer(table, order[hi], p, best, arg)
+                if better:
+                    best, arg = d, order[hi]
+                hi += 1
+        if lo >= 0:
+            e = keys[lo] - p[0]
+            if e * e > best:
+                lo = -1
+            else:
+                d, better = _nearer(table, order[lo], p, best, arg)
+                if better:
+                    best, arg = d, order[lo]
+                lo -= 1
+    return arg
+
+
+@njit(cache=True)
+def nearest_batch(table, order, keys, P):
+    """:func:`nearest_sorted` for every row of ``P``."""
     out = np.empty(P.shape[0], dtype=np.int64)
     for k in range(P.shape[0]):
-        out[k] = nearest(table, count, P[k])
+        out[k] = nearest_sorted(table, order, keys, P[k])
     return out
 
 

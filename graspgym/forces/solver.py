@@ -180,12 +180,14 @@ class ForceSolver:
     # -- single ------------------------------------------------------------------
     @property
     def revision(self) -> tuple | None:
-        """Changes whenever the solver learns, so :meth:`solve` of one wrench
-        gives the same answer while it holds; ``None`` where it is not tracked
-        (the entropy and spatial paths learn on every call)."""
-        if not self._fast or self.objective == "entropy":
+        """Changes whenever the solver learns (regions, minimax duals, the
+        entropy guesses), so :meth:`solve` of one wrench gives the same answer
+        while it holds; ``None`` where it is not tracked (the spatial path)."""
+        if not self._fast:
             return None
         tie = self._tie.revision if self._tie is not None else 0
+        if self.objective == "entropy":
+            return self._entropy.revision, tie
         return self._qp.revision, tie, len(getattr(self, "_duals", ()))
 
     def solve_held(self, wrench: np.ndarray, last: tuple | None) -> tuple[ForceSolution, tuple]:
