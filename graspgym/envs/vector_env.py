@@ -107,6 +107,8 @@ class GraspVectorEnv(VectorEnv):
         self._solvers: list = [None] * N
         self._processes: list = [None] * N
         self._history: list = [None] * N
+        self._sources: list = [None] * N  # each sub-env's current wrench as its process made it
+        self._held = np.zeros(N, dtype=bool)  # the optimum is the solver's answer for the current wrench
         self._wrench = np.zeros((N, 3))
         self._measured = np.zeros((N, 3))
         self._optimal = np.zeros((N, n))
@@ -127,10 +129,11 @@ class GraspVectorEnv(VectorEnv):
             self._rngs[i], _ = seeding.np_random()
         return self._rngs[i]
 
-    def _solve(self, W: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _solve(self, W: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Optimal normal forces, objective and found flags for the wrenches
         ``W`` of sub-envs ``envs``: one lookup in the template for all, the
-        misses from each sub-env's own solver (bitwise what the single env gets)."""
+        misses from each sub-env's own solver (bitwise what the single env
+        gets); and which of those solvers learned (their answers may change)."""
         template = self._template
         X, hit = template.lookup_batch(W)
         if template.objective == "minimax":
@@ -138,48 +141,51 @@ class GraspVectorEnv(VectorEnv):
             hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
         fn, value, violation = template.checked_batch(X, W)
         hit &= violation <= CHECK_RTOL  # a hit that fails the check goes the single env's way too
-        found = np.ones(len(W), dtype=bool)
+        found, learned = np.ones(len(W), dtype=bool), np.zeros(len(W), dtype=bool)
         if hit.all():
-            return fn, value, found
+            return fn, value, found, learned
         for j in np.flatnonzero(~hit).tolist():
             i = envs[j]
             if self._solvers[i] is None:  # the episode's first miss: a copy of the template, as it is
                 self._solvers[i] = template.copy()
+            before = self._solvers[i].revision
             sol = self._solvers[i].solve(W[j])
             fn[j], value[j], found[j] = sol.normal, sol.objective, sol.usable
+            learned[j] = before is None or self._solvers[i].revision != before
         fn[~found], value[~found] = np.nan, np.inf
-        return fn, value, found
+        return fn, value, found, learned
 
-    def _sense(self, envs: np.ndarray, first: bool) -> None:
+    def _sense(self, envs: np.ndarray, first: bool, changed: np.ndarray | None = None) -> None:
         """The wrist sensor's reading of sub-envs ``envs`` (delay, noise; the
         single env's ``_sense``), the optimum for the true wrench and the
-        residual base for the sensed one."""
+        residual base for the sensed one. Where ``changed`` (a mask over
+        ``envs``; default all) is False the wrench is the last one, and so is
+        the optimum while the sub-env's solver has learned nothing since."""
         env = self.env
         delay, noise, scale = env.sensor_delay, env.obs_noise, env._wrench_scale
-        same = np.ones(len(envs), dtype=bool)
         if not (delay or noise):
             self._measured[envs] = self._wrench[envs]
-        for j, i in enumerate(envs.tolist() if delay or noise else ()):
+        for i in envs.tolist() if delay or noise else ():
             wrench = self._wrench[i]
             if delay:
                 if first:
                     self._history[i] = [wrench.copy()] * delay
                 self._history[i].append(wrench.copy())
                 wrench = self._history[i].pop(0)
-                same[j] = False
             if noise:
                 wrench = wrench + self._rngs[i].normal(0.0, noise, 3) * scale
-                same[j] = False
             self._measured[i] = wrench
-        fn, value, found = self._solve(self._wrench[envs], envs)
-        self._optimal[envs], self._objective[envs], self._found[envs] = fn, value, found
-        base_fn, base_found = fn, found
+        rows = envs if changed is None else envs[changed | ~self._held[envs]]
+        if len(rows):
+            fn, value, found, learned = self._solve(self._wrench[rows], rows)
+            self._optimal[rows], self._objective[rows], self._found[rows] = fn, value, found
+            self._held[rows] = ~learned
+            if not (delay or noise):  # the sensed wrench is the true one
+                self._base[rows] = np.where(found[:, None], _clip(fn, 0.0, env.max_force), 0.0)
         if delay or noise:
-            other = envs[~same]
-            bfn, _, bfound = self._solve(self._measured[other], other)
-            base_fn, base_found = fn.copy(), found.copy()
-            base_fn[~same], base_found[~same] = bfn, bfound
-        self._base[envs] = np.where(base_found[:, None], _clip(base_fn, 0.0, env.max_force), 0.0)
+            fn, _, found, learned = self._solve(self._measured[envs], envs)
+            self._held[envs[learned]] = False
+            self._base[envs] = np.where(found[:, None], _clip(fn, 0.0, env.max_force), 0.0)
 
     # -- action mapping ------------------------------------------------------------------
     def _check_actions(self, actions) -> np.ndarray:
@@ -275,7 +281,7 @@ class GraspVectorEnv(VectorEnv):
             self._solvers[i] = None  # the template answers until this episode meets a new wrench
             largest = None if magnitude_range is None else params[i, 2]
             process = self._processes[i] = env.disturbance.episode(self._processes[i], largest, **rest)
-            self._wrench[i] = process.reset(self._rngs[i], **first)
+            self._wrench[i] = self._sources[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
         self._command[envs] = command
@@ -304,9 +310,13 @@ class GraspVectorEnv(VectorEnv):
         self.world.step(forces, self._wrench, active=going if restart.any() else None)
         self._command[envs] = forces[envs]
         self._prev_action[envs] = _clip(a[envs], -1.0, 1.0).astype(np.float32)
-        for i in envs.tolist():
-            self._wrench[i] = self._processes[i].step(self._rngs[i])
-        self._sense(envs, first=False)
+        changed = np.zeros(len(envs), dtype=bool)
+        for j, i in enumerate(envs.tolist()):
+            wrench = self._processes[i].step(self._rngs[i])
+            if wrench is not self._sources[i]:  # a process makes a new array for a new wrench
+                self._wrench[i] = self._sources[i] = wrench
+                changed[j] = True
+        self._sense(envs, first=False, changed=changed)
         w = self.world
         phi = self._phi(np.arange(N))
         rules = self.task.evaluate(forces, self._objective, w, phi, self._potential)
