@@ -84,6 +84,8 @@ class Disturbance:
         self.theta = self.magnitude = self.moment = 0.0
         self._kick = np.zeros(3)
         self._kick_left = 0
+        self._piecewise = process == "piecewise"
+        self._walks, self._kicks = process in _WALKS, process in _KICKS
         self._current = None  # the wrench of the current state (read-only), once made
         self._parent = None  # the process this one is an unchanged episode copy of
 
@@ -186,10 +188,10 @@ class Disturbance:
 
     def step(self, rng: np.random.Generator) -> np.ndarray:
         """Advance one control step; returns the new wrench."""
-        if self.process == "piecewise":
+        if self._piecewise:
             if rng.random() < self.switch_prob:
                 self._draw(rng)
-        if self.process in _WALKS:
+        if self._walks:
             self._current = None
             da, dm, dt = rng.standard_normal(3)
             self.theta = (self.theta + self.walk_angle * da) % (2 * math.pi)
@@ -202,7 +204,7 @@ class Disturbance:
                 self.moment = float(
                     np.clip(self.moment + self.walk_magnitude * self.torque * dt, -self.torque, self.torque)
                 )
-        if self.process in _KICKS:
+        if self._kicks:
             if self._kick_left > 0:
                 self._kick_left -= 1
                 if not self._kick_left:  # the kick ends

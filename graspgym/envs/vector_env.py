@@ -263,7 +263,8 @@ class GraspVectorEnv(VectorEnv):
         env = self.env
         mu_range, mass_range, magnitude_range = env.mu_range, env.mass_range, env.magnitude_range
         params = self._params
-        for i in envs.tolist():  # the episode's draws, in the single env's order (its _reset_world)
+        episode, processes, sources = env.disturbance.episode, self._processes, self._sources
+        for i in envs.tolist():  # each env's draws in the single env's order (reset, _reset_world)
             if seeds[i] is not None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             rng = self._rng(i)
@@ -273,15 +274,14 @@ class GraspVectorEnv(VectorEnv):
                 params[i, 1] = float(rng.uniform(*mass_range))
             if magnitude_range is not None:
                 params[i, 2] = float(rng.uniform(*magnitude_range))
+            self._solvers[i] = None  # the template answers until this episode meets a new wrench
+            largest = None if magnitude_range is None else params[i, 2]
+            process = processes[i] = episode(processes[i], largest, **rest)
+            self._wrench[i] = sources[i] = process.reset(rng, **first)
         if mu_range is None and mass_range is None:
             self.world.reset(envs)
         else:
             self.world.reset(envs, mu=params[envs, 0], mass=params[envs, 1])
-        for i in envs.tolist():
-            self._solvers[i] = None  # the template answers until this episode meets a new wrench
-            largest = None if magnitude_range is None else params[i, 2]
-            process = self._processes[i] = env.disturbance.episode(self._processes[i], largest, **rest)
-            self._wrench[i] = self._sources[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
         self._command[envs] = command
@@ -387,20 +387,24 @@ class GraspVectorEnv(VectorEnv):
     @staticmethod
     def _merge(info: dict, new: dict) -> None:
         """Rows of ``new`` marked in its masks replace those of ``info`` (the reset infos)."""
+        unions = {}  # keys share masks: one union per pair
         for key, value in new.items():
             if key.startswith("_"):
                 continue
             m = new["_" + key]
             if key not in info:
                 info[key], info["_" + key] = value, m.copy()
-            elif isinstance(value, dict):
+                continue
+            old = info["_" + key]
+            pair = (id(old), id(m))
+            if pair not in unions:
+                unions[pair] = old | m
+            if isinstance(value, dict):
                 for k, v in value.items():
                     info[key][k][m] = v[m]
-                info["_" + key] = info["_" + key] | m
             else:
-                info[key] = info[key].copy()
-                info[key][m] = value[m]
-                info["_" + key] = info["_" + key] | m
+                info[key] = np.where(m.reshape(m.shape + (1,) * (value.ndim - 1)), value, info[key])
+            info["_" + key] = unions[pair]
 
     @staticmethod
     def _subset(info: dict, rows: np.ndarray) -> dict:
