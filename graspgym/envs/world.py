@@ -93,6 +93,11 @@ def _check_positive(name, value):
     return value
 
 
+def _vect(xy) -> object:
+    """A Chipmunk ``cpVect`` of ``(x, y)`` (passes to Chipmunk without a conversion per call)."""
+    return _ffi.new("cpVect *", (float(xy[0]), float(xy[1])))[0]
+
+
 def _reader(fields, floats: int, ints: int) -> tuple:
     """A ``pymunk.batch`` buffer over numpy arrays of ``floats`` and ``ints``
     entries, and the C struct that appends ``fields`` to it (one struct for
@@ -290,7 +295,7 @@ class BatchWorld:
             anchor = (cx - nx * SPRING_ANCHOR, cy - ny * SPRING_ANCHOR)
             spring = pymunk.DampedSpring(static, f, anchor, (0, 0), SPRING_ANCHOR, SPRING_STIFFNESS, 0.0)
             joint = _ffi.cast("cpGrooveJoint *", groove._constraint)
-            grooves.append((joint, static._body, f._body, a, b, (0, 0)))
+            grooves.append((joint, static._body, f._body, _vect(a), _vect(b), _vect((0, 0))))
             springs.append(spring)
             constraints.append(groove)
         for (
@@ -298,6 +303,7 @@ class BatchWorld:
         ) in springs:  # the springs stay (no state survives a step); reset re-adds the grooves after them
             _cp.cpSpaceAddConstraint(space._space, spring._constraint)
         # the shapes and the grooves go in (and out) through Chipmunk directly: see reset
+        handles = [f._body for f in fingers]
         self.spaces.append(space)
         self.bodies.append(body)
         self.fingers.append(fingers)
@@ -310,7 +316,7 @@ class BatchWorld:
             "constraints": [c._constraint for c in constraints],
             "grooves": grooves,  # cpGrooveJointInit's arguments
             "springs": springs,
-            "places": list(zip([body._body] + [f._body for f in fingers], [(0.0, 0.0), *self._centres])),
+            "places": list(zip([body._body, *handles], map(_vect, [(0, 0), *self._centres]))),
             "added": False,
             "keep": (box, discs, constraints, springs),
         }
@@ -333,7 +339,7 @@ class BatchWorld:
         idx = np.arange(N) if mask is None else np.arange(N)[np.asarray(mask)]
         dt = self.dt
         cp = _cp
-        zero = (0.0, 0.0)
+        zero = _vect((0.0, 0.0))
         mus = None if mu is None else np.broadcast_to(np.asarray(mu, float), idx.shape).tolist()
         masses = None if mass is None else np.broadcast_to(np.asarray(mass, float), idx.shape).tolist()
         if mus is not None or masses is not None:
