@@ -232,6 +232,7 @@ class BatchWorld:
             _ARBITER_FIELDS, 2 * pairs, 2 * pairs
         )
         self._all = np.arange(N)
+        self._push = _ffi.new("cpVect *")  # the disturbance force of the world being stepped
         self._publish(np.zeros((N, 7 + 2 * self.n)))
         self.blew_up = np.zeros(N, dtype=bool)
         self.mus = np.full(N, self.mu)
@@ -424,12 +425,12 @@ class BatchWorld:
         )
         each_body, each_arbiter = cp.cpSpaceEachBody, cp.cpSpaceEachCachedArbiter
         dt, substeps = self.dt, range(self.substeps)
-        space_h, body_h, spring_h = self._space_h, self._body_h, self._spring_h
+        space_h, body_h, spring_h, push = self._space_h, self._body_h, self._spring_h, self._push
         for k in live.tolist():
             for h, r in zip(spring_h[k], rest[k]):
                 set_rest(h, r)
-            fx, fy, mz = wrenches[k]
-            force = (fx, fy)
+            push.x, push.y, mz = wrenches[k]
+            force = push[0]  # a view of push: Chipmunk reads it without a conversion per call
             b, s = body_h[k], space_h[k]
             if mz:
                 for _ in substeps:
