@@ -26,12 +26,19 @@ import math
 
 import numpy as np
 
-__all__ = ["PROCESSES", "Disturbance", "make_disturbance"]
+__all__ = ["PROCESSES", "Disturbance", "make_disturbance", "uniform"]
 
 PROCESSES: tuple[str, ...] = ("constant", "piecewise", "random_walk", "impulse", "walk_impulse")
 _WALKS = ("random_walk", "walk_impulse")
 _KICKS = ("impulse", "walk_impulse")
 GRID_STEP_DEG = 2.0  # [deg] direction step of Disturbance.grid
+
+
+def uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    """``rng.uniform(lo, hi)`` of scalars, the same draw by numpy's own
+    formula ``lo + (hi - lo) u`` with ``u = rng.random()``, without its
+    array handling (a third of the time)."""
+    return lo + (hi - lo) * rng.random()
 
 
 class Disturbance:
@@ -154,22 +161,23 @@ class Disturbance:
 
     def _draw(self, rng: np.random.Generator) -> None:
         self._current = None
-        self.theta = float(rng.uniform(0.0, 2 * math.pi))
-        self.magnitude = float(rng.uniform(self.lo, self.hi))
-        self.moment = float(rng.uniform(-self.torque, self.torque)) if self.torque else 0.0
+        self.theta = uniform(rng, 0.0, 2 * math.pi)
+        self.magnitude = uniform(rng, self.lo, self.hi)
+        self.moment = uniform(rng, -self.torque, self.torque) if self.torque else 0.0
 
     def reset(self, rng: np.random.Generator, theta=None, magnitude=None, torque=None) -> np.ndarray:
         """Start an episode; returns the first wrench."""
         self._draw(rng)
-        if theta is not None:
-            self.theta = float(theta)
-        if magnitude is not None:
-            self.magnitude = float(magnitude)
-        if torque is not None:
-            self.moment = float(torque)
-        for name, v in (("theta", self.theta), ("magnitude", self.magnitude), ("torque", self.moment)):
-            if not math.isfinite(v):
-                raise ValueError(f"disturbance {name} must be finite, got {v!r}")
+        if theta is not None or magnitude is not None or torque is not None:  # the draws are finite
+            if theta is not None:
+                self.theta = float(theta)
+            if magnitude is not None:
+                self.magnitude = float(magnitude)
+            if torque is not None:
+                self.moment = float(torque)
+            for name, v in (("theta", self.theta), ("magnitude", self.magnitude), ("torque", self.moment)):
+                if not math.isfinite(v):
+                    raise ValueError(f"disturbance {name} must be finite, got {v!r}")
         self._kick_left = 0
         self._current = None
         return self.wrench()
@@ -211,8 +219,8 @@ class Disturbance:
                     self._current = None
             elif rng.random() < self.impulse_prob:
                 self._current = None
-                a = rng.uniform(0.0, 2 * math.pi)
-                k = rng.uniform(0.0, self.impulse_scale * self.hi)
+                a = uniform(rng, 0.0, 2 * math.pi)
+                k = uniform(rng, 0.0, self.impulse_scale * self.hi)
                 self._kick = np.array([k * math.cos(a), k * math.sin(a), 0.0])
                 self._kick_left = self.impulse_steps
         return self.wrench()

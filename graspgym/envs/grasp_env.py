@@ -120,7 +120,7 @@ from numba import njit
 from ..forces.kernels import all_finite
 from ..forces.solver import ForceSolution, ForceSolver
 from ..objectives import check_objective
-from .disturbances import Disturbance, make_disturbance
+from .disturbances import Disturbance, make_disturbance, uniform
 from .task import DEFAULT_REWARD_WEIGHTS, REWARD_TERMS, Evaluation, GraspTask
 from .world import GraspWorld
 
@@ -451,7 +451,7 @@ class GraspEnv(gym.Env):
             ("magnitude", self.magnitude_range),
         ):
             if bounds is not None:
-                p[key] = float(self.np_random.uniform(*bounds))
+                p[key] = uniform(self.np_random, *bounds)
         self.episode_params = p
         if self.mu_range is None and self.mass_range is None:
             self.world.reset()

@@ -39,6 +39,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL
+from .disturbances import uniform
 from .grasp_env import EPISODE_STEPS, GraspEnv, _clip, observe
 from .task import REWARD_TERMS, Evaluation
 from .world import BatchWorld
@@ -269,11 +270,11 @@ class GraspVectorEnv(VectorEnv):
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             rng = self._rng(i)
             if mu_range is not None:
-                params[i, 0] = float(rng.uniform(*mu_range))
+                params[i, 0] = uniform(rng, *mu_range)
             if mass_range is not None:
-                params[i, 1] = float(rng.uniform(*mass_range))
+                params[i, 1] = uniform(rng, *mass_range)
             if magnitude_range is not None:
-                params[i, 2] = float(rng.uniform(*magnitude_range))
+                params[i, 2] = uniform(rng, *magnitude_range)
             self._solvers[i] = None  # the template answers until this episode meets a new wrench
             largest = None if magnitude_range is None else params[i, 2]
             process = processes[i] = episode(processes[i], largest, **rest)
