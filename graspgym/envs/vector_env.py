@@ -246,16 +246,25 @@ class GraspVectorEnv(VectorEnv):
         self._reset(envs, seeds, spec)
         return self._observation(), self._reset_info(envs)
 
-    def _reset_info(self, envs: np.ndarray) -> dict:
-        """The single env's reset info for ``envs``, with ``episode_params``."""
+    def _reset_info(self, envs: np.ndarray, stepped: tuple | None = None) -> dict:
+        """The single env's reset info for ``envs``, with ``episode_params``;
+        after a step that reset ``envs`` (``stepped``: the step's rules and
+        the mask of the sub-envs that stepped), the step's info too: every
+        other row is the state its sub-env stepped to, as the step's info has it."""
         if not self.full_info:
             return {}
-        zero = np.zeros(self.num_envs)
+        N = self.num_envs
+        zero = np.zeros(N)
         rules = self.task.evaluate(self._command, self._objective, self.world, zero, zero)
-        info = self._info(envs, self._command, rules, terms=False)
+        info = self._info(envs if stepped is None else np.arange(N), self._command, rules)
+        if stepped is not None:
+            step_rules, going = stepped
+            info["reward_terms"] = {k: step_rules.terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)}
+            info["_reward_terms"] = going.copy()
         p = self._params
         info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "magnitude": p[:, 2].copy()}
-        info["_episode_params"] = info["_pose_error"].copy()
+        info["_episode_params"] = np.zeros(N, dtype=bool)
+        info["_episode_params"][envs] = True
         return info
 
     def _reset(self, envs: np.ndarray, seeds, spec: dict) -> None:
@@ -328,24 +337,25 @@ class GraspVectorEnv(VectorEnv):
         truncated = np.zeros(N, dtype=bool)
         if self.max_episode_steps is not None:
             truncated = (self._steps >= self.max_episode_steps) & going
-        info = self._info(envs, forces, rules, terms=True)
-        info["is_success"], info["_is_success"] = ~dropped & going, going.copy()
+        success = {"is_success": ~dropped & going, "_is_success": going.copy()}
         ended = terminated | truncated
         reward = np.where(going, reward, 0.0)
-        obs = self._observation()
         if restart.any():  # NEXT_STEP: the sub-envs that ended last step start again
             again = np.flatnonzero(restart)
             self._reset(again, [None] * N, {})
-            obs = self._observation()
-            self._merge(info, self._reset_info(again))
+            info = {**self._reset_info(again, stepped=(rules, going)), **success}
+        else:
+            info = {**self._info(envs, forces, rules, terms=rules.terms), **success}
+        obs = self._observation()
         self._ended = ended
         if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             done = np.flatnonzero(ended)
             info["final_obs"], info["_final_obs"] = obs.copy(), ended.copy()
-            info["final_info"], info["_final_info"] = self._subset(info, ended), ended.copy()
+            final = {"final_info": self._subset(info, ended), "_final_info": ended.copy()}
             self._reset(done, [None] * N, {})
             obs = self._observation()
-            self._merge(info, self._reset_info(done))
+            last = {k: info[k] for k in ("final_obs", "_final_obs")}
+            info = {**self._reset_info(done, stepped=(rules, going)), **success, **last, **final}
             self._ended = np.zeros(N, dtype=bool)
         return obs, reward, terminated, truncated, info
 
@@ -359,9 +369,10 @@ class GraspVectorEnv(VectorEnv):
         )  # fmt: skip
         return obs
 
-    def _info(self, envs: np.ndarray, forces, rules: Evaluation, terms: bool) -> dict:
-        """The single env's info for every sub-env, as arrays; ``_key`` marks
-        ``envs`` (nothing without ``full_info``)."""
+    def _info(self, envs: np.ndarray, forces, rules: Evaluation, terms: np.ndarray | None = None) -> dict:
+        """The single env's info for every sub-env, as arrays, with the reward
+        ``terms`` (N, 5) when given; ``_key`` marks ``envs`` (nothing without
+        ``full_info``)."""
         if not self.full_info:
             return {}
         N, w = self.num_envs, self.world
@@ -377,35 +388,13 @@ class GraspVectorEnv(VectorEnv):
             "disturbance": self._wrench.copy(),
             "blew_up": w.blew_up,
         }
-        if terms:
-            info["reward_terms"] = {k: rules.terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)}
+        if terms is not None:
+            info["reward_terms"] = {k: terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)}
         mask = np.zeros(N, dtype=bool)
         mask[envs] = True
         for key in list(info):  # one mask for all keys: infos replace masks, never write into them
             info["_" + key] = mask
         return info
-
-    @staticmethod
-    def _merge(info: dict, new: dict) -> None:
-        """Rows of ``new`` marked in its masks replace those of ``info`` (the reset infos)."""
-        unions = {}  # keys share masks: one union per pair
-        for key, value in new.items():
-            if key.startswith("_"):
-                continue
-            m = new["_" + key]
-            if key not in info:
-                info[key], info["_" + key] = value, m.copy()
-                continue
-            old = info["_" + key]
-            pair = (id(old), id(m))
-            if pair not in unions:
-                unions[pair] = old | m
-            if isinstance(value, dict):
-                for k, v in value.items():
-                    info[key][k][m] = v[m]
-            else:
-                info[key] = np.where(m.reshape(m.shape + (1,) * (value.ndim - 1)), value, info[key])
-            info["_" + key] = unions[pair]
 
     @staticmethod
     def _subset(info: dict, rows: np.ndarray) -> dict:
