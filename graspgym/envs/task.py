@@ -63,7 +63,7 @@ REWARD_TERMS: tuple[str, ...] = tuple(DEFAULT_REWARD_WEIGHTS)
 SEPARATION_FORCE = 1e-3  # [N] a measured normal force at or below this counts as separated
 SLIP_TOL = 0.02  # a measured friction ratio within this of 1 counts as slipping
 STATE_NAMES = ("stick", "slip", "separate")  # the contact state codes 0, 1, 2
-# indices of GraspTask._rules, the compiled rules' constants
+# indices of GraspTask._c, the compiled rules' constants
 _KIND, _POS_TOL, _ANG_TOL, _HOLD, _POSE, _QUALITY, _DROP, _SHAPING, _GAMMA, _SHAPED = range(10)
 
 
@@ -116,6 +116,13 @@ def _contacts(normal, tangent, mu, ratio, states):
         ratio[i] = r
         slip = r >= limit or (limit <= 0.0 and np.isnan(r))
         states[i] = 2 if separated else (1 if slip else 0)
+
+
+@njit(cache=True)
+def _rows_pose(pose, blew, c, cost, dropped):
+    for k in range(pose.shape[0]):
+        cost[k] = _pose_cost(pose[k, 0], pose[k, 1], pose[k, 2], c)
+        dropped[k] = _dropped(pose[k, 0], pose[k, 1], pose[k, 2], blew[k], c)
 
 
 @njit(cache=True)
@@ -222,16 +229,22 @@ class GraspTask:
              self.drop_penalty, w["shaping"], self.gamma, float(self.shaping)]
         )  # fmt: skip
 
+    def _pose(self, pose_error, blew_up=False) -> tuple[np.ndarray, np.ndarray]:
+        e = np.asarray(pose_error, float)
+        blew = np.broadcast_to(np.asarray(blew_up, bool), e.shape[:-1])
+        shape = np.broadcast_shapes(e.shape[:-1], blew.shape)
+        rows = np.ascontiguousarray(np.broadcast_to(e, shape + (3,))).reshape(-1, 3)
+        cost, dropped = np.empty(len(rows)), np.empty(len(rows), dtype=bool)
+        _rows_pose(rows, np.ascontiguousarray(blew).ravel(), self._c, cost, dropped)
+        return cost.reshape(shape)[()], dropped.reshape(shape)[()]
+
     def pose_cost(self, pose_error) -> np.ndarray:
         """``|(dx, dy)| / pos_tol + |dphi| / ang_tol`` (1 at either limit)."""
-        e = np.asarray(pose_error, float)
-        return np.hypot(e[..., 0], e[..., 1]) / self.pos_tol + np.abs(e[..., 2]) / self.ang_tol
+        return self._pose(pose_error)[0]
 
     def dropped(self, pose_error, blew_up) -> np.ndarray:
         """The object slipped out (or the physics blew up)."""
-        e = np.asarray(pose_error, float)
-        out = (np.hypot(e[..., 0], e[..., 1]) > self.pos_tol) | (np.abs(e[..., 2]) > self.ang_tol)
-        return out | np.asarray(blew_up, bool)
+        return self._pose(pose_error, blew_up)[1]
 
     def quality(self, forces, optimal_objective) -> tuple[np.ndarray, np.ndarray]:
         """The criterion's value ``J`` of the commanded normal forces (clipped
