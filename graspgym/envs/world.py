@@ -116,21 +116,25 @@ def _reader(fields, floats: int, ints: int) -> tuple:
 
 
 @njit(cache=True)
-def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, control_dt, block, blew):
+def _read_out(
+    states, records, live, ids, impulses, pairs, table, owner, normals, inv_dt, control_dt, block, blew
+):
     """Write the worlds' new state from the batched reads into ``block`` (the
-    rows of :meth:`BatchWorld._publish`) and ``blew``: ``states`` (live
-    worlds, bodies, ``(angle, x, y, vx, vy, omega)``, the object first) give
+    rows of :meth:`BatchWorld._publish`) and ``blew``, and tell whether any
+    world has blown up: ``states`` (flat: live worlds, ``records`` bodies each,
+    ``(angle, x, y, vx, vy, omega)``, the object first) give
     the pose and velocity, the arbiters' total impulses the contact forces of
-    each object in the contact frames, and a live world's clock advances by
+    each object in the contact frames (``pairs`` arbiters, flat ``(a, b)``
+    ids and ``(jx, jy)`` impulses), and a live world's clock advances by
     ``control_dt``. ``table`` (sorted body ids) and ``owner`` (world, finger
     or -1 for the object) name the bodies; the impulse on the object is
     ``+J`` when it is body A, ``-J`` when it is body B; it is rotated into
     the object frame, divided by the substep and projected on ``(n_i, t_i)``."""
     n = normals.shape[0]
     for r in range(live.shape[0]):
-        k = live[r]
-        angle, x, y = states[r, 0, 0], states[r, 0, 1], states[r, 0, 2]
-        vx, vy, spin = states[r, 0, 3], states[r, 0, 4], states[r, 0, 5]
+        k, o = live[r], 6 * records * r
+        angle, x, y = states[o], states[o + 1], states[o + 2]
+        vx, vy, spin = states[o + 3], states[o + 4], states[o + 5]
         block[k, 0], block[k, 1], block[k, 2] = x, y, angle
         block[k, 3], block[k, 4], block[k, 5] = vx, vy, spin
         finite = np.isfinite(x) and np.isfinite(y) and np.isfinite(angle)
@@ -139,14 +143,14 @@ def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, contro
         for i in range(2 * n):
             block[k, 6 + i] = 0.0
         block[k, 6 + 2 * n] += control_dt
-    for r in range(ids.shape[0]):
-        ka = np.searchsorted(table, ids[r, 0])
-        kb = np.searchsorted(table, ids[r, 1])
+    for r in range(pairs):
+        ka = np.searchsorted(table, ids[2 * r])
+        kb = np.searchsorted(table, ids[2 * r + 1])
         w, fa, fb = owner[ka, 0], owner[ka, 1], owner[kb, 1]
         if fa < 0 and fb >= 0:
-            i, jx, jy = fb, impulses[r, 0], impulses[r, 1]
+            i, jx, jy = fb, impulses[2 * r], impulses[2 * r + 1]
         elif fb < 0 and fa >= 0:
-            i, jx, jy = fa, -impulses[r, 0], -impulses[r, 1]
+            i, jx, jy = fa, -impulses[2 * r], -impulses[2 * r + 1]
         else:
             continue  # finger against finger: not a grasp contact
         c, s = math.cos(block[w, 2]), math.sin(block[w, 2])
@@ -154,6 +158,7 @@ def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, contro
         nx, ny = normals[i, 0], normals[i, 1]
         block[w, 6 + i] += fx * nx + fy * ny
         block[w, 6 + n + i] += -fx * ny + fy * nx
+    return blew.any()
 
 
 class BatchWorld:
@@ -235,6 +240,7 @@ class BatchWorld:
         self._push = _ffi.new("cpVect *")  # the disturbance force of the world being stepped
         self._publish(np.zeros((N, 7 + 2 * self.n)))
         self.blew_up = np.zeros(N, dtype=bool)
+        self._blown = False  # any world has blown up
         self.mus = np.full(N, self.mu)
         """world friction of each world (``reset(mu=...)`` changes it)"""
         self.masses = np.full(N, self.mass)
@@ -394,11 +400,12 @@ class BatchWorld:
             w["added"] = True
         if mask is None:
             self._publish(np.zeros_like(self._block))
-            self.blew_up = np.zeros_like(self.blew_up)
+            self.blew_up, self._blown = np.zeros_like(self.blew_up), False
         else:
             block, self.blew_up = self._block.copy(), self.blew_up.copy()
             block[idx], self.blew_up[idx] = 0.0, False
             self._publish(block)
+            self._blown = bool(self.blew_up.any()) if self._blown else False
 
     # -- stepping ------------------------------------------------------------------
     def step(self, normal_forces, wrenches, active=None) -> None:
@@ -410,7 +417,7 @@ class BatchWorld:
         rest = (SPRING_ANCHOR + np.asarray(normal_forces, float).reshape(N, n) / SPRING_STIFFNESS).tolist()
         wrenches = np.asarray(wrenches, float).reshape(N, 3).tolist()
         if active is None:
-            live = np.flatnonzero(~self.blew_up) if self.blew_up.any() else self._all
+            live = np.flatnonzero(~self.blew_up) if self._blown else self._all
         else:
             live = np.flatnonzero(~self.blew_up & np.asarray(active, bool))
         bbuf, abuf = self._bodies_buf, self._arbiters_buf
@@ -443,13 +450,10 @@ class BatchWorld:
                     step(s, dt)
             each_body(s, _BODY_GET, bdata)
             each_arbiter(s, _ARBITER_GET, adata)
-        states = self._states[: 6 * len(live) * self._records].reshape(len(live), self._records, 6)
-        m = abuf._int_arr.num
-        impulses, ids = self._impulses[:m].reshape(-1, 2), self._ids[:m].reshape(-1, 2)
         block, blew = self._block.copy(), self.blew_up.copy()
-        _read_out(
-            states, live, ids, impulses, self._table, self._owner, self._normals_c, 1.0 / dt,
-            self.control_dt, block, blew,
+        self._blown = _read_out(
+            self._states, self._records, live, self._ids, self._impulses, abuf._int_arr.num // 2,
+            self._table, self._owner, self._normals_c, 1.0 / dt, self.control_dt, block, blew,
         )  # fmt: skip
         self._publish(block)
         self.blew_up = blew
