@@ -365,11 +365,13 @@ class GraspEnv(gym.Env):
         """Normal forces [N] for an action (clipped to the action box)."""
         return self._to_force(_clip(np.asarray(action, dtype=float), -1.0, 1.0))
 
-    def _to_force(self, a: np.ndarray) -> np.ndarray:
-        """Normal forces [N] for an action inside the box."""
+    def _to_force(self, a: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """Normal forces [N] for actions inside the box (rows of them with
+        their residual ``base``, default this env's)."""
         if self.action_mode == "absolute":
             return (a + 1.0) * (0.5 * self.max_force)
-        return _clip(self._base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
+        base = self._base if base is None else base
+        return _clip(base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
 
     def force_to_action(self, forces, base=None) -> np.ndarray:
         """The action that commands ``forces`` [N] (clipped to the action box);

@@ -199,19 +199,7 @@ class GraspVectorEnv(VectorEnv):
         return a
 
     def _to_force(self, a: np.ndarray) -> np.ndarray:
-        env = self.env
-        a = _clip(a, -1.0, 1.0)
-        if env.action_mode == "absolute":
-            return (a + 1.0) * (0.5 * env.max_force)
-        return _clip(self._base + a * (env.residual_scale * env.max_force), 0.0, env.max_force)
-
-    def _to_action(self, forces: np.ndarray, base: np.ndarray) -> np.ndarray:
-        env = self.env
-        if env.action_mode == "absolute":
-            a = 2.0 * forces / env.max_force - 1.0
-        else:
-            a = (forces - base) / (env.residual_scale * env.max_force)
-        return _clip(a, -1.0, 1.0).astype(np.float32)
+        return self.env._to_force(_clip(a, -1.0, 1.0), self._base)
 
     # -- the MDP -----------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
@@ -295,7 +283,7 @@ class GraspVectorEnv(VectorEnv):
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
         self._command[envs] = command
-        self._prev_action[envs] = self._to_action(command, self._base[envs])
+        self._prev_action[envs] = self.env.force_to_action(command, self._base[envs])
         self._potential[envs] = self._phi(envs)
         self._steps[envs] = 0
         self._ended[envs] = False
