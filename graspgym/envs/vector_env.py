@@ -12,9 +12,10 @@ with ``seed=s + i`` gives for the same actions, episode after episode.
 What is batched: the physics (:class:`graspgym.envs.world.BatchWorld`), one
 solver call for all N disturbances (the warmed-up template solver's lookups;
 a wrench it has not seen goes to that sub-env's own solver, which is what
-the single env would call), the action mapping, observation, reward,
-termination and info (:class:`graspgym.envs.task.GraspTask`'s rules on
-arrays). What stays per sub-env: its random generator and disturbance
+the single env would call; only for the sub-envs whose wrench changed or
+whose solver learned since), the action mapping, observation, reward,
+termination and info (:meth:`graspgym.envs.task.GraspTask.evaluate`, one
+compiled call). What stays per sub-env: its random generator and disturbance
 process (each env draws from its own generator, in the single env's order).
 
 Autoreset (``autoreset_mode``, declared in ``metadata["autoreset_mode"]``):
