@@ -10,7 +10,8 @@ Reward, term by term (weights ``w`` in ``reward_weights``, defaults in
 
     hold     +w_hold                                   while the object is held
     pose     -w_pose    min(|(dx, dy)| / pos_tol + |dphi| / ang_tol, 1)
-    quality  -w_quality d / (1 + d),  d = |r - 1|      r: objective ratio (NaN: cost w_quality)
+    quality  -w_quality d / (1 + d)                    r: objective ratio (NaN: cost w_quality)
+             d = |r - 1| (quality_cost="deviation", the default) or d = r ("effort")
     drop     -w_drop T (w_pose + w_quality)            once, when the object slips out
     shaping  w_shaping (gamma phi(s') - phi(s)),  phi = -|f_cmd - f*| / max_force   (optional)
 
@@ -27,6 +28,13 @@ drops, whatever the forces: the best dropping episode earns at most
 - w_pose - w_quality)``. Shaping, potential-based (Ng et al. 1999), leaves
 the optimal policy unchanged; it is off by default, and the bound above is
 stated without it.
+
+``quality_cost`` says what the quality term pays for. ``"deviation"`` pulls
+the forces to the design optimum ``f*`` from either side. ``"effort"`` pays
+for the criterion itself (``d = r``, increasing in the forces): the design
+optimum carries the safety factor and the design friction, and a learner that
+holds with less is paid for it, so only the pose cost and the drop stop it
+from squeezing below what the world's friction allows.
 
 Termination: the object slips out, ``|(dx, dy)| > pos_tol`` or ``|dphi| >
 ang_tol``, or the physics blows up. Contact states of the measured forces
@@ -56,15 +64,17 @@ __all__ = [
     "SLIP_TOL",
     "REWARD_TERMS",
     "Evaluation",
+    "QUALITY_COSTS",
 ]
 
 DEFAULT_REWARD_WEIGHTS = {"hold": 1.0, "pose": 0.3, "quality": 0.5, "drop": 1.0, "shaping": 1.0}
 REWARD_TERMS: tuple[str, ...] = tuple(DEFAULT_REWARD_WEIGHTS)
 SEPARATION_FORCE = 1e-3  # [N] a measured normal force at or below this counts as separated
 SLIP_TOL = 0.02  # a measured friction ratio within this of 1 counts as slipping
+QUALITY_COSTS = ("deviation", "effort")
 STATE_NAMES = ("stick", "slip", "separate")  # the contact state codes 0, 1, 2
 # indices of GraspTask._c, the compiled rules' constants
-_KIND, _POS_TOL, _ANG_TOL, _HOLD, _POSE, _QUALITY, _DROP, _SHAPING, _GAMMA, _SHAPED = range(10)
+_KIND, _POS_TOL, _ANG_TOL, _HOLD, _POSE, _QUALITY, _DROP, _SHAPING, _GAMMA, _SHAPED, _EFFORT = range(11)
 
 
 # -- the rules, compiled: one element each (numpy's operations in numpy's order, so
@@ -91,7 +101,10 @@ def _ratio(value, optimum, c):
 def _reward(ratio, cost, dropped, phi, phi_prev, c, terms):
     """The terms (module docstring) into ``terms`` in REWARD_TERMS' order; their sum."""
     held = 0.0 if dropped else 1.0
-    d = abs(ratio - 1.0)
+    if c[_EFFORT]:  # d = max(r, 0), NaN kept (numpy's maximum)
+        d = ratio if ratio >= 0.0 or np.isnan(ratio) else 0.0
+    else:
+        d = abs(ratio - 1.0)
     miss = 1.0 - 1.0 / (1.0 + d)
     miss = miss if miss < 1.0 else 1.0  # fmin: NaN costs 1
     pose = cost if cost < 1.0 else 1.0  # a NaN pose (a blown-up world) costs 1
@@ -207,9 +220,15 @@ class GraspTask:
     shaping: bool = False
     gamma: float = 0.99
     weights: dict = field(default_factory=lambda: dict(DEFAULT_REWARD_WEIGHTS))
+    quality_cost: str = "deviation"
 
     def __post_init__(self):
         check_objective(self.objective)
+        if self.quality_cost not in QUALITY_COSTS:
+            raise ValueError(
+                f"quality_cost must be one of {', '.join(map(repr, QUALITY_COSTS))},"
+                f" got {self.quality_cost!r}"
+            )
         object.__setattr__(self, "weights", check_reward_weights(self.weights))
         if int(self.horizon) != self.horizon or self.horizon < 1:
             raise ValueError(f"horizon must be a whole number of steps >= 1, got {self.horizon!r}")
@@ -226,7 +245,8 @@ class GraspTask:
         w = self.weights
         return np.array(
             [code(self.objective), self.pos_tol, self.ang_tol, w["hold"], w["pose"], w["quality"],
-             self.drop_penalty, w["shaping"], self.gamma, float(self.shaping)]
+             self.drop_penalty, w["shaping"], self.gamma, float(self.shaping),
+             float(self.quality_cost == "effort")]
         )  # fmt: skip
 
     def _pose(self, pose_error, blew_up=False) -> tuple[np.ndarray, np.ndarray]:
