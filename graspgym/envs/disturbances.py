@@ -26,12 +26,19 @@ import math
 
 import numpy as np
 
-__all__ = ["PROCESSES", "Disturbance", "make_disturbance"]
+__all__ = ["PROCESSES", "Disturbance", "make_disturbance", "uniform"]
 
 PROCESSES: tuple[str, ...] = ("constant", "piecewise", "random_walk", "impulse", "walk_impulse")
 _WALKS = ("random_walk", "walk_impulse")
 _KICKS = ("impulse", "walk_impulse")
 GRID_STEP_DEG = 2.0  # [deg] direction step of Disturbance.grid
+
+
+def uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    """``rng.uniform(lo, hi)`` of scalars, the same draw by numpy's own
+    formula ``lo + (hi - lo) u`` with ``u = rng.random()``, without its
+    array handling (a third of the time)."""
+    return lo + (hi - lo) * rng.random()
 
 
 class Disturbance:
@@ -84,6 +91,10 @@ class Disturbance:
         self.theta = self.magnitude = self.moment = 0.0
         self._kick = np.zeros(3)
         self._kick_left = 0
+        self._piecewise = process == "piecewise"
+        self._walks, self._kicks = process in _WALKS, process in _KICKS
+        self._current = None  # the wrench of the current state (read-only), once made
+        self._parent = None  # the process this one is an unchanged episode copy of
 
     @property
     def params(self) -> dict:
@@ -116,6 +127,20 @@ class Disturbance:
             raise ValueError(f"unknown disturbance arguments {unknown}; choose from {', '.join(params)}")
         return Disturbance(**{**params, **changes})
 
+    def episode(self, previous: Disturbance | None = None, magnitude: float | None = None, **changes):
+        """The process of a new episode: :meth:`replaced` with ``changes``,
+        scaled so that its largest force ``hi`` is ``magnitude`` when given;
+        ``previous`` itself (the last episode's) when both made it without
+        changes or magnitude: :meth:`reset` sets its whole state."""
+        plain = not changes and magnitude is None
+        if plain and previous is not None and previous._parent is self:
+            return previous
+        process = self.replaced(**changes)
+        if magnitude is not None:
+            process = process.scaled(magnitude / process.hi)
+        process._parent = self if plain else None
+        return process
+
     def grid(self, step_deg: float = GRID_STEP_DEG, magnitudes=None) -> np.ndarray:
         """Wrenches ``(m cos t, m sin t, M)`` on a grid of directions ``t`` every
         ``step_deg`` degrees, for each force ``m`` in ``magnitudes`` (default:
@@ -135,37 +160,47 @@ class Disturbance:
         return self.hi * (1.0 + (self.impulse_scale if self.process in _KICKS else 0.0))
 
     def _draw(self, rng: np.random.Generator) -> None:
-        self.theta = float(rng.uniform(0.0, 2 * math.pi))
-        self.magnitude = float(rng.uniform(self.lo, self.hi))
-        self.moment = float(rng.uniform(-self.torque, self.torque)) if self.torque else 0.0
+        self._current = None
+        self.theta = uniform(rng, 0.0, 2 * math.pi)
+        self.magnitude = uniform(rng, self.lo, self.hi)
+        self.moment = uniform(rng, -self.torque, self.torque) if self.torque else 0.0
 
     def reset(self, rng: np.random.Generator, theta=None, magnitude=None, torque=None) -> np.ndarray:
         """Start an episode; returns the first wrench."""
         self._draw(rng)
-        if theta is not None:
-            self.theta = float(theta)
-        if magnitude is not None:
-            self.magnitude = float(magnitude)
-        if torque is not None:
-            self.moment = float(torque)
-        for name, v in (("theta", self.theta), ("magnitude", self.magnitude), ("torque", self.moment)):
-            if not math.isfinite(v):
-                raise ValueError(f"disturbance {name} must be finite, got {v!r}")
+        if theta is not None or magnitude is not None or torque is not None:  # the draws are finite
+            if theta is not None:
+                self.theta = float(theta)
+            if magnitude is not None:
+                self.magnitude = float(magnitude)
+            if torque is not None:
+                self.moment = float(torque)
+            for name, v in (("theta", self.theta), ("magnitude", self.magnitude), ("torque", self.moment)):
+                if not math.isfinite(v):
+                    raise ValueError(f"disturbance {name} must be finite, got {v!r}")
         self._kick_left = 0
+        self._current = None
         return self.wrench()
 
     def wrench(self) -> np.ndarray:
-        w = np.array(
-            [self.magnitude * math.cos(self.theta), self.magnitude * math.sin(self.theta), self.moment]
-        )
-        return w + self._kick if self._kick_left > 0 else w
+        """The current wrench: one read-only array for as long as it holds
+        (a new array means a new wrench)."""
+        if self._current is None:
+            w = np.array(
+                [self.magnitude * math.cos(self.theta), self.magnitude * math.sin(self.theta), self.moment]
+            )
+            w = w + self._kick if self._kick_left > 0 else w
+            w.flags.writeable = False
+            self._current = w
+        return self._current
 
     def step(self, rng: np.random.Generator) -> np.ndarray:
         """Advance one control step; returns the new wrench."""
-        if self.process == "piecewise":
+        if self._piecewise:
             if rng.random() < self.switch_prob:
                 self._draw(rng)
-        if self.process in _WALKS:
+        if self._walks:
+            self._current = None
             da, dm, dt = rng.standard_normal(3)
             self.theta = (self.theta + self.walk_angle * da) % (2 * math.pi)
             span = self.hi - self.lo
@@ -177,12 +212,15 @@ class Disturbance:
                 self.moment = float(
                     np.clip(self.moment + self.walk_magnitude * self.torque * dt, -self.torque, self.torque)
                 )
-        if self.process in _KICKS:
+        if self._kicks:
             if self._kick_left > 0:
                 self._kick_left -= 1
+                if not self._kick_left:  # the kick ends
+                    self._current = None
             elif rng.random() < self.impulse_prob:
-                a = rng.uniform(0.0, 2 * math.pi)
-                k = rng.uniform(0.0, self.impulse_scale * self.hi)
+                self._current = None
+                a = uniform(rng, 0.0, 2 * math.pi)
+                k = uniform(rng, 0.0, self.impulse_scale * self.hi)
                 self._kick = np.array([k * math.cos(a), k * math.sin(a), 0.0])
                 self._kick_left = self.impulse_steps
         return self.wrench()

@@ -123,13 +123,13 @@ import math
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numba import njit
 
 from ..forces.kernels import all_finite
 from ..forces.solver import ForceSolution, ForceSolver
 from ..objectives import check_objective
-from ..quality import pattern
-from .disturbances import Disturbance, make_disturbance
-from .task import DEFAULT_REWARD_WEIGHTS, GraspTask
+from .disturbances import Disturbance, make_disturbance, uniform
+from .task import DEFAULT_REWARD_WEIGHTS, REWARD_TERMS, Evaluation, GraspTask
 from .world import GraspWorld
 
 __all__ = ["GraspEnv", "DEFAULT_REWARD_WEIGHTS", "EPISODE_STEPS"]
@@ -144,6 +144,32 @@ _TEMPLATES: dict = {}
 def _clip(x, lo: float, hi: float) -> np.ndarray:
     """``np.clip`` without its dispatch overhead (small arrays, every step)."""
     return np.minimum(np.maximum(x, lo), hi)
+
+
+@njit(cache=True)
+def observe(measured, pose, velocity, normal, tangent, prev_action, scale, out) -> None:
+    """Observation rows into ``out`` (N, k + 3n) float32: ``(measured wrench
+    (unless ``scale`` has only 6 + 2n entries: no wrist sensor), pose error,
+    velocity, contact normal, contact tangent) * scale`` clipped to
+    ``+-OBS_BOUND`` (NaN stays NaN), then the previous action."""
+    n = normal.shape[1]
+    k0 = scale.shape[0] - 6 - 2 * n
+    for r in range(out.shape[0]):
+        for j in range(scale.shape[0]):
+            if j < k0:
+                x = measured[r, j]
+            elif j < k0 + 3:
+                x = pose[r, j - k0]
+            elif j < k0 + 6:
+                x = velocity[r, j - k0 - 3]
+            elif j < k0 + 6 + n:
+                x = normal[r, j - k0 - 6]
+            else:
+                x = tangent[r, j - k0 - 6 - n]
+            v = x * scale[j]
+            out[r, j] = -OBS_BOUND if v < -OBS_BOUND else (OBS_BOUND if v > OBS_BOUND else v)
+        for i in range(n):
+            out[r, scale.shape[0] + i] = prev_action[r, i]
 
 
 def _check_range(name: str, value, positive: bool = False):
@@ -301,7 +327,7 @@ class GraspEnv(gym.Env):
             f_max *= self.magnitude_range[1] / self.disturbance.hi
         self._wrench_scale = np.array([f_max, f_max, f_max * self.world.reach])
         self._template = _template_solver(self.design_grasp, objective, self.disturbance)
-        self._solver = self._template.copy()
+        self._solver, self._held = self._template.copy(), None
         self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
         self._k0 = 3 if self.observe_wrench else 0  # where the pose error starts in the observation
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self._k0 + 6 + 3 * n,), np.float32)
@@ -314,6 +340,7 @@ class GraspEnv(gym.Env):
         """this episode's world friction, object mass and largest disturbance force
         (the process's ``hi``; drawn at reset where ranged)"""
         self._renderer = None
+        self._episode_disturbance = None
         self._wrench = np.zeros(3)
         self._measured = np.zeros(3)
         self._command = np.zeros(n)
@@ -346,10 +373,15 @@ class GraspEnv(gym.Env):
     # -- action mapping --------------------------------------------------------------
     def action_to_force(self, action) -> np.ndarray:
         """Normal forces [N] for an action (clipped to the action box)."""
-        a = _clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        return self._to_force(_clip(np.asarray(action, dtype=float), -1.0, 1.0))
+
+    def _to_force(self, a: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """Normal forces [N] for actions inside the box (rows of them with
+        their residual ``base``, default this env's)."""
         if self.action_mode == "absolute":
             return (a + 1.0) * (0.5 * self.max_force)
-        return _clip(self._base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
+        base = self._base if base is None else base
+        return _clip(base + a * (self.residual_scale * self.max_force), 0.0, self.max_force)
 
     def force_to_action(self, forces, base=None) -> np.ndarray:
         """The action that commands ``forces`` [N] (clipped to the action box);
@@ -386,41 +418,38 @@ class GraspEnv(gym.Env):
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; the only option is 'disturbance'")
         self._reset_world()
-        self._solver = self._template.copy()
+        self._solver, self._held = self._template.copy(), None
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
-        self._episode_disturbance = self.disturbance.replaced(**spec)
-        if self.magnitude_range is not None:
-            scale = self.episode_params["magnitude"] / self._episode_disturbance.hi
-            self._episode_disturbance = self._episode_disturbance.scaled(scale)
+        largest = None if self.magnitude_range is None else self.episode_params["magnitude"]
+        self._episode_disturbance = self.disturbance.episode(self._episode_disturbance, largest, **spec)
         self._wrench = self._episode_disturbance.reset(self.np_random, **first)
         self._sense(first=True)
         self._command = self._optimal.normal.copy() if self._optimal.usable else np.zeros(self.n)
         self._prev_action = self.force_to_action(self._command)
         self._potential = self._phi()
         obs = self._observation()
-        info = self._info(self._command, self.task.quality(self._command, self._optimum()))
+        info = self._info(self._command, self._evaluate(self._command, 0.0, 0.0), terms=False)
         info["episode_params"] = dict(self.episode_params)
         if self.render_mode == "human":
             self.render()
         return obs, info
 
     def step(self, action):
-        action = self._check_action(action)
-        forces = self.action_to_force(action)
+        action = _clip(self._check_action(action), -1.0, 1.0)
+        forces = self._to_force(action)
         self.world.step(forces, self._wrench)
-        self._command, self._prev_action = forces, _clip(action, -1.0, 1.0).astype(np.float32)
+        self._command, self._prev_action = forces, action.astype(np.float32)
         self._wrench = self._episode_disturbance.step(self.np_random)
         self._sense()
-        dropped = bool(self.task.dropped(self.world.pose_error, self.world.blew_up))
-        quality = self.task.quality(forces, self._optimum())  # (value, ratio)
         phi = self._phi()
-        reward, terms = self.task.reward(quality[1], self.world.pose_error, dropped, phi, self._potential)
+        rules = self._evaluate(forces, phi, self._potential)
         self._potential = phi
-        info = self._info(forces, quality, terms)
+        dropped = bool(rules.dropped[0])
+        info = self._info(forces, rules, terms=True)
         info["is_success"] = not dropped  # held so far: on the episode's last step, its outcome
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward), dropped, False, info
+        return self._observation(), float(rules.reward[0]), dropped, False, info
 
     # -- parts of reset and step --------------------------------------------------------
     def _reset_world(self) -> None:
@@ -434,7 +463,7 @@ class GraspEnv(gym.Env):
             ("magnitude", self.magnitude_range),
         ):
             if bounds is not None:
-                p[key] = float(self.np_random.uniform(*bounds))
+                p[key] = uniform(self.np_random, *bounds)
         self.episode_params = p
         if self.mu_range is None and self.mass_range is None:
             self.world.reset()
@@ -462,10 +491,12 @@ class GraspEnv(gym.Env):
         if self.obs_noise:
             wrench = wrench + self.np_random.normal(0.0, self.obs_noise, 3) * self._wrench_scale
         self._measured = wrench
-        self._optimal = self._solver.solve(self._wrench)
-        self._base = self.residual_base(
-            self._optimal if wrench is self._wrench else self._solver.solve(wrench)
-        )
+        previous = self._optimal
+        self._optimal, self._held = self._solver.solve_held(self._wrench, self._held)
+        if self.sensor_delay or self.obs_noise:  # the sensed wrench is another
+            self._base = self.residual_base(self._solver.solve(wrench))
+        elif self._optimal is not previous:
+            self._base = self.residual_base(self._optimal)
 
     def _phi(self) -> float:
         if not (self.task.shaping and self._optimal.usable):
@@ -477,32 +508,32 @@ class GraspEnv(gym.Env):
         return self._optimal.objective if self._optimal.usable else math.nan
 
     def _observation(self) -> np.ndarray:
-        w = self.world
-        parts = [w.pose_error, w.velocity, w.contact_normal, w.contact_tangent]
-        raw = np.concatenate([self._measured, *parts] if self._k0 else parts)
-        k = self._k0 + 6 + 2 * self.n
-        obs = np.empty(k + self.n, dtype=np.float32)
-        obs[:k] = _clip(raw * self._obs_scale, -OBS_BOUND, OBS_BOUND)
-        obs[k:] = self._prev_action
-        return obs
+        w = self.world.batch
+        obs = np.empty((1, self._k0 + 6 + 3 * self.n), dtype=np.float32)
+        observe(
+            self._measured[None], w.pose_error, w.velocity, w.contact_normal, w.contact_tangent,
+            self._prev_action[None], self._obs_scale, obs,
+        )  # fmt: skip
+        return obs[0]
 
-    def _info(self, forces, quality, terms: dict | None = None) -> dict:
-        value, ratio = quality
-        mu_ratio, states = self.task.contact_states(
-            self.world.contact_normal, self.world.contact_tangent, self.world.mu
-        )
+    def _evaluate(self, forces, phi: float, phi_prev: float) -> Evaluation:
+        """The task's rules on this step (a batch of one)."""
+        one = np.array([self._optimum(), phi, phi_prev])
+        return self.task.evaluate(forces[None], one[:1], self.world.batch, one[1:2], one[2:])
+
+    def _info(self, forces, rules: Evaluation, terms: bool) -> dict:
         return {
-            "optimal_normal_forces": self._optimal.normal,
+            "optimal_normal_forces": self._optimal.normal.copy(),
             "normal_forces": np.asarray(forces, float),
-            "objective": float(value),
+            "objective": float(rules.value[0]),
             "optimal_objective": self._optimal.objective,
-            "objective_ratio": float(ratio),
-            "mu_ratio": mu_ratio,
+            "objective_ratio": float(rules.ratio[0]),
+            "mu_ratio": rules.mu_ratio[0],
             "pose_error": self.world.pose_error,
-            "pattern": pattern(states),
-            "disturbance": self._wrench,
+            "pattern": rules.pattern[0],
+            "disturbance": self._wrench.copy(),
             "blew_up": self.world.blew_up,
-            "reward_terms": {k: float(v) for k, v in (terms or {}).items()},
+            "reward_terms": dict(zip(REWARD_TERMS, rules.terms[0].tolist())) if terms else {},
         }
 
     # -- rendering -----------------------------------------------------------------------

@@ -12,9 +12,10 @@ with ``seed=s + i`` gives for the same actions, episode after episode.
 What is batched: the physics (:class:`graspgym.envs.world.BatchWorld`), one
 solver call for all N disturbances (the warmed-up template solver's lookups;
 a wrench it has not seen goes to that sub-env's own solver, which is what
-the single env would call), the action mapping, observation, reward,
-termination and info (:class:`graspgym.envs.task.GraspTask`'s rules on
-arrays). What stays per sub-env: its random generator and disturbance
+the single env would call; only for the sub-envs whose wrench changed or
+whose solver learned since), the action mapping, observation, reward,
+termination and info (:meth:`graspgym.envs.task.GraspTask.evaluate`, one
+compiled call). What stays per sub-env: its random generator and disturbance
 process (each env draws from its own generator, in the single env's order).
 
 Autoreset (``autoreset_mode``, declared in ``metadata["autoreset_mode"]``):
@@ -39,9 +40,9 @@ from gymnasium.vector.utils import batch_space
 
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL
-from ..quality import pattern
-from .grasp_env import EPISODE_STEPS, OBS_BOUND, GraspEnv, _clip
-from .task import REWARD_TERMS
+from .disturbances import uniform
+from .grasp_env import EPISODE_STEPS, GraspEnv, _clip, observe
+from .task import REWARD_TERMS, Evaluation
 from .world import BatchWorld
 
 __all__ = ["GraspVectorEnv"]
@@ -107,8 +108,9 @@ class GraspVectorEnv(VectorEnv):
         self._rngs: list = [None] * N
         self._solvers: list = [None] * N
         self._processes: list = [None] * N
-        self._plain = [False] * N  # the process is the env's own (no reset options changed it)
         self._history: list = [None] * N
+        self._sources: list = [None] * N  # each sub-env's current wrench as its process made it
+        self._held = np.zeros(N, dtype=bool)  # the optimum is the solver's answer for the current wrench
         self._wrench = np.zeros((N, 3))
         self._measured = np.zeros((N, 3))
         self._optimal = np.zeros((N, n))
@@ -122,11 +124,6 @@ class GraspVectorEnv(VectorEnv):
         self._ended = np.zeros(N, dtype=bool)
         self._params = np.tile([env.mu, env.object_inertia()[0], env.disturbance.hi], (N, 1))  # mu, mass, F
         self._renderer = None
-        names = ("stick", "slip", "separate")
-        self._digit_weights = 3 ** np.arange(n)
-        rows = np.array(np.meshgrid(*[range(3)] * n, indexing="ij")).reshape(n, -1).T
-        rows = rows[np.argsort(rows @ self._digit_weights)]  # row r has digits @ weights == r
-        self._patterns = np.array([pattern([names[d] for d in row]) for row in rows], dtype=object)
 
     # -- seeding and the solver ------------------------------------------------------
     def _rng(self, i: int) -> np.random.Generator:
@@ -134,10 +131,11 @@ class GraspVectorEnv(VectorEnv):
             self._rngs[i], _ = seeding.np_random()
         return self._rngs[i]
 
-    def _solve(self, W: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _solve(self, W: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Optimal normal forces, objective and found flags for the wrenches
         ``W`` of sub-envs ``envs``: one lookup in the template for all, the
-        misses from each sub-env's own solver (bitwise what the single env gets)."""
+        misses from each sub-env's own solver (bitwise what the single env
+        gets); and which of those solvers learned (their answers may change)."""
         template = self._template
         X, hit = template.lookup_batch(W)
         if template.objective == "minimax":
@@ -145,48 +143,51 @@ class GraspVectorEnv(VectorEnv):
             hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
         fn, value, violation = template.checked_batch(X, W)
         hit &= violation <= CHECK_RTOL  # a hit that fails the check goes the single env's way too
-        found = np.ones(len(W), dtype=bool)
+        found, learned = np.ones(len(W), dtype=bool), np.zeros(len(W), dtype=bool)
         if hit.all():
-            return fn, value, found
+            return fn, value, found, learned
         for j in np.flatnonzero(~hit).tolist():
             i = envs[j]
             if self._solvers[i] is None:  # the episode's first miss: a copy of the template, as it is
                 self._solvers[i] = template.copy()
+            before = self._solvers[i].revision
             sol = self._solvers[i].solve(W[j])
             fn[j], value[j], found[j] = sol.normal, sol.objective, sol.usable
+            learned[j] = before is None or self._solvers[i].revision != before
         fn[~found], value[~found] = np.nan, np.inf
-        return fn, value, found
+        return fn, value, found, learned
 
-    def _sense(self, envs: np.ndarray, first: bool) -> None:
+    def _sense(self, envs: np.ndarray, first: bool, changed: np.ndarray | None = None) -> None:
         """The wrist sensor's reading of sub-envs ``envs`` (delay, noise; the
         single env's ``_sense``), the optimum for the true wrench and the
-        residual base for the sensed one."""
+        residual base for the sensed one. Where ``changed`` (a mask over
+        ``envs``; default all) is False the wrench is the last one, and so is
+        the optimum while the sub-env's solver has learned nothing since."""
         env = self.env
         delay, noise, scale = env.sensor_delay, env.obs_noise, env._wrench_scale
-        same = np.ones(len(envs), dtype=bool)
         if not (delay or noise):
             self._measured[envs] = self._wrench[envs]
-        for j, i in enumerate(envs.tolist() if delay or noise else ()):
+        for i in envs.tolist() if delay or noise else ():
             wrench = self._wrench[i]
             if delay:
                 if first:
                     self._history[i] = [wrench.copy()] * delay
                 self._history[i].append(wrench.copy())
                 wrench = self._history[i].pop(0)
-                same[j] = False
             if noise:
                 wrench = wrench + self._rngs[i].normal(0.0, noise, 3) * scale
-                same[j] = False
             self._measured[i] = wrench
-        fn, value, found = self._solve(self._wrench[envs], envs)
-        self._optimal[envs], self._objective[envs], self._found[envs] = fn, value, found
-        base_fn, base_found = fn, found
+        rows = envs if changed is None else envs[changed | ~self._held[envs]]
+        if len(rows):
+            fn, value, found, learned = self._solve(self._wrench[rows], rows)
+            self._optimal[rows], self._objective[rows], self._found[rows] = fn, value, found
+            self._held[rows] = ~learned
+            if not (delay or noise):  # the sensed wrench is the true one
+                self._base[rows] = np.where(found[:, None], _clip(fn, 0.0, env.max_force), 0.0)
         if delay or noise:
-            other = envs[~same]
-            bfn, _, bfound = self._solve(self._measured[other], other)
-            base_fn, base_found = fn.copy(), found.copy()
-            base_fn[~same], base_found[~same] = bfn, bfound
-        self._base[envs] = np.where(base_found[:, None], _clip(base_fn, 0.0, env.max_force), 0.0)
+            fn, _, found, learned = self._solve(self._measured[envs], envs)
+            self._held[envs[learned]] = False
+            self._base[envs] = np.where(found[:, None], _clip(fn, 0.0, env.max_force), 0.0)
 
     # -- action mapping ------------------------------------------------------------------
     def _check_actions(self, actions) -> np.ndarray:
@@ -199,19 +200,7 @@ class GraspVectorEnv(VectorEnv):
         return a
 
     def _to_force(self, a: np.ndarray) -> np.ndarray:
-        env = self.env
-        a = _clip(a, -1.0, 1.0)
-        if env.action_mode == "absolute":
-            return (a + 1.0) * (0.5 * env.max_force)
-        return _clip(self._base + a * (env.residual_scale * env.max_force), 0.0, env.max_force)
-
-    def _to_action(self, forces: np.ndarray, base: np.ndarray) -> np.ndarray:
-        env = self.env
-        if env.action_mode == "absolute":
-            a = 2.0 * forces / env.max_force - 1.0
-        else:
-            a = (forces - base) / (env.residual_scale * env.max_force)
-        return _clip(a, -1.0, 1.0).astype(np.float32)
+        return self.env._to_force(_clip(a, -1.0, 1.0), self._base)
 
     # -- the MDP -----------------------------------------------------------------------
     def reset(self, *, seed: int | list | None = None, options: dict | None = None):
@@ -246,14 +235,25 @@ class GraspVectorEnv(VectorEnv):
         self._reset(envs, seeds, spec)
         return self._observation(), self._reset_info(envs)
 
-    def _reset_info(self, envs: np.ndarray) -> dict:
-        """The single env's reset info for ``envs``, with ``episode_params``."""
+    def _reset_info(self, envs: np.ndarray, stepped: tuple | None = None) -> dict:
+        """The single env's reset info for ``envs``, with ``episode_params``;
+        after a step that reset ``envs`` (``stepped``: the step's rules and
+        the mask of the sub-envs that stepped), the step's info too: every
+        other row is the state its sub-env stepped to, as the step's info has it."""
         if not self.full_info:
             return {}
-        info = self._info(envs, self._command, self.task.quality(self._command, self._objective), None)
+        N = self.num_envs
+        zero = np.zeros(N)
+        rules = self.task.evaluate(self._command, self._objective, self.world, zero, zero)
+        info = self._info(envs if stepped is None else np.arange(N), self._command, rules)
+        if stepped is not None:
+            step_rules, going = stepped
+            info["reward_terms"] = {k: step_rules.terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)}
+            info["_reward_terms"] = going.copy()
         p = self._params
         info["episode_params"] = {"mu": p[:, 0].copy(), "mass": p[:, 1].copy(), "magnitude": p[:, 2].copy()}
-        info["_episode_params"] = info["_pose_error"].copy()
+        info["_episode_params"] = np.zeros(N, dtype=bool)
+        info["_episode_params"][envs] = True
         return info
 
     def _reset(self, envs: np.ndarray, seeds, spec: dict) -> None:
@@ -262,36 +262,29 @@ class GraspVectorEnv(VectorEnv):
         env = self.env
         mu_range, mass_range, magnitude_range = env.mu_range, env.mass_range, env.magnitude_range
         params = self._params
-        for i in envs.tolist():  # the episode's draws, in the single env's order (its _reset_world)
+        episode, processes, sources = env.disturbance.episode, self._processes, self._sources
+        for i in envs.tolist():  # each env's draws in the single env's order (reset, _reset_world)
             if seeds[i] is not None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             rng = self._rng(i)
             if mu_range is not None:
-                params[i, 0] = float(rng.uniform(*mu_range))
+                params[i, 0] = uniform(rng, *mu_range)
             if mass_range is not None:
-                params[i, 1] = float(rng.uniform(*mass_range))
+                params[i, 1] = uniform(rng, *mass_range)
             if magnitude_range is not None:
-                params[i, 2] = float(rng.uniform(*magnitude_range))
+                params[i, 2] = uniform(rng, *magnitude_range)
+            self._solvers[i] = None  # the template answers until this episode meets a new wrench
+            largest = None if magnitude_range is None else params[i, 2]
+            process = processes[i] = episode(processes[i], largest, **rest)
+            self._wrench[i] = sources[i] = process.reset(rng, **first)
         if mu_range is None and mass_range is None:
             self.world.reset(envs)
         else:
             self.world.reset(envs, mu=params[envs, 0], mass=params[envs, 1])
-        for i in envs.tolist():
-            self._solvers[i] = None  # the template answers until this episode meets a new wrench
-            process = self._processes[i]
-            if rest or magnitude_range is not None or process is None or not self._plain[i]:
-                # the single env's fresh process; else the last one, made as replaced() without
-                # changes makes it: its reset sets its whole state
-                process = env.disturbance.replaced(**rest)
-                if magnitude_range is not None:
-                    process = process.scaled(params[i, 2] / process.hi)
-                self._processes[i] = process
-                self._plain[i] = not rest and magnitude_range is None
-            self._wrench[i] = process.reset(self._rngs[i], **first)
         self._sense(envs, first=True)
         command = np.where(self._found[envs, None], self._optimal[envs], 0.0)
         self._command[envs] = command
-        self._prev_action[envs] = self._to_action(command, self._base[envs])
+        self._prev_action[envs] = self.env.force_to_action(command, self._base[envs])
         self._potential[envs] = self._phi(envs)
         self._steps[envs] = 0
         self._ended[envs] = False
@@ -316,99 +309,81 @@ class GraspVectorEnv(VectorEnv):
         self.world.step(forces, self._wrench, active=going if restart.any() else None)
         self._command[envs] = forces[envs]
         self._prev_action[envs] = _clip(a[envs], -1.0, 1.0).astype(np.float32)
-        for i in envs.tolist():
-            self._wrench[i] = self._processes[i].step(self._rngs[i])
-        self._sense(envs, first=False)
+        changed = np.zeros(len(envs), dtype=bool)
+        for j, i in enumerate(envs.tolist()):
+            wrench = self._processes[i].step(self._rngs[i])
+            if wrench is not self._sources[i]:  # a process makes a new array for a new wrench
+                self._wrench[i] = self._sources[i] = wrench
+                changed[j] = True
+        self._sense(envs, first=False, changed=changed)
         w = self.world
-        dropped = np.asarray(self.task.dropped(w.pose_error, w.blew_up), bool)
-        quality = self.task.quality(forces, self._objective)
         phi = self._phi(np.arange(N))
-        reward, terms = self.task.reward(quality[1], w.pose_error, dropped, phi, self._potential)
+        rules = self.task.evaluate(forces, self._objective, w, phi, self._potential)
+        dropped, reward = rules.dropped, rules.reward
         self._potential = np.where(going, phi, self._potential)
         self._steps += going
         terminated = dropped & going
         truncated = np.zeros(N, dtype=bool)
         if self.max_episode_steps is not None:
             truncated = (self._steps >= self.max_episode_steps) & going
-        info = self._info(envs, forces, quality, terms)
-        info["is_success"], info["_is_success"] = ~dropped & going, going.copy()
+        success = {"is_success": ~dropped & going, "_is_success": going.copy()}
         ended = terminated | truncated
         reward = np.where(going, reward, 0.0)
-        obs = self._observation()
         if restart.any():  # NEXT_STEP: the sub-envs that ended last step start again
             again = np.flatnonzero(restart)
             self._reset(again, [None] * N, {})
-            obs = self._observation()
-            self._merge(info, self._reset_info(again))
+            info = {**self._reset_info(again, stepped=(rules, going)), **success}
+        else:
+            info = {**self._info(envs, forces, rules, terms=rules.terms), **success}
+        obs = self._observation()
         self._ended = ended
         if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             done = np.flatnonzero(ended)
             info["final_obs"], info["_final_obs"] = obs.copy(), ended.copy()
-            info["final_info"], info["_final_info"] = self._subset(info, ended), ended.copy()
+            final = {"final_info": self._subset(info, ended), "_final_info": ended.copy()}
             self._reset(done, [None] * N, {})
             obs = self._observation()
-            self._merge(info, self._reset_info(done))
+            last = {k: info[k] for k in ("final_obs", "_final_obs")}
+            info = {**self._reset_info(done, stepped=(rules, going)), **success, **last, **final}
             self._ended = np.zeros(N, dtype=bool)
         return obs, reward, terminated, truncated, info
 
     # -- observation and info ------------------------------------------------------------
     def _observation(self) -> np.ndarray:
         w, env = self.world, self.env
-        parts = [w.pose_error, w.velocity, w.contact_normal, w.contact_tangent]
-        raw = np.concatenate([self._measured, *parts] if env._k0 else parts, axis=1)
-        k = env._k0 + 6 + 2 * self.n
-        obs = np.empty((self.num_envs, k + self.n), dtype=np.float32)
-        obs[:, :k] = _clip(raw * env._obs_scale, -OBS_BOUND, OBS_BOUND)
-        obs[:, k:] = self._prev_action
+        obs = np.empty((self.num_envs, env._k0 + 6 + 3 * self.n), dtype=np.float32)
+        observe(
+            self._measured, w.pose_error, w.velocity, w.contact_normal, w.contact_tangent,
+            self._prev_action, env._obs_scale, obs,
+        )  # fmt: skip
         return obs
 
-    def _info(self, envs: np.ndarray, forces, quality, terms) -> dict:
-        """The single env's info for every sub-env, as arrays; ``_key`` marks
-        ``envs`` (nothing without ``full_info``)."""
+    def _info(self, envs: np.ndarray, forces, rules: Evaluation, terms: np.ndarray | None = None) -> dict:
+        """The single env's info for every sub-env, as arrays, with the reward
+        ``terms`` (N, 5) when given; ``_key`` marks ``envs`` (nothing without
+        ``full_info``)."""
         if not self.full_info:
             return {}
         N, w = self.num_envs, self.world
-        value, ratio = quality
-        mu_ratio, states = self.task.contact_states(w.contact_normal, w.contact_tangent, w.mus[:, None])
-        digits = (states == "slip") + 2 * (states == "separate")  # the row's index in _PATTERNS' order
-        patterns = self._patterns[digits @ self._digit_weights]
         info = {
             "optimal_normal_forces": self._optimal.copy(),
             "normal_forces": np.asarray(forces, float).copy(),
-            "objective": np.asarray(value, float),
+            "objective": rules.value,
             "optimal_objective": self._objective.copy(),
-            "objective_ratio": np.asarray(ratio, float),
-            "mu_ratio": mu_ratio,
+            "objective_ratio": rules.ratio,
+            "mu_ratio": rules.mu_ratio,
             "pose_error": w.pose_error,
-            "pattern": patterns,
+            "pattern": rules.pattern,
             "disturbance": self._wrench.copy(),
             "blew_up": w.blew_up,
         }
-        if terms is not None:  # the task's terms are new arrays over the sub-envs
-            info["reward_terms"] = {k: np.asarray(terms[k], float) for k in REWARD_TERMS}
+        if terms is not None:
+            info["reward_terms"] = {k: terms[:, j].copy() for j, k in enumerate(REWARD_TERMS)}
         mask = np.zeros(N, dtype=bool)
         mask[envs] = True
         for key in list(info):  # one mask for all keys: infos replace masks, never write into them
             info["_" + key] = mask
         return info
-
-    @staticmethod
-    def _merge(info: dict, new: dict) -> None:
-        """Rows of ``new`` marked in its masks replace those of ``info`` (the reset infos)."""
-        for key, value in new.items():
-            if key.startswith("_"):
-                continue
-            m = new["_" + key]
-            if key not in info:
-                info[key], info["_" + key] = value, m.copy()
-            elif isinstance(value, dict):
-                for k, v in value.items():
-                    info[key][k][m] = v[m]
-                info["_" + key] = info["_" + key] | m
-            else:
-                info[key] = info[key].copy()
-                info[key][m] = value[m]
-                info["_" + key] = info["_" + key] | m
 
     @staticmethod
     def _subset(info: dict, rows: np.ndarray) -> dict:

@@ -93,6 +93,11 @@ def _check_positive(name, value):
     return value
 
 
+def _vect(xy) -> object:
+    """A Chipmunk ``cpVect`` of ``(x, y)`` (passes to Chipmunk without a conversion per call)."""
+    return _ffi.new("cpVect *", (float(xy[0]), float(xy[1])))[0]
+
+
 def _reader(fields, floats: int, ints: int) -> tuple:
     """A ``pymunk.batch`` buffer over numpy arrays of ``floats`` and ``ints``
     entries, and the C struct that appends ``fields`` to it (one struct for
@@ -111,42 +116,49 @@ def _reader(fields, floats: int, ints: int) -> tuple:
 
 
 @njit(cache=True)
-def _read_out(states, live, ids, impulses, table, owner, normals, inv_dt, pose, vel, fn, ft, blew):
-    """Write the worlds' new state from the batched reads: ``states`` (live
-    worlds, bodies, ``(angle, x, y, vx, vy, omega)``, the object first) into
-    ``pose``, ``vel`` and ``blew``; the arbiters' total impulses into the
-    contact forces ``fn``, ``ft`` of each object, in the contact frames.
-    ``table`` (sorted body ids) and ``owner`` (world, finger or -1 for the
-    object) name the bodies; the impulse on the object is ``+J`` when it is
-    body A, ``-J`` when it is body B; it is rotated into the object frame,
-    divided by the substep and projected on ``(n_i, t_i)``."""
+def _read_out(
+    states, records, live, ids, impulses, pairs, table, owner, normals, inv_dt, control_dt, block, blew
+):
+    """Write the worlds' new state from the batched reads into ``block`` (the
+    rows of :meth:`BatchWorld._publish`) and ``blew``, and tell whether any
+    world has blown up: ``states`` (flat: live worlds, ``records`` bodies each,
+    ``(angle, x, y, vx, vy, omega)``, the object first) give
+    the pose and velocity, the arbiters' total impulses the contact forces of
+    each object in the contact frames (``pairs`` arbiters, flat ``(a, b)``
+    ids and ``(jx, jy)`` impulses), and a live world's clock advances by
+    ``control_dt``. ``table`` (sorted body ids) and ``owner`` (world, finger
+    or -1 for the object) name the bodies; the impulse on the object is
+    ``+J`` when it is body A, ``-J`` when it is body B; it is rotated into
+    the object frame, divided by the substep and projected on ``(n_i, t_i)``."""
+    n = normals.shape[0]
     for r in range(live.shape[0]):
-        k = live[r]
-        angle, x, y = states[r, 0, 0], states[r, 0, 1], states[r, 0, 2]
-        vx, vy, spin = states[r, 0, 3], states[r, 0, 4], states[r, 0, 5]
-        pose[k, 0], pose[k, 1], pose[k, 2] = x, y, angle
-        vel[k, 0], vel[k, 1], vel[k, 2] = vx, vy, spin
+        k, o = live[r], 6 * records * r
+        angle, x, y = states[o], states[o + 1], states[o + 2]
+        vx, vy, spin = states[o + 3], states[o + 4], states[o + 5]
+        block[k, 0], block[k, 1], block[k, 2] = x, y, angle
+        block[k, 3], block[k, 4], block[k, 5] = vx, vy, spin
         finite = np.isfinite(x) and np.isfinite(y) and np.isfinite(angle)
         finite = finite and np.isfinite(vx) and np.isfinite(vy) and np.isfinite(spin)
         blew[k] = not finite or math.hypot(vx, vy) > MAX_SPEED or abs(spin) > MAX_SPIN
-        for i in range(fn.shape[1]):
-            fn[k, i] = 0.0
-            ft[k, i] = 0.0
-    for r in range(ids.shape[0]):
-        ka = np.searchsorted(table, ids[r, 0])
-        kb = np.searchsorted(table, ids[r, 1])
+        for i in range(2 * n):
+            block[k, 6 + i] = 0.0
+        block[k, 6 + 2 * n] += control_dt
+    for r in range(pairs):
+        ka = np.searchsorted(table, ids[2 * r])
+        kb = np.searchsorted(table, ids[2 * r + 1])
         w, fa, fb = owner[ka, 0], owner[ka, 1], owner[kb, 1]
         if fa < 0 and fb >= 0:
-            i, jx, jy = fb, impulses[r, 0], impulses[r, 1]
+            i, jx, jy = fb, impulses[2 * r], impulses[2 * r + 1]
         elif fb < 0 and fa >= 0:
-            i, jx, jy = fa, -impulses[r, 0], -impulses[r, 1]
+            i, jx, jy = fa, -impulses[2 * r], -impulses[2 * r + 1]
         else:
             continue  # finger against finger: not a grasp contact
-        c, s = math.cos(pose[w, 2]), math.sin(pose[w, 2])
+        c, s = math.cos(block[w, 2]), math.sin(block[w, 2])
         fx, fy = inv_dt * (c * jx + s * jy), inv_dt * (-s * jx + c * jy)
         nx, ny = normals[i, 0], normals[i, 1]
-        fn[w, i] += fx * nx + fy * ny
-        ft[w, i] += -fx * ny + fy * nx
+        block[w, 6 + i] += fx * nx + fy * ny
+        block[w, 6 + n + i] += -fx * ny + fy * nx
+    return blew.any()
 
 
 class BatchWorld:
@@ -225,12 +237,10 @@ class BatchWorld:
             _ARBITER_FIELDS, 2 * pairs, 2 * pairs
         )
         self._all = np.arange(N)
-        self.pose_error = np.zeros((N, 3))
-        self.velocity = np.zeros((N, 3))
-        self.contact_normal = np.zeros((N, self.n))
-        self.contact_tangent = np.zeros((N, self.n))
+        self._push = _ffi.new("cpVect *")  # the disturbance force of the world being stepped
+        self._publish(np.zeros((N, 7 + 2 * self.n)))
         self.blew_up = np.zeros(N, dtype=bool)
-        self.time = np.zeros(N)
+        self._blown = False  # any world has blown up
         self.mus = np.full(N, self.mu)
         """world friction of each world (``reset(mu=...)`` changes it)"""
         self.masses = np.full(N, self.mass)
@@ -245,6 +255,15 @@ class BatchWorld:
     def control_dt(self) -> float:
         """Duration of one control step [s]."""
         return self.dt * self.substeps
+
+    def _publish(self, block: np.ndarray) -> None:
+        """Make ``block`` (N, 7 + 2n), rows ``(pose error, velocity, contact
+        normal, contact tangent, time)``, the state: the attributes are its views."""
+        n = self.n
+        self._block = block
+        self.pose_error, self.velocity = block[:, 0:3], block[:, 3:6]
+        self.contact_normal, self.contact_tangent = block[:, 6 : 6 + n], block[:, 6 + n : 6 + 2 * n]
+        self.time = block[:, 6 + 2 * n]
 
     def _moment(self, mass: float) -> float:
         """Moment of inertia of the uniform plate about its centre of mass [kg m^2]."""
@@ -283,7 +302,7 @@ class BatchWorld:
             anchor = (cx - nx * SPRING_ANCHOR, cy - ny * SPRING_ANCHOR)
             spring = pymunk.DampedSpring(static, f, anchor, (0, 0), SPRING_ANCHOR, SPRING_STIFFNESS, 0.0)
             joint = _ffi.cast("cpGrooveJoint *", groove._constraint)
-            grooves.append((joint, static._body, f._body, a, b, (0, 0)))
+            grooves.append((joint, static._body, f._body, _vect(a), _vect(b), _vect((0, 0))))
             springs.append(spring)
             constraints.append(groove)
         for (
@@ -291,6 +310,7 @@ class BatchWorld:
         ) in springs:  # the springs stay (no state survives a step); reset re-adds the grooves after them
             _cp.cpSpaceAddConstraint(space._space, spring._constraint)
         # the shapes and the grooves go in (and out) through Chipmunk directly: see reset
+        handles = [f._body for f in fingers]
         self.spaces.append(space)
         self.bodies.append(body)
         self.fingers.append(fingers)
@@ -303,7 +323,7 @@ class BatchWorld:
             "constraints": [c._constraint for c in constraints],
             "grooves": grooves,  # cpGrooveJointInit's arguments
             "springs": springs,
-            "places": list(zip([body._body] + [f._body for f in fingers], [(0.0, 0.0), *self._centres])),
+            "places": list(zip([body._body, *handles], map(_vect, [(0, 0), *self._centres]))),
             "added": False,
             "keep": (box, discs, constraints, springs),
         }
@@ -326,7 +346,7 @@ class BatchWorld:
         idx = np.arange(N) if mask is None else np.arange(N)[np.asarray(mask)]
         dt = self.dt
         cp = _cp
-        zero = (0.0, 0.0)
+        zero = _vect((0.0, 0.0))
         mus = None if mu is None else np.broadcast_to(np.asarray(mu, float), idx.shape).tolist()
         masses = None if mass is None else np.broadcast_to(np.asarray(mass, float), idx.shape).tolist()
         if mus is not None or masses is not None:
@@ -336,6 +356,7 @@ class BatchWorld:
         update, set_angle, set_position = cp.cpBodyUpdatePosition, cp.cpBodySetAngle, cp.cpBodySetPosition
         set_velocity, set_spin = cp.cpBodySetVelocity, cp.cpBodySetAngularVelocity
         set_force, set_torque, init_groove = cp.cpBodySetForce, cp.cpBodySetTorque, cp.cpGrooveJointInit
+        blown = self.blew_up[idx].tolist()
         for j, k in enumerate(idx.tolist()):
             w = self._worlds[k]
             s = self._space_h[k]
@@ -353,7 +374,7 @@ class BatchWorld:
                 cp.cpBodySetMass(w["body"]._body, self.masses[k])
                 cp.cpBodySetMoment(w["body"]._body, self._moment(self.masses[k]))
             places = w["places"]
-            for h, p in places if self.blew_up[k] else places[:1]:  # every state variable
+            for h, p in places if blown[j] else places[:1]:  # every state variable
                 update(h, dt)  # clears the bias velocities
                 set_angle(h, 0.0)
                 set_position(h, p)
@@ -361,7 +382,7 @@ class BatchWorld:
                 set_spin(h, 0.0)
                 set_force(h, zero)
                 set_torque(h, 0.0)
-            if not self.blew_up[k]:
+            if not blown[j]:
                 # finite fingers never turn (infinite moment: no spin, no bias spin) nor carry a
                 # force (the springs push by impulses), and Chipmunk zeroes forces every step
                 for h, p in places[1:]:
@@ -377,12 +398,14 @@ class BatchWorld:
                 add_constraint(s, h)
             cp.cpSpaceSetCurrentTimeStep(s, 0.0)  # a new space's: no warm start on the first step
             w["added"] = True
-        for a in ("pose_error", "velocity", "contact_normal", "contact_tangent", "time"):
-            v = getattr(self, a).copy()
-            v[idx] = 0.0
-            setattr(self, a, v)
-        self.blew_up = self.blew_up.copy()
-        self.blew_up[idx] = False
+        if mask is None:
+            self._publish(np.zeros_like(self._block))
+            self.blew_up, self._blown = np.zeros_like(self.blew_up), False
+        else:
+            block, self.blew_up = self._block.copy(), self.blew_up.copy()
+            block[idx], self.blew_up[idx] = 0.0, False
+            self._publish(block)
+            self._blown = bool(self.blew_up.any()) if self._blown else False
 
     # -- stepping ------------------------------------------------------------------
     def step(self, normal_forces, wrenches, active=None) -> None:
@@ -394,7 +417,7 @@ class BatchWorld:
         rest = (SPRING_ANCHOR + np.asarray(normal_forces, float).reshape(N, n) / SPRING_STIFFNESS).tolist()
         wrenches = np.asarray(wrenches, float).reshape(N, 3).tolist()
         if active is None:
-            live = np.flatnonzero(~self.blew_up) if self.blew_up.any() else self._all
+            live = np.flatnonzero(~self.blew_up) if self._blown else self._all
         else:
             live = np.flatnonzero(~self.blew_up & np.asarray(active, bool))
         bbuf, abuf = self._bodies_buf, self._arbiters_buf
@@ -409,12 +432,12 @@ class BatchWorld:
         )
         each_body, each_arbiter = cp.cpSpaceEachBody, cp.cpSpaceEachCachedArbiter
         dt, substeps = self.dt, range(self.substeps)
-        space_h, body_h, spring_h = self._space_h, self._body_h, self._spring_h
+        space_h, body_h, spring_h, push = self._space_h, self._body_h, self._spring_h, self._push
         for k in live.tolist():
             for h, r in zip(spring_h[k], rest[k]):
                 set_rest(h, r)
-            fx, fy, mz = wrenches[k]
-            force = (fx, fy)
+            push.x, push.y, mz = wrenches[k]
+            force = push[0]  # a view of push: Chipmunk reads it without a conversion per call
             b, s = body_h[k], space_h[k]
             if mz:
                 for _ in substeps:
@@ -427,20 +450,13 @@ class BatchWorld:
                     step(s, dt)
             each_body(s, _BODY_GET, bdata)
             each_arbiter(s, _ARBITER_GET, adata)
-        states = self._states[: 6 * len(live) * self._records].reshape(len(live), self._records, 6)
-        m = abuf._int_arr.num
-        impulses, ids = self._impulses[:m].reshape(-1, 2), self._ids[:m].reshape(-1, 2)
-        pose, vel = self.pose_error.copy(), self.velocity.copy()
-        fn, ft, blew = self.contact_normal.copy(), self.contact_tangent.copy(), self.blew_up.copy()
-        _read_out(
-            states, live, ids, impulses, self._table, self._owner, self._normals_c, 1.0 / dt,
-            pose, vel, fn, ft, blew,
+        block, blew = self._block.copy(), self.blew_up.copy()
+        self._blown = _read_out(
+            self._states, self._records, live, self._ids, self._impulses, abuf._int_arr.num // 2,
+            self._table, self._owner, self._normals_c, 1.0 / dt, self.control_dt, block, blew,
         )  # fmt: skip
-        self.pose_error, self.velocity, self.contact_normal, self.contact_tangent = pose, vel, fn, ft
+        self._publish(block)
         self.blew_up = blew
-        time = self.time.copy()
-        time[live] += self.control_dt
-        self.time = time
 
 
 class GraspWorld:
@@ -467,6 +483,11 @@ class GraspWorld:
     def __reduce__(self):
         """Pickles as its arguments: an unpickled world is new (reset)."""
         return (_new_world, self._args)
+
+    @property
+    def batch(self) -> BatchWorld:
+        """The :class:`BatchWorld` of one that simulates it (its arrays have a leading axis of 1)."""
+        return self._batch
 
     @property
     def control_dt(self) -> float:
