@@ -20,7 +20,9 @@ run:
 * SB3 rollout collection: ``PPO("MlpPolicy")`` collecting 16 envs' rollouts
   (``collect_rollouts``, the policy acting) through
   :class:`agents.vec_env.SB3VecEnv` over the native vector env and through
-  ``make_vec_env``'s ``DummyVecEnv`` (each env in ``Monitor``).
+  ``make_vec_env``'s ``DummyVecEnv`` (each env in ``Monitor``), and through
+  a free ``VecEnv`` (constant observations, no work: PPO's own share, so the
+  ceiling of any adapter's ratio to ``DummyVecEnv``).
 
 LunarLander needs Box2D (``pip install "gymnasium[box2d]"``); without it the
 ratios are skipped.
@@ -124,8 +126,50 @@ def pymunk_floor(cfg: Config, n: int = 64) -> float:
     return steps * n / spent
 
 
+def _free_vec_env(n: int):
+    """An SB3 ``VecEnv`` of ``n`` envs with the env's spaces that does nothing:
+    constant zero observations and rewards, no episode ends."""
+    from stable_baselines3.common.vec_env import VecEnv
+
+    probe = gym.make(ENV_ID)
+
+    class FreeVecEnv(VecEnv):
+        def __init__(self):
+            super().__init__(n, probe.observation_space, probe.action_space)
+            self._obs = np.zeros((n, *probe.observation_space.shape), np.float32)
+            self._rew, self._done = np.zeros(n, np.float32), np.zeros(n, bool)
+            self._infos = [{} for _ in range(n)]
+
+        def reset(self):
+            return self._obs
+
+        def step_async(self, actions):
+            pass
+
+        def step_wait(self):
+            return self._obs, self._rew, self._done, self._infos
+
+        def close(self):
+            pass
+
+        def get_attr(self, attr_name, indices=None):
+            return [None] * n
+
+        def set_attr(self, attr_name, value, indices=None):
+            pass
+
+        def env_method(self, method_name, *args, indices=None, **kwargs):
+            return [None] * n
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * n
+
+    return FreeVecEnv()
+
+
 def sb3_rollouts(kind: str, cfg: Config, n: int = 16, n_steps: int = 128) -> float:
-    """Steps per second of PPO's ``collect_rollouts`` over 16 envs."""
+    """Steps per second of PPO's ``collect_rollouts`` over 16 envs
+    (``kind``: ``adapter``, ``dummy`` or ``free``)."""
     import torch as th
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -135,6 +179,8 @@ def sb3_rollouts(kind: str, cfg: Config, n: int = 16, n_steps: int = 128) -> flo
     th.set_num_threads(1)
     if kind == "adapter":
         venv = native_vec_env(ENV_ID, n_envs=n, seed=cfg.seed)
+    elif kind == "free":
+        venv = _free_vec_env(n)
     else:
         venv = make_vec_env(ENV_ID, n_envs=n, seed=cfg.seed)
     model = PPO("MlpPolicy", venv, n_steps=n_steps, device="cpu", seed=cfg.seed)
@@ -164,6 +210,7 @@ def measurements(cfg: Config) -> dict:
         rows[f"gymnasium SyncVectorEnv x{n}"] = lambda n=n: vector(n, cfg, "sync")
     rows["SB3 PPO rollouts x16, SB3VecEnv adapter"] = lambda: sb3_rollouts("adapter", cfg)
     rows["SB3 PPO rollouts x16, make_vec_env DummyVecEnv"] = lambda: sb3_rollouts("dummy", cfg)
+    rows["SB3 PPO rollouts x16, a free VecEnv"] = lambda: sb3_rollouts("free", cfg)
     return rows
 
 
@@ -199,8 +246,11 @@ def main() -> None:
             "ratio_to_reference": sps / ref,
             "share_of_floor": sps / floor,
         }
+    free = best["SB3 PPO rollouts x16, a free VecEnv"]
     print(f"{'SB3 adapter / DummyVecEnv':50s} {adapter / dummy:9.2f}x")
+    print(f"{'SB3 ceiling: free VecEnv / DummyVecEnv':50s} {free / dummy:9.2f}x")
     results["sb3_adapter_over_dummy"] = adapter / dummy
+    results["sb3_free_over_dummy"] = free / dummy
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)
