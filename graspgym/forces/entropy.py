@@ -58,8 +58,10 @@ class _Face:
 
     @property
     def arrays(self) -> tuple:
-        """The face as :func:`graspgym.forces.kernels.entropy_face` takes it."""
-        return self.a, self.B, self.Bpinv, self.Q, self.X, self.Ci, self.W
+        """The face as :func:`graspgym.forces.kernels.entropy_face` takes it:
+        stacks of one face, then ``(f, r, ci, wi)``."""
+        stacks = tuple(v[None] for v in (self.a, self.B, self.Bpinv, self.Q, self.X, self.Ci, self.W))
+        return (*stacks, 0, self.B.shape[1], self.Ci.shape[0], self.W.shape[0])
 
 
 class EntropyActiveSet:
@@ -142,7 +144,8 @@ class EntropyActiveSet:
         negative = np.zeros(face.W.shape[0], dtype=np.bool_)
         code = entropy_face(
             *face.arrays,
-            p,
+            p[None],
+            0,
             self.f_ref,
             _EPS,
             _TOL,

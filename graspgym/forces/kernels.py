@@ -276,42 +276,52 @@ def finish_checked_batch(X, n, nf, kind, f_ref, P, A, S, me, soc, mu, rtol, atol
     return FN, values, worst
 
 
+# The entropy kernels below read faces out of (F, ...) stacks by index and keep
+# their vectors in rows of work arrays: no array views in the loops, whose
+# reference counting (atomic, per view) cost more than the Newton arithmetic.
+_Y, _Y_NEW, _U, _U_NEW, _G_U, _H_U, _G, _DY, _Z, _A, _LU, _LU_NEW = range(12)  # rows of ``work``
+
+
 @njit(cache=True)
-def _chol_solve(H, g, L, z, x):
-    """Solve ``H x = g`` by Cholesky into ``x`` (``L``, ``z`` work arrays);
-    False when ``H`` is not positive definite."""
-    r = H.shape[0]
+def _chol_solve(r, work2, work):
+    """Solve ``H dy = g`` (``H = work2[0]``, ``g``, ``dy`` rows of ``work``) by
+    Cholesky ``L = work2[1]``; False when ``H`` is not positive definite."""
     for i in range(r):
         for j in range(i + 1):
-            s = H[i, j]
+            s = work2[0, i, j]
             for k in range(j):
-                s -= L[i, k] * L[j, k]
+                s -= work2[1, i, k] * work2[1, j, k]
             if i == j:
                 if s <= 0.0:
                     return False
-                L[i, i] = np.sqrt(s)
+                work2[1, i, i] = np.sqrt(s)
             else:
-                L[i, j] = s / L[j, j]
+                work2[1, i, j] = s / work2[1, j, j]
     for i in range(r):
-        s = g[i]
+        s = work[_G, i]
         for k in range(i):
-            s -= L[i, k] * z[k]
-        z[i] = s / L[i, i]
+            s -= work2[1, i, k] * work[_Z, k]
+        work[_Z, i] = s / work2[1, i, i]
     for i in range(r - 1, -1, -1):
-        s = z[i]
+        s = work[_Z, i]
         for k in range(i + 1, r):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+            s -= work2[1, k, i] * work[_DY, k]
+        work[_DY, i] = s / work2[1, i, i]
     return True
 
 
 @njit(cache=True)
-def _phi(u, eps, leps):
-    """Entropy ``u log u - u`` continued quadratically below ``eps``."""
+def _phi(work, row, log_row, n, eps, leps):
+    """Entropy ``sum u log u - u`` of ``u = work[row, :n]`` continued quadratically
+    below ``eps``; writes ``log u_i`` into ``work[log_row]`` where ``u_i >= eps``
+    (the gradient's and the KKT test's logs)."""
     total = 0.0
-    for v in u:
+    for i in range(n):
+        v = work[row, i]
         if v >= eps:
-            total += v * np.log(v) - v
+            lv = np.log(v)
+            work[log_row, i] = lv
+            total += v * lv - v
         else:
             d = v - eps
             total += eps * leps - eps + leps * d + d * d / (2 * eps)
@@ -319,151 +329,164 @@ def _phi(u, eps, leps):
 
 
 @njit(cache=True)
-def _affine_into(a, B, y, out):
-    """``out = a + B @ y``."""
-    for i in range(B.shape[0]):
+def _affine_into(B, f, n, r, work, y_row, out_row):
+    """``u = a + B_f y`` into ``work[out_row]`` (``a``, ``y`` rows of ``work``)."""
+    for i in range(n):
         s = 0.0
-        for j in range(B.shape[1]):
-            s += B[i, j] * y[j]
-        out[i] = a[i] + s
+        for j in range(r):
+            s += B[f, i, j] * work[y_row, j]
+        work[out_row, i] = work[_A, i] + s
 
 
 @njit(cache=True)
-def _newton(a, B, Bpinv, eps_list, work, work2):  # noqa: C901 - a compiled kernel: one Newton loop
-    """Damped Newton on ``y`` for ``sum phi_eps(a + B y)`` (module
+def _newton(B, Bpinv, f, n, r, eps_list, work, work2):  # noqa: C901 - a compiled kernel: one Newton loop
+    """Damped Newton on ``y`` for ``sum phi_eps(a + B_f y)`` (module
     :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``, in
-    the work arrays (rows 0-8 of ``work``, ``work2``): returns views ``(y, u, ok)``."""
-    n, r = B.shape
-    y, y_new, u, u_new = work[0, :r], work[1, :r], work[2, :n], work[3, :n]
-    g_u, h_u, g, dy, z = work[4, :n], work[5, :n], work[6, :r], work[7, :r], work[8, :r]
-    H, L = work2[0, :r, :r], work2[1, :r, :r]
+    the rows of ``work`` and ``work2``: True when it ends with every ``u > eps``
+    (``y``, ``u`` and ``log u`` in rows ``_Y``, ``_U``, ``_LU``; each new ``u``'s
+    logs are taken once, for its value, its gradient and the KKT test)."""
     for j in range(r):
         s = 0.0
         for k in range(n):
-            s += Bpinv[j, k] * (1.0 - a[k])
-        y[j] = s
-    _affine_into(a, B, y, u)
-    for eps in eps_list:
+            s += Bpinv[f, j, k] * (1.0 - work[_A, k])
+        work[_Y, j] = s
+    _affine_into(B, f, n, r, work, _Y, _U)
+    for e in range(eps_list.shape[0]):
+        eps = eps_list[e]
         leps = np.log(eps)
-        fy = _phi(u, eps, leps)
+        fy = _phi(work, _U, _LU, n, eps, leps)
         for _ in range(60):
             for i in range(n):
-                if u[i] >= eps:
-                    g_u[i] = np.log(u[i])
-                    h_u[i] = 1.0 / u[i]
+                if work[_U, i] >= eps:
+                    work[_G_U, i] = work[_LU, i]
+                    work[_H_U, i] = 1.0 / work[_U, i]
                 else:
-                    g_u[i] = leps + (u[i] - eps) / eps
-                    h_u[i] = 1.0 / eps
+                    work[_G_U, i] = leps + (work[_U, i] - eps) / eps
+                    work[_H_U, i] = 1.0 / eps
             for j in range(r):
                 s = 0.0
                 for k in range(n):
-                    s += B[k, j] * g_u[k]
-                g[j] = s
+                    s += B[f, k, j] * work[_G_U, k]
+                work[_G, j] = s
             for i in range(r):
                 for j in range(i + 1):
                     s = 0.0
                     for k in range(n):
-                        s += B[k, i] * h_u[k] * B[k, j]
-                    H[i, j] = s
-                    H[j, i] = s
-            if not _chol_solve(H, g, L, z, dy):
-                return y, u, False
+                        s += B[f, k, i] * work[_H_U, k] * B[f, k, j]
+                    work2[0, i, j] = s
+                    work2[0, j, i] = s
+            if not _chol_solve(r, work2, work):
+                return False
             dec = 0.0
             for j in range(r):
-                dec += g[j] * dy[j]
+                dec += work[_G, j] * work[_DY, j]
             if dec < 1e-3:  # quadratic convergence region: full steps
                 for j in range(r):
-                    y[j] = y[j] - dy[j]
-                _affine_into(a, B, y, u)
-                fy = _phi(u, eps, leps)
+                    work[_Y, j] = work[_Y, j] - work[_DY, j]
+                _affine_into(B, f, n, r, work, _Y, _U)
+                fy = _phi(work, _U, _LU, n, eps, leps)
                 if dec < 1e-24:
                     break
                 continue
             step = 1.0
             f_new = fy
+            accepted = False
             for _ in range(50):
                 for j in range(r):
-                    y_new[j] = y[j] - step * dy[j]
-                _affine_into(a, B, y_new, u_new)
-                f_new = _phi(u_new, eps, leps)
+                    work[_Y_NEW, j] = work[_Y, j] - step * work[_DY, j]
+                _affine_into(B, f, n, r, work, _Y_NEW, _U_NEW)
+                f_new = _phi(work, _U_NEW, _LU_NEW, n, eps, leps)
                 if f_new <= fy - 0.25 * step * dec:
+                    accepted = True
                     break
                 step *= 0.5
             for j in range(r):
-                y[j] = y[j] - step * dy[j]
-            _affine_into(a, B, y, u)
+                work[_Y, j] = work[_Y, j] - step * work[_DY, j]
+            if accepted:  # y is the accepted trial: u and its logs are the trial's
+                for i in range(n):
+                    work[_U, i] = work[_U_NEW, i]
+                    work[_LU, i] = work[_LU_NEW, i]
+            else:
+                _affine_into(B, f, n, r, work, _Y, _U)
+                _phi(work, _U, _LU, n, eps, leps)
             fy = f_new
-        if u.min() > eps:
-            return y, u, True
-    return y, u, False
+        lowest = np.inf
+        for i in range(n):
+            lowest = min(lowest, work[_U, i])
+        if lowest > eps:
+            return True
+    return False
 
 
-def entropy_work(program_n: int, nx: int) -> tuple[np.ndarray, np.ndarray]:
+@njit(cache=True)
+def entropy_work(program_n, nx):
     """Work arrays for :func:`entropy_face` (any face of a program with ``n``
     normal forces and ``nx`` variables)."""
     size = max(program_n, nx)
-    return np.empty((11, size)), np.empty((2, nx, nx))
+    return np.empty((12, size)), np.empty((2, nx, nx))
 
 
 @njit(cache=True)
 def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, then its KKT check
-    A, B, Bpinv, Q, X, Ci, W, p, f_ref, eps_list, tol, x_out, violated, negative, work, work2
-):
-    """Newton on one face of the entropy program (see :mod:`graspgym.forces.entropy`).
+    A, B, Bpinv, Q, X, Ci, W, f, r, ci, wi, P, k, f_ref, eps_list, tol, x_out, violated, negative, work, work2
+):  # fmt: skip
+    """Newton on face ``f`` of the entropy program (see :mod:`graspgym.forces.entropy`)
+    at ``p = P[k]``, the face's arrays the first ``r``, ``ci``, ``wi`` columns
+    or rows of the stacks ``A[f]`` ... ``W[f]``.
 
     Writes the solution into ``x_out`` and flags violated inactive cone rows
-    and negative multipliers; returns ``FACE_KKT`` when KKT holds, ``FACE_NOT_KKT`` when they do not,
-    ``FACE_NO_SOLUTION`` when Newton found no positive solution on the face. ``work``, ``work2``:
-    :func:`entropy_work`'s arrays.
+    and negative multipliers (``violated[:ci]``, ``negative[:wi]``); returns
+    ``FACE_KKT`` when KKT holds, ``FACE_NOT_KKT`` when they do not,
+    ``FACE_NO_SOLUTION`` when Newton found no positive solution on the face.
+    ``work``, ``work2``: :func:`entropy_work`'s arrays.
     """
-    n, nx = A.shape[0], Q.shape[0]
-    a = work[9, :n]
+    n, nx, m = A.shape[1], Q.shape[1], P.shape[1]
     for i in range(n):
         s = 0.0
-        for j in range(p.shape[0]):
-            s += A[i, j] * p[j]
-        a[i] = s
-    if B.shape[1] == 0:
-        u = a
-        y = work[0, :0]
-        if u.min() <= 0.0:
-            return FACE_NO_SOLUTION
-    else:
-        y, u, ok = _newton(a, B, Bpinv, eps_list, work, work2)
-        if not ok:
-            return FACE_NO_SOLUTION
+        for j in range(m):
+            s += A[f, i, j] * P[k, j]
+        work[_A, i] = s
+    if r == 0:
+        for i in range(n):
+            if work[_A, i] <= 0.0:
+                return FACE_NO_SOLUTION
+        for i in range(n):
+            work[_U, i] = work[_A, i]
+            work[_LU, i] = np.log(work[_A, i])
+    elif not _newton(B, Bpinv, f, n, r, eps_list, work, work2):
+        return FACE_NO_SOLUTION
+    scale = 1e-300
+    for j in range(m):
+        scale = max(scale, abs(P[k, j]))
     for i in range(nx):
         s = 0.0
-        for j in range(p.shape[0]):
-            s += Q[i, j] * p[j]
-        if X.shape[1] > 0:
+        for j in range(m):
+            s += Q[f, i, j] * P[k, j]
+        if r > 0:
             t = 0.0
-            for j in range(X.shape[1]):
-                t += X[i, j] * y[j]
+            for j in range(r):
+                t += X[f, i, j] * work[_Y, j]
             s = s + t
         x_out[i] = s
     for i in range(n):
-        x_out[i] = u[i] * f_ref
-    bound = -tol * _scale(p)
+        x_out[i] = work[_U, i] * f_ref
+    bound = -tol * scale
     code = FACE_KKT
-    for i in range(Ci.shape[0]):
+    for i in range(ci):
         s = 0.0
         for j in range(nx):
-            s += Ci[i, j] * x_out[j]
+            s += Ci[f, i, j] * x_out[j]
         violated[i] = s < bound
         if violated[i]:
             code = FACE_NOT_KKT
-    if W.shape[0] > 0:
-        lu = work[10, :n]
+    if wi > 0:
         big = 1.0
         for i in range(n):
-            lu[i] = np.log(u[i])
-            if abs(lu[i]) > big:
-                big = abs(lu[i])
-        for i in range(W.shape[0]):
+            big = max(big, abs(work[_LU, i]))
+        for i in range(wi):
             s = 0.0
             for j in range(n):
-                s += W[i, j] * lu[j]
+                s += W[f, i, j] * work[_LU, j]
             negative[i] = s < -tol * big
             if negative[i]:
                 code = FACE_NOT_KKT
@@ -496,8 +519,7 @@ def entropy_active_set_batch(  # noqa: C901 - a compiled kernel: the active-set 
     violated = np.zeros(Ci.shape[1], dtype=np.bool_)
     negative = np.zeros(W.shape[1], dtype=np.bool_)
     seen = np.empty(max_iter, dtype=np.int64)
-    size = max(A.shape[1], nx)
-    work, work2 = np.empty((11, size)), np.empty((2, nx, nx))
+    work, work2 = entropy_work(A.shape[1], nx)
     for k in range(N):
         for attempt in range(2):  # from the guess, then (where that fails) from no active side
             if attempt == 1 and (codes[k] == 0 or start[k] == 0 or not retry):
@@ -508,15 +530,16 @@ def entropy_active_set_batch(  # noqa: C901 - a compiled kernel: the active-set 
                 f = face_of[mask] if mask < face_of.shape[0] else -1
                 if f < 0 or not usable[f]:
                     break
-                rf, ci, wi = r[f], nci[f], nw[f]
+                ci, wi = nci[f], nw[f]
                 c = entropy_face(
-                    A[f], B[f, :, :rf], Bpinv[f, :rf, :], Q[f], X[f, :, :rf], Ci[f, :ci, :], W[f, :wi, :],
-                    P[k], f_ref, eps_list, tol, x, violated[:ci], negative[:wi], work, work2,
+                    A, B, Bpinv, Q, X, Ci, W, f, r[f], ci, wi, P, k, f_ref, eps_list, tol,
+                    x, violated, negative, work, work2,
                 )  # fmt: skip
                 if c == FACE_NO_SOLUTION:
                     break
                 if c == FACE_KKT:
-                    X_out[k] = x
+                    for j in range(nx):
+                        X_out[k, j] = x[j]
                     final[k] = mask
                     codes[k] = 0
                     break
