@@ -276,13 +276,14 @@ def finish_checked_batch(X, n, nf, kind, f_ref, P, A, S, me, soc, mu, rtol, atol
     return FN, values, worst
 
 
-# The entropy kernels below read faces out of (F, ...) stacks by index and keep
-# their vectors in rows of work arrays: no array views in the loops, whose
-# reference counting (atomic, per view) cost more than the Newton arithmetic.
+# The entropy kernels below read faces out of (F, ...) stacks by index, keep
+# their vectors in rows of work arrays and inline their helpers: no array views
+# or array-passing calls in the loops, whose reference counts (atomic, per
+# view and call) cost more than the Newton arithmetic.
 _Y, _Y_NEW, _U, _U_NEW, _G_U, _H_U, _G, _DY, _Z, _A, _LU, _LU_NEW = range(12)  # rows of ``work``
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _chol_solve(r, work2, work):
     """Solve ``H dy = g`` (``H = work2[0]``, ``g``, ``dy`` rows of ``work``) by
     Cholesky ``L = work2[1]``; False when ``H`` is not positive definite."""
@@ -310,7 +311,7 @@ def _chol_solve(r, work2, work):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _phi(work, row, log_row, n, eps, leps):
     """Entropy ``sum u log u - u`` of ``u = work[row, :n]`` continued quadratically
     below ``eps``; writes ``log u_i`` into ``work[log_row]`` where ``u_i >= eps``
@@ -328,7 +329,7 @@ def _phi(work, row, log_row, n, eps, leps):
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _affine_into(B, f, n, r, work, y_row, out_row):
     """``u = a + B_f y`` into ``work[out_row]`` (``a``, ``y`` rows of ``work``)."""
     for i in range(n):
@@ -338,7 +339,7 @@ def _affine_into(B, f, n, r, work, y_row, out_row):
         work[out_row, i] = work[_A, i] + s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _newton(B, Bpinv, f, n, r, eps_list, work, work2):  # noqa: C901 - a compiled kernel: one Newton loop
     """Damped Newton on ``y`` for ``sum phi_eps(a + B_f y)`` (module
     :mod:`graspgym.forces.entropy`), ``eps`` continued down ``eps_list``, in
@@ -426,7 +427,7 @@ def entropy_work(program_n, nx):
     return np.empty((12, size)), np.empty((2, nx, nx))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def entropy_face(  # noqa: C901 - a compiled numeric kernel: Newton on a face, then its KKT check
     A, B, Bpinv, Q, X, Ci, W, f, r, ci, wi, P, k, f_ref, eps_list, tol, x_out, violated, negative, work, work2
 ):  # fmt: skip
