@@ -130,7 +130,7 @@ def nearest(table, count, p):
     return arg
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nearer(table, r, p, best, arg):
     """Squared distance of row ``r`` to ``p`` (as :func:`nearest` sums it) and
     whether it beats ``(best, arg)``: nearer, or as near with a lower index."""
@@ -141,7 +141,7 @@ def _nearer(table, r, p, best, arg):
     return d, d < best or (d == best and r < arg)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nearest_sorted(table, order, keys, p):
     """:func:`nearest` over the rows ``order`` of ``table`` sorted by their
     first entries ``keys``: the same row (the lowest index among the
