@@ -183,38 +183,101 @@ def nearest_batch(table, order, keys, P):
     return out
 
 
+@njit(cache=True, inline="always")
+def _finish_row(X, k, n, kind, f_ref, FN):
+    """:func:`finish` of row ``k`` of ``X``: ``f_n`` into ``FN[k]``, returns the value."""
+    for i in range(n):
+        FN[k, i] = max(X[k, i], 0.0)
+    if kind == NORM:
+        total = 0.0
+        for i in range(n):
+            total += FN[k, i] * FN[k, i]
+        return np.sqrt(total)
+    if kind == MINIMAX:
+        top = FN[k, 0]
+        for i in range(1, n):
+            v = FN[k, i]
+            if v > top or v != v:  # NaN wins, as in ndarray.max
+                top = v
+        return top
+    total = 0.0
+    for i in range(n):
+        u = FN[k, i] / f_ref
+        total += (u * np.log(u) if u > 0 else 0.0) - u + 1.0
+    return total
+
+
+@njit(cache=True, inline="always")
+def _checked_row(X, k, n, nf, kind, f_ref, P, A, S, me, soc, mu, rtol, atol, FN):  # noqa: C901 - one compiled pass
+    """:func:`finish_checked` of row ``k`` of ``X`` and ``P``: ``f_n`` into
+    ``FN[k]``, returns ``(value, violation)``."""
+    value = _finish_row(X, k, n, kind, f_ref, FN)
+    nx = X.shape[1]
+    xf = 0.0
+    xm = 0.0
+    for j in range(nx):
+        if not np.isfinite(X[k, j]):
+            return value, np.nan
+        v = max(X[k, j], 0.0) if j < n else abs(X[k, j])
+        if j < nf:
+            xf = max(xf, v)
+        else:
+            xm = max(xm, v)
+    floor = atol / rtol
+    worst = 0.0
+    for j in range(n):
+        if X[k, j] < 0.0:
+            worst = max(worst, -X[k, j] / (xf + floor))
+    for i in range(A.shape[0]):
+        r = 0.0
+        for j in range(nx):
+            r += A[i, j] * (max(X[k, j], 0.0) if j < n else X[k, j])
+        scale = S[i, 0] * xf + S[i, 1] * xm + floor
+        if i < me:
+            bi = P[k, i] if i < P.shape[1] else 0.0
+            worst = max(worst, abs(r - bi) / (scale + abs(bi)))
+        elif r < 0.0:
+            worst = max(worst, -r / scale)
+    for c in range(soc.shape[0]):
+        t = 0.0
+        for j in range(1, soc.shape[1]):
+            t += X[k, soc[c, j]] * X[k, soc[c, j]]
+        over = np.sqrt(t) - mu[c] * max(X[k, soc[c, 0]], 0.0)
+        if over > 0.0:
+            worst = max(worst, over / ((1.0 + mu[c]) * xf + floor))
+    return value, worst
+
+
+@njit(cache=True)
+def _row(x):
+    """``x`` as a (1, len) array."""
+    X = np.empty((1, x.shape[0]))
+    for j in range(x.shape[0]):
+        X[0, j] = x[j]
+    return X
+
+
 @njit(cache=True)
 def finish(x, n, kind, f_ref):
     """Normal forces clipped at 0 and the criterion's value (``kind`` a
     :mod:`graspgym.objectives` code)."""
-    fn = np.empty(n)
-    for i in range(n):
-        fn[i] = max(x[i], 0.0)
-    if kind == NORM:
-        return fn, np.sqrt(np.sum(fn * fn))
-    if kind == MINIMAX:
-        return fn, fn.max()
-    total = 0.0
-    for v in fn:
-        u = v / f_ref
-        total += (u * np.log(u) if u > 0 else 0.0) - u + 1.0
-    return fn, total
+    FN = np.empty((1, n))
+    value = _finish_row(_row(x), 0, n, kind, f_ref, FN)
+    return FN[0], value
 
 
 @njit(cache=True)
 def finish_batch(X, n, kind, f_ref):
     """:func:`finish` for every row of ``X``: ``(fn (N, n), values (N,))``."""
-    fn = np.empty((X.shape[0], n))
+    FN = np.empty((X.shape[0], n))
     values = np.empty(X.shape[0])
     for k in range(X.shape[0]):
-        f, v = finish(X[k], n, kind, f_ref)
-        fn[k] = f
-        values[k] = v
-    return fn, values
+        values[k] = _finish_row(X, k, n, kind, f_ref, FN)
+    return FN, values
 
 
 @njit(cache=True)
-def finish_checked(x, n, nf, kind, f_ref, p, A, S, me, soc, mu, rtol, atol):  # noqa: C901 - one compiled pass
+def finish_checked(x, n, nf, kind, f_ref, p, A, S, me, soc, mu, rtol, atol):
     """:func:`finish` and the relative violation of the answer ``x_c`` (``x``
     with ``f_n`` clipped at 0) on the program ``A = [E; C]`` (``me`` equality
     rows, the first ``nf`` columns forces, the rest moments) at ``b = (p, 0)``:
@@ -225,41 +288,9 @@ def finish_checked(x, n, nf, kind, f_ref, p, A, S, me, soc, mu, rtol, atol):  # 
     force and moment of ``x_c``, ``S`` the row sums of ``|A|`` over force and
     moment columns and ``a = atol / rtol`` (see :mod:`graspgym.forces.solver`).
     NaN when ``x`` is not finite."""
-    fn, value = finish(x, n, kind, f_ref)
-    nx = x.shape[0]
-    xf = 0.0
-    xm = 0.0
-    for j in range(nx):
-        if not np.isfinite(x[j]):
-            return fn, value, np.nan
-        v = max(x[j], 0.0) if j < n else abs(x[j])
-        if j < nf:
-            xf = max(xf, v)
-        else:
-            xm = max(xm, v)
-    floor = atol / rtol
-    worst = 0.0
-    for j in range(n):
-        if x[j] < 0.0:
-            worst = max(worst, -x[j] / (xf + floor))
-    for i in range(A.shape[0]):
-        r = 0.0
-        for j in range(nx):
-            r += A[i, j] * (max(x[j], 0.0) if j < n else x[j])
-        scale = S[i, 0] * xf + S[i, 1] * xm + floor
-        if i < me:
-            bi = p[i] if i < p.shape[0] else 0.0
-            worst = max(worst, abs(r - bi) / (scale + abs(bi)))
-        elif r < 0.0:
-            worst = max(worst, -r / scale)
-    for c in range(soc.shape[0]):
-        t = 0.0
-        for j in range(1, soc.shape[1]):
-            t += x[soc[c, j]] * x[soc[c, j]]
-        over = np.sqrt(t) - mu[c] * max(x[soc[c, 0]], 0.0)
-        if over > 0.0:
-            worst = max(worst, over / ((1.0 + mu[c]) * xf + floor))
-    return fn, value, worst
+    FN = np.empty((1, n))
+    value, worst = _checked_row(_row(x), 0, n, nf, kind, f_ref, _row(p), A, S, me, soc, mu, rtol, atol, FN)
+    return FN[0], value, worst
 
 
 @njit(cache=True)
@@ -270,9 +301,7 @@ def finish_checked_batch(X, n, nf, kind, f_ref, P, A, S, me, soc, mu, rtol, atol
     values = np.empty(N)
     worst = np.empty(N)
     for k in range(N):
-        FN[k], values[k], worst[k] = finish_checked(
-            X[k], n, nf, kind, f_ref, P[k], A, S, me, soc, mu, rtol, atol
-        )
+        values[k], worst[k] = _checked_row(X, k, n, nf, kind, f_ref, P, A, S, me, soc, mu, rtol, atol, FN)
     return FN, values, worst
 
 

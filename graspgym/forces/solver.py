@@ -476,8 +476,8 @@ class ForceSolver:
         N, n, k = W.shape[0], self.program.n, self.program.k
         X, hit = self.lookup_batch(W, learn=True)
         fn, value, violation = self.checked_batch(X, W)
-        status = np.where(hit & (violation <= CHECK_RTOL), "optimal", "").astype(object)
-        for i in np.flatnonzero(status == ""):  # misses and failed checks: the single path
+        status = np.full(N, "optimal", dtype="<U10")  # the longest status: "inaccurate", "infeasible"
+        for i in np.flatnonzero(~(hit & (violation <= CHECK_RTOL))):  # misses, failed checks: the single path
             sol = self.solve(W[i])
             status[i], violation[i], value[i] = sol.status, sol.violation, sol.objective
             fn[i] = sol.normal
@@ -486,9 +486,7 @@ class ForceSolver:
                 X[i, n + n * k :] = sol.torsion
         ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
         torsion = X[:, n + n * k :] if self._soft else None
-        return BatchSolution(
-            status.astype(str), self.objective, fn, ft, value, W, self.grasp, torsion, violation
-        )
+        return BatchSolution(status, self.objective, fn, ft, value, W, self.grasp, torsion, violation)
 
 
 _SOLVERS: OrderedDict = OrderedDict()
