@@ -75,3 +75,20 @@ def test_nearest_sorted_finds_the_linear_scans_row():
         first = table[:count, 0]
         order = np.argsort(first, kind="stable")
         assert nearest_sorted(table, order, np.ascontiguousarray(first[order]), p) == nearest(table, count, p)
+
+
+def test_sorted_replace_keeps_the_order_of_a_ring_buffer():
+    """Rows overwritten in turn (ties included): ``order`` sorts the table by first entry."""
+    from graspgym.forces.kernels import sorted_replace
+
+    rng = np.random.default_rng(0)
+    size = 16
+    first, order, keys, count = np.zeros(size), np.zeros(size, np.int64), np.zeros(size), 0
+    for t in range(200):
+        slot, key = t % size, float(rng.integers(-3, 4))
+        count = sorted_replace(order, keys, count, slot, key)
+        first[slot] = key
+        assert count == min(t + 1, size)
+        assert sorted(order[:count].tolist()) == list(range(count))
+        np.testing.assert_array_equal(keys[:count], first[order[:count]])
+        assert np.all(np.diff(keys[:count]) >= 0)

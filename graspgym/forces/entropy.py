@@ -32,6 +32,7 @@ from .kernels import (
     entropy_work,
     nearest,
     nearest_batch,
+    sorted_replace,
 )
 from .program import ForceProgram
 
@@ -76,7 +77,8 @@ class EntropyActiveSet:
         self._seen_face: list[frozenset] = []
         self._seen_mask = np.zeros(_MEMORY, dtype=np.int64)  # the same active sets as bit masks
         self._next = 0
-        self._sorted = None  # (_next when made, row order by first entry, those entries)
+        self._order = np.zeros(_MEMORY, dtype=np.int64)  # remembered rows by first entry (nearest_sorted)
+        self._keys = np.zeros(_MEMORY)  # those first entries
         self._packed = None
         self._work = entropy_work(program.n, program.nx)
 
@@ -88,6 +90,7 @@ class EntropyActiveSet:
         new._seen_p = self._seen_p.copy()
         new._seen_face = list(self._seen_face)
         new._seen_mask = self._seen_mask.copy()
+        new._order, new._keys = self._order.copy(), self._keys.copy()
         return new
 
     def _row_contacts(self) -> np.ndarray:
@@ -249,7 +252,8 @@ class EntropyActiveSet:
             return X, np.zeros(N, dtype=bool)
         P = np.ascontiguousarray(P, dtype=float)
         if self._seen_face:
-            start = self._seen_mask[nearest_batch(self._seen_p, *self._by_first(), P)]
+            c = len(self._seen_face)
+            start = nearest_batch(self._seen_p, self._order[:c], self._keys[:c], P, self._seen_mask)
         else:
             start = np.zeros(N, dtype=np.int64)
         final = np.zeros(N, dtype=np.int64)
@@ -271,17 +275,9 @@ class EntropyActiveSet:
         """Changes with what answers depend on: the remembered guesses (and the built faces)."""
         return self._next, len(self._faces)
 
-    def _by_first(self) -> tuple[np.ndarray, np.ndarray]:
-        """The remembered parameters' order by their first entry, and those
-        entries (for :func:`graspgym.forces.kernels.nearest_sorted`)."""
-        if self._sorted is None or self._sorted[0] != self._next:
-            first = self._seen_p[: len(self._seen_face), 0]
-            order = np.argsort(first, kind="stable")
-            self._sorted = (self._next, order, np.ascontiguousarray(first[order]))
-        return self._sorted[1], self._sorted[2]
-
     def _remember(self, p: np.ndarray, active: frozenset) -> None:
         slot = self._next % _MEMORY
+        sorted_replace(self._order, self._keys, len(self._seen_face), slot, p[0])
         self._seen_p[slot] = p
         self._seen_mask[slot] = sum(1 << r for r in active)
         if slot < len(self._seen_face):

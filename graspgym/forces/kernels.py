@@ -175,12 +175,31 @@ def nearest_sorted(table, order, keys, p):
 
 
 @njit(cache=True)
-def nearest_batch(table, order, keys, P):
-    """:func:`nearest_sorted` for every row of ``P``."""
+def nearest_batch(table, order, keys, P, labels):
+    """``labels`` of the rows :func:`nearest_sorted` finds for the rows of ``P``."""
     out = np.empty(P.shape[0], dtype=np.int64)
     for k in range(P.shape[0]):
-        out[k] = nearest_sorted(table, order, keys, P[k])
+        out[k] = labels[nearest_sorted(table, order, keys, P[k])]
     return out
+
+
+@njit(cache=True)
+def sorted_replace(order, keys, count, slot, key):
+    """Keep ``order[:count]`` (table rows sorted by first entries ``keys``)
+    sorted when row ``slot`` takes the first entry ``key``: drop its old place
+    (if ``slot < count``), insert it at the new one; returns the new count."""
+    if slot < count:
+        i = 0
+        while order[i] != slot:
+            i += 1
+        for j in range(i, count - 1):
+            order[j], keys[j] = order[j + 1], keys[j + 1]
+        count -= 1
+    i = np.searchsorted(keys[:count], key)
+    for j in range(count, i, -1):
+        order[j], keys[j] = order[j - 1], keys[j - 1]
+    order[i], keys[i] = slot, key
+    return count + 1
 
 
 @njit(cache=True, inline="always")
