@@ -435,7 +435,10 @@ class ForceSolver:
         entropy accepts only guessed faces that are optimal; ``learn``
         (:meth:`solve_batch`) runs entropy's whole active-set iteration and
         remembers faces as :meth:`solve` does."""
-        W = self._check_wrenches(wrenches)
+        return self._lookup(self._check_wrenches(wrenches), learn)
+
+    def _lookup(self, W: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`lookup_batch` of checked wrenches."""
         N, n = W.shape[0], self.program.n
         P = -W
         Ps = np.ascontiguousarray(P * self._rp) if self._fast else P  # the maps' dimensionless parameters
@@ -474,7 +477,7 @@ class ForceSolver:
         """Solve for N wrenches (array (N, m)); bitwise equal to N calls of :meth:`solve`."""
         W = self._check_wrenches(wrenches)
         N, n, k = W.shape[0], self.program.n, self.program.k
-        X, hit = self.lookup_batch(W, learn=True)
+        X, hit = self._lookup(W, learn=True)
         fn, value, violation = self.checked_batch(X, W)
         status = np.full(N, "optimal", dtype="<U10")  # the longest status: "inaccurate", "infeasible"
         for i in np.flatnonzero(~(hit & (violation <= CHECK_RTOL))):  # misses, failed checks: the single path
