@@ -61,34 +61,25 @@ def test_entropy_batch_is_bitwise_n_solves_on_random_grasps(seed):
     _assert_same(cold.copy().solve_batch(W), [cold.copy().solve(w) for w in W])
 
 
-def test_nearest_sorted_finds_the_linear_scans_row():
-    """The batch's pruned search returns nearest()'s row, ties (lowest index) included."""
-    from graspgym.forces.kernels import nearest, nearest_sorted
+def test_nearest_batch_finds_the_linear_scans_rows():
+    """The batch's grid search returns nearest()'s rows: ties (lowest index), repeated rows, one row,
+    queries outside the grid, a degenerate second coordinate."""
+    from graspgym.forces.kernels import nearest, nearest_batch
 
     rng = np.random.default_rng(0)
-    for trial in range(2000):
-        count = int(rng.integers(0, 40))
-        table = np.zeros((48, 3))
-        grid = trial % 2 == 0  # coarse grid values: many equal distances
-        table[:count] = rng.integers(-2, 3, (count, 3)) * 0.5 if grid else rng.normal(0, 1, (count, 3))
-        p = rng.integers(-2, 3, 3) * 0.5 if grid else rng.normal(0, 1, 3)
-        first = table[:count, 0]
-        order = np.argsort(first, kind="stable")
-        assert nearest_sorted(table, order, np.ascontiguousarray(first[order]), p) == nearest(table, count, p)
-
-
-def test_sorted_replace_keeps_the_order_of_a_ring_buffer():
-    """Rows overwritten in turn (ties included): ``order`` sorts the table by first entry."""
-    from graspgym.forces.kernels import sorted_replace
-
-    rng = np.random.default_rng(0)
-    size = 16
-    first, order, keys, count = np.zeros(size), np.zeros(size, np.int64), np.zeros(size), 0
-    for t in range(200):
-        slot, key = t % size, float(rng.integers(-3, 4))
-        count = sorted_replace(order, keys, count, slot, key)
-        first[slot] = key
-        assert count == min(t + 1, size)
-        assert sorted(order[:count].tolist()) == list(range(count))
-        np.testing.assert_array_equal(keys[:count], first[order[:count]])
-        assert np.all(np.diff(keys[:count]) >= 0)
+    labels = np.arange(1100) * 7
+    for trial in range(600):
+        count = int(rng.integers(1, 60)) if trial % 3 else int(rng.integers(1, 1100))
+        kind = trial % 4
+        table = np.zeros((1100, 3))
+        if kind == 0:  # coarse grid values: many equal distances, rows on cell edges
+            table[:count] = rng.integers(-2, 3, (count, 3)) * 0.5
+        elif kind == 1:
+            table[:count] = rng.normal(0, 1, (count, 3))
+        elif kind == 2:
+            table[:count] = 0.3
+        else:
+            table[:count] = rng.normal(0, 1, (count, 3)) * [1, 1e-3, 0]
+        P = rng.integers(-3, 4, (20, 3)) * 0.5 if kind == 0 else rng.normal(0, 1.5, (20, 3))
+        want = [labels[nearest(table, count, p)] for p in P]
+        assert nearest_batch(table, count, P, labels).tolist() == want

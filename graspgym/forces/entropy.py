@@ -32,7 +32,6 @@ from .kernels import (
     entropy_work,
     nearest,
     nearest_batch,
-    sorted_replace,
 )
 from .program import ForceProgram
 
@@ -77,8 +76,6 @@ class EntropyActiveSet:
         self._seen_face: list[frozenset] = []
         self._seen_mask = np.zeros(_MEMORY, dtype=np.int64)  # the same active sets as bit masks
         self._next = 0
-        self._order = np.zeros(_MEMORY, dtype=np.int64)  # remembered rows by first entry (nearest_sorted)
-        self._keys = np.zeros(_MEMORY)  # those first entries
         self._packed = None
         self._work = entropy_work(program.n, program.nx)
 
@@ -90,7 +87,6 @@ class EntropyActiveSet:
         new._seen_p = self._seen_p.copy()
         new._seen_face = list(self._seen_face)
         new._seen_mask = self._seen_mask.copy()
-        new._order, new._keys = self._order.copy(), self._keys.copy()
         return new
 
     def _row_contacts(self) -> np.ndarray:
@@ -252,8 +248,7 @@ class EntropyActiveSet:
             return X, np.zeros(N, dtype=bool)
         P = np.ascontiguousarray(P, dtype=float)
         if self._seen_face:
-            c = len(self._seen_face)
-            start = nearest_batch(self._seen_p, self._order[:c], self._keys[:c], P, self._seen_mask)
+            start = nearest_batch(self._seen_p, len(self._seen_face), P, self._seen_mask)
         else:
             start = np.zeros(N, dtype=np.int64)
         final = np.zeros(N, dtype=np.int64)
@@ -277,7 +272,6 @@ class EntropyActiveSet:
 
     def _remember(self, p: np.ndarray, active: frozenset) -> None:
         slot = self._next % _MEMORY
-        sorted_replace(self._order, self._keys, len(self._seen_face), slot, p[0])
         self._seen_p[slot] = p
         self._seen_mask[slot] = sum(1 << r for r in active)
         if slot < len(self._seen_face):

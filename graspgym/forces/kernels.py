@@ -141,65 +141,71 @@ def _nearer(table, r, p, best, arg):
     return d, d < best or (d == best and r < arg)
 
 
-@njit(cache=True, inline="always")
-def nearest_sorted(table, order, keys, p):
-    """:func:`nearest` over the rows ``order`` of ``table`` sorted by their
-    first entries ``keys``: the same row (the lowest index among the
-    nearest), found by walking out from ``p[0]`` along ``keys`` while the
-    first coordinate's share ``e_0^2`` of a distance (the sum only grows from
-    it) does not exceed the best distance so far."""
-    m = order.shape[0]
-    best, arg = np.inf, -1
-    hi = np.searchsorted(keys, p[0])
-    lo = hi - 1
-    while lo >= 0 or hi < m:
-        if hi < m:
-            e = keys[hi] - p[0]
-            if e * e > best:
-                hi = m
-            else:
-                d, better = _nearer(table, order[hi], p, best, arg)
-                if better:
-                    best, arg = d, order[hi]
-                hi += 1
-        if lo >= 0:
-            e = keys[lo] - p[0]
-            if e * e > best:
-                lo = -1
-            else:
-                d, better = _nearer(table, order[lo], p, best, arg)
-                if better:
-                    best, arg = d, order[lo]
-                lo -= 1
-    return arg
-
-
 @njit(cache=True)
-def nearest_batch(table, order, keys, P, labels):
-    """``labels`` of the rows :func:`nearest_sorted` finds for the rows of ``P``."""
+def nearest_batch(table, count, P, labels):  # noqa: C901 - one compiled pass: the grid, then the queries
+    """``labels`` of the rows :func:`nearest` finds in ``table[:count]`` (``count > 0``) for the rows
+    of ``P``: the same rows (the lowest index among the nearest), found on a grid of about one row a
+    cell over the first two entries, visiting rings of cells around the query's until the nearest
+    distance to the cells not visited (a lower bound, less a rounding margin) exceeds the best."""
+    lo0, hi0, lo1, hi1 = table[0, 0], table[0, 0], table[0, 1], table[0, 1]
+    for r in range(1, count):
+        lo0, hi0 = min(lo0, table[r, 0]), max(hi0, table[r, 0])
+        lo1, hi1 = min(lo1, table[r, 1]), max(hi1, table[r, 1])
+    g = max(1, int(np.sqrt(count)))
+    h0 = (hi0 - lo0) / g if hi0 > lo0 else 1.0
+    h1 = (hi1 - lo1) / g if hi1 > lo1 else 1.0
+    margin = 1e-9 * (abs(lo0) + abs(hi0) + abs(lo1) + abs(hi1) + h0 + h1)
+    cell = np.empty(count, dtype=np.int64)
+    starts = np.zeros(g * g + 1, dtype=np.int64)
+    for r in range(count):
+        c = min(int((table[r, 0] - lo0) / h0), g - 1) * g + min(int((table[r, 1] - lo1) / h1), g - 1)
+        cell[r] = c
+        starts[c + 1] += 1
+    for c in range(g * g):
+        starts[c + 1] += starts[c]
+    items = np.empty(count, dtype=np.int64)
+    fill = starts[:-1].copy()
+    for r in range(count):
+        items[fill[cell[r]]] = r
+        fill[cell[r]] += 1
     out = np.empty(P.shape[0], dtype=np.int64)
     for k in range(P.shape[0]):
-        out[k] = labels[nearest_sorted(table, order, keys, P[k])]
+        p0, p1 = P[k, 0], P[k, 1]
+        c0 = min(max(int(np.floor((p0 - lo0) / h0)), 0), g - 1)
+        c1 = min(max(int(np.floor((p1 - lo1) / h1)), 0), g - 1)
+        pk = P[k]
+        best, arg = np.inf, -1
+        ring = 0
+        while True:
+            for a in range(max(c0 - ring, 0), min(c0 + ring, g - 1) + 1):
+                edge = a == c0 - ring or a == c0 + ring  # a whole row of the ring, else its two ends
+                b, b_end = max(c1 - ring, 0), min(c1 + ring, g - 1)
+                if not edge and b != c1 - ring:
+                    b = c1 + ring
+                while b <= b_end:
+                    c = a * g + b
+                    for q in range(starts[c], starts[c + 1]):
+                        d, better = _nearer(table, items[q], pk, best, arg)
+                        if better:
+                            best, arg = d, items[q]
+                    b += 1 if edge else 2 * ring
+            bound = np.inf  # distance to the cells outside the rings so far
+            if c0 - ring > 0:
+                bound = min(bound, p0 - (lo0 + (c0 - ring) * h0))
+            if c0 + ring < g - 1:
+                bound = min(bound, lo0 + (c0 + ring + 1) * h0 - p0)
+            if c1 - ring > 0:
+                bound = min(bound, p1 - (lo1 + (c1 - ring) * h1))
+            if c1 + ring < g - 1:
+                bound = min(bound, lo1 + (c1 + ring + 1) * h1 - p1)
+            if bound == np.inf:
+                break
+            bound -= margin
+            if bound > 0.0 and bound * bound > best:
+                break
+            ring += 1
+        out[k] = labels[arg]
     return out
-
-
-@njit(cache=True)
-def sorted_replace(order, keys, count, slot, key):
-    """Keep ``order[:count]`` (table rows sorted by first entries ``keys``)
-    sorted when row ``slot`` takes the first entry ``key``: drop its old place
-    (if ``slot < count``), insert it at the new one; returns the new count."""
-    if slot < count:
-        i = 0
-        while order[i] != slot:
-            i += 1
-        for j in range(i, count - 1):
-            order[j], keys[j] = order[j + 1], keys[j + 1]
-        count -= 1
-    i = np.searchsorted(keys[:count], key)
-    for j in range(count, i, -1):
-        order[j], keys[j] = order[j - 1], keys[j - 1]
-    order[i], keys[i] = slot, key
-    return count + 1
 
 
 @njit(cache=True, inline="always")
