@@ -188,8 +188,9 @@ class EntropyActiveSet:
 
     def _pack(self):
         """Every face with at most one cone side active per contact, packed in
-        padded arrays for :func:`graspgym.forces.kernels.entropy_active_set_batch`
-        (built once and shared by copies; ``None`` when there are too many)."""
+        padded arrays for :func:`graspgym.forces.kernels.entropy_active_set_batch`,
+        with the active set of each face's bit mask (built once and shared by
+        copies; ``None`` when there are too many)."""
         if self._packed is not None:
             return self._packed or None
         pr = self.program
@@ -218,6 +219,8 @@ class EntropyActiveSet:
             "active": np.zeros((F, cmax), dtype=np.int64),
             "usable": np.array([f.consistency.size == 0 for f in faces]),
             "face_of": np.full(1 << pr.C.shape[0], -1, dtype=np.int64),
+            "contact": rows.astype(np.int64),
+            "set_of": {sum(1 << r for r in a): a for a in sets},  # bit mask -> active set
         }
         for k, (a, f) in enumerate(zip(sets, faces)):
             r, ci, wi = f.B.shape[1], len(f.inactive), len(f.active)
@@ -255,14 +258,15 @@ class EntropyActiveSet:
         k = packed
         codes = entropy_active_set_batch(
             k["A"], k["B"], k["Bpinv"], k["Q"], k["X"], k["Ci"], k["W"], k["r"], k["nci"], k["nw"],
-            k["inactive"], k["active"], k["usable"], k["face_of"], self._contact_of_row.astype(np.int64),
+            k["inactive"], k["active"], k["usable"], k["face_of"], k["contact"],
             self.program.k == 1, P, start, self.f_ref, _EPS, _TOL, 3 * self.program.n + 3 if iterate else 1,
             iterate, X, final,
         )  # fmt: skip
         ok = codes == 0
         if learn:
+            set_of = k["set_of"]
             for i in np.flatnonzero(ok & (final != start)).tolist():
-                self._remember(P[i], frozenset(np.flatnonzero((int(final[i]) >> np.arange(63)) & 1).tolist()))
+                self._remember(P[i], set_of[int(final[i])])
         return X, ok
 
     @property
