@@ -160,9 +160,7 @@ def _check_same_settings(path: Path, scale: float, episodes: int, seed: int) -> 
     want = {"scale": scale, "episodes": episodes, "eval_seed": seed}
     have = json.loads(path.read_text()).get("settings")
     if have is not None and have != want:
-        raise ValueError(
-            f"{path} ran with {have}, not {want}: rerun with those settings or another --out"
-        )
+        raise ValueError(f"{path} ran with {have}, not {want}: rerun with those settings or another --out")
 
 
 def run_benchmark(
