@@ -1,6 +1,6 @@
 """The benchmark table, RL Zoo style: every policy on every task.
 
-    python experiments/benchmark.py                  # the full run (about two hours here)
+    python experiments/benchmark.py                  # the full run (about 75 minutes here)
     python experiments/benchmark.py --scale 0.25     # every training budget a quarter as long
 
 For the nominal task ``graspgym/ThreeFinger-v0`` and each registered variant
@@ -64,7 +64,7 @@ BUDGETS = {
     ("sac", "none"): 40_000,
     ("sac", "dagger"): 10_000,
 }
-"""RL steps per run at ``--scale 1``: about 2 hours for the four tasks on this 2-core machine"""
+"""RL steps per run at ``--scale 1``: about 75 minutes for the four tasks on this 2-core machine"""
 OBJECTIVE = "norm"
 
 
