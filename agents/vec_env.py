@@ -32,6 +32,8 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv
 
+import graspgym  # noqa: F401 - registers the graspgym ids make_vec_env names
+
 __all__ = ["SB3VecEnv", "make_vec_env"]
 
 

@@ -2,6 +2,9 @@
 resets by mask, bad actions, and the SB3 adapter under PPO, VecNormalize and
 EvalCallback."""
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -217,3 +220,12 @@ def test_sb3_adapter_trains_ppo_with_vecnormalize_and_evalcallback(tmp_path):
             break
     else:
         raise AssertionError("no episode ended")
+
+
+def test_sb3_make_vec_env_finds_the_graspgym_ids_without_importing_graspgym_first():
+    code = (
+        "from agents.vec_env import make_vec_env;"
+        " print(make_vec_env('graspgym/ThreeFinger-v0', 2).reset().shape)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "(2, 18)"
