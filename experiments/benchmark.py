@@ -43,7 +43,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # this checkout's packages first
 import graspgym  # noqa: E402, F401 - registers the environments
 
-__all__ = ["RUNS", "TASKS", "BUDGETS", "SEEDS", "plan", "run_benchmark", "aggregate", "main"]
+__all__ = [
+    "RUNS",
+    "TASKS",
+    "BUDGETS",
+    "SEEDS",
+    "plan",
+    "run_benchmark",
+    "SettingsMismatch",
+    "aggregate",
+    "main",
+]
 
 NOMINAL = "graspgym/ThreeFinger-v0"
 TASKS = (
@@ -155,12 +165,20 @@ def result_path(out: Path, task: str, name: str, seed: int) -> Path:
     return out / "runs" / _slug(task) / name / f"seed{seed}.json"
 
 
-def _check_same_settings(path: Path, scale: float, episodes: int, seed: int) -> None:
-    """A finished run is reused only under the settings it ran with."""
+class SettingsMismatch(ValueError):
+    """A finished run in ``--out`` ran under other settings."""
+
+
+def _check_same_settings(paths, scale: float, episodes: int, seed: int) -> None:
+    """Finished runs are reused only under the settings they ran with
+    (checked for all of them before anything runs)."""
     want = {"scale": scale, "episodes": episodes, "eval_seed": seed}
-    have = json.loads(path.read_text()).get("settings")
-    if have is not None and have != want:
-        raise ValueError(f"{path} ran with {have}, not {want}: rerun with those settings or another --out")
+    for path in paths:
+        have = json.loads(path.read_text()).get("settings")
+        if have != want:
+            raise SettingsMismatch(
+                f"{path} ran with {have}, not {want}: rerun with those settings or another --out"
+            )
 
 
 def run_benchmark(
@@ -182,10 +200,10 @@ def run_benchmark(
     args = argparse.Namespace(scale=scale, episodes=episodes, seed=seed, hyperparams=hyperparams, warm=warm)
     tasks = registered_tasks() if tasks is None else list(tasks)
     ran, skipped = [], []
-    for task, name, k in plan(tasks, seeds):
-        path = result_path(out, task, name, k)
+    runs = [(task, name, k, result_path(out, task, name, k)) for task, name, k in plan(tasks, seeds)]
+    _check_same_settings([p for *_, p in runs if p.exists()], scale, episodes, seed)
+    for task, name, k, path in runs:
         if path.exists():
-            _check_same_settings(path, scale, episodes, seed)
             skipped.append(str(path))
             continue
         log(f"benchmark: {task} {name} seed {k} ...")
@@ -335,7 +353,7 @@ def main(argv=None) -> int:
         return 2
     try:
         done = run_benchmark(args.out, args.task, args.seeds, args.scale, args.episodes, args.seed)
-    except ValueError as e:  # finished runs of other settings in --out
+    except SettingsMismatch as e:  # finished runs of other settings in --out
         print(f"benchmark.py: error: {e}", file=sys.stderr)
         return 2
     print(f"{len(done['ran'])} runs done, {len(done['skipped'])} already finished; table: {done['table']}")

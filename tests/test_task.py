@@ -56,8 +56,13 @@ def test_effort_cost_pays_for_less_force_and_deviation_for_the_optimum():
     assert np.all(np.diff(effort) < 0)  # every newton less earns more
     assert effort[0] == 0.0 and np.all(effort > -DEFAULT_REWARD_WEIGHTS["quality"])
     assert deviation[3] == 0.0 and np.all(deviation[:3] < 0)  # below the optimum costs too
+    for cost in QUALITY_COSTS:  # an unknown optimum costs the whole weight, under either cost
+        nan = GraspTask("minimax", quality_cost=cost).reward(np.nan, np.zeros(3), False)[1]["quality"]
+        assert nan == -DEFAULT_REWARD_WEIGHTS["quality"]
     with pytest.raises(ValueError, match="quality_cost must be one of 'deviation', 'effort', got 'l1'"):
         GraspTask("norm", quality_cost="l1")
+    with pytest.raises(ValueError, match="needs a criterion that grows with the forces"):
+        GraspTask("entropy", quality_cost="effort")
 
 
 def test_reward_batches_like_single_steps():

@@ -263,6 +263,17 @@ def test_evaluate_refuses_a_policy_trained_on_another_observation(capsys):
     assert "(18,)" in err and "(15,)" in err and "\n" not in err
 
 
+def test_blind_and_uncertain_pay_for_effort_and_delay_keeps_the_nominal_reward():
+    for env_id, cost, weights in (
+        (BLIND, "effort", {"pose": 0.1, "quality": 0.7}),
+        (UNCERTAIN, "effort", {"pose": 0.1, "quality": 0.7}),
+        (DELAY, "deviation", {"pose": 0.3, "quality": 0.5}),
+    ):
+        task = gym.make(env_id).unwrapped.task
+        assert task.quality_cost == cost
+        assert {k: task.weights[k] for k in weights} == weights
+
+
 SHIPPED_VARIANTS = {"delay.zip": DELAY, "blind.zip": BLIND, "uncertain.zip": UNCERTAIN}
 
 

@@ -75,7 +75,7 @@ def _rollout_against_singles(N, steps, seed=0, env_id=ENV_ID, **kwargs):
         {"env_id": "graspgym/PolygonGrasp-v0", "objective": "entropy"},
         {"env_id": "graspgym/ThreeFingerBlind-v0"},
         {"env_id": "graspgym/ThreeFingerDelay-v0", "objective": "minimax"},
-        {"env_id": "graspgym/ThreeFingerUncertain-v0", "objective": "entropy"},
+        {"env_id": "graspgym/ThreeFingerUncertain-v0", "objective": "entropy", "quality_cost": "deviation"},
     ],
 )
 def test_sub_envs_reproduce_single_envs_bitwise_across_episodes(kwargs):

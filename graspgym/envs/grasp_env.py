@@ -84,10 +84,12 @@ reference optimum ``f*`` of the reward and of the objective ratio stays the
 solver's for the true wrench at the design friction; controllers see only
 the observation. Blind and Uncertain pay for effort
 (``quality_cost="effort"``, with ``reward_weights`` pose 0.1 and quality
-0.7, so the effort term outweighs small pose errors): the design optimum carries the safety factor
-(and on Uncertain a nominal friction), a margin the expert needs for the
-wrench it estimates or the friction it is not told, and a learner is paid
-for holding with less.
+0.7, so the effort term outweighs small pose errors; a ``reward_weights``
+given to ``gym.make`` replaces this dict whole, the other weights back at
+their defaults; entropy needs ``quality_cost="deviation"``): the design
+optimum carries the safety factor (and on Uncertain a nominal friction), a
+margin the expert needs for the wrench it estimates or the friction it is
+not told, and a learner is paid for holding with less.
 
 * ``graspgym/ThreeFingerBlind-v0`` (``observe_wrench=False``): no wrist
   force/torque sensor. The observation (15 entries) drops the disturbance;

@@ -31,10 +31,11 @@ stated without it.
 
 ``quality_cost`` says what the quality term pays for. ``"deviation"`` pulls
 the forces to the design optimum ``f*`` from either side. ``"effort"`` pays
-for the criterion itself (``d = r``, increasing in the forces): the design
+for the criterion itself (``d = r``, increasing in the forces for norm and
+minimax; entropy, smallest at the reference force, refuses it): the design
 optimum carries the safety factor and the design friction, and a learner that
 holds with less is paid for it, so only the pose cost and the drop stop it
-from squeezing below what the world's friction allows.
+from gripping with less than the world's friction needs.
 
 Termination: the object slips out, ``|(dx, dy)| > pos_tol`` or ``|dphi| >
 ang_tol``, or the physics blows up. Contact states of the measured forces
@@ -101,7 +102,7 @@ def _ratio(value, optimum, c):
 def _reward(ratio, cost, dropped, phi, phi_prev, c, terms):
     """The terms (module docstring) into ``terms`` in REWARD_TERMS' order; their sum."""
     held = 0.0 if dropped else 1.0
-    if c[_EFFORT]:  # d = max(r, 0), NaN kept (numpy's maximum)
+    if c[_EFFORT]:  # d = r (a ratio of criteria >= 0; clamped at 0, NaN kept)
         d = ratio if ratio >= 0.0 or np.isnan(ratio) else 0.0
     else:
         d = abs(ratio - 1.0)
@@ -228,6 +229,11 @@ class GraspTask:
             raise ValueError(
                 f"quality_cost must be one of {', '.join(map(repr, QUALITY_COSTS))},"
                 f" got {self.quality_cost!r}"
+            )
+        if self.quality_cost == "effort" and self.objective == "entropy":
+            raise ValueError(
+                "quality_cost='effort' needs a criterion that grows with the forces (norm or minimax);"
+                " entropy is smallest at the reference force, so use quality_cost='deviation'"
             )
         object.__setattr__(self, "weights", check_reward_weights(self.weights))
         if int(self.horizon) != self.horizon or self.horizon < 1:
