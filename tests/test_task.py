@@ -6,7 +6,7 @@ from hypothesis import strategies as st
 
 import graspgym  # noqa: F401
 from agents.expert import OptimalForceExpert
-from graspgym.envs.task import DEFAULT_REWARD_WEIGHTS, QUALITY_COSTS, GraspTask
+from graspgym.envs.task import DEFAULT_REWARD_WEIGHTS, QUALITY_COSTS, SEPARATION_FORCE, SLIP_TOL, GraspTask
 
 ENV_ID = "graspgym/ThreeFinger-v0"
 LIMIT = np.array([0.01, 0.0, 0.15])  # at both pose limits (still held)
@@ -123,3 +123,25 @@ def test_bad_reward_weights_raise():
         GraspTask("norm", weights={"hold": "x"})
     with pytest.raises(ValueError, match="horizon"):
         GraspTask("norm", horizon=0)
+
+
+@pytest.mark.parametrize("objective", ["norm", "minimax", "entropy"])
+def test_compiled_rules_are_the_library_definitions(objective):
+    from graspgym.objectives import criterion_value, objective_ratio
+    from graspgym.quality import friction_ratio, limit_states
+
+    task = GraspTask(objective, mu=0.5)
+    rng = np.random.default_rng(1)
+    forces = rng.uniform(0, 3, (64, 3))
+    optimum = np.concatenate([rng.uniform(0, 3, 60), [0.0, np.inf, np.nan, -1.0]])
+    value, ratio = task.quality(forces, optimum)
+    assert np.array_equal(value, criterion_value(objective, forces))
+    assert np.array_equal(ratio, objective_ratio(objective, value, optimum), equal_nan=True)
+    normal = np.concatenate([rng.uniform(0, 3, (60, 3)), [[0.0, 5e-4, 1e-3]] * 4])
+    tangent = rng.uniform(-1.5, 1.5, (64, 3))
+    tangent[:, 0] = 0.5 * normal[:, 0] * rng.choice([0.97, 0.98, 0.99, 1.0], 64)  # about the slip threshold
+    mu_ratio, states = task.contact_states(normal, tangent)
+    want = friction_ratio(normal, tangent, 0.5, separation_tol=SEPARATION_FORCE)
+    assert np.array_equal(mu_ratio, want, equal_nan=True)
+    codes = limit_states(normal, want, separation_tol=SEPARATION_FORCE, slip_tol=SLIP_TOL)
+    assert np.array_equal(states, codes)

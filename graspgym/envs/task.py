@@ -44,6 +44,9 @@ thresholds :data:`SEPARATION_FORCE` and :data:`SLIP_TOL`.
 
 The rules are compiled per element; :meth:`GraspTask.evaluate` applies all
 of a step's in one call to a batch of rows (the single env is a batch of one).
+The compiled ratio and contact states are the definitions of
+:func:`graspgym.objectives.objective_ratio`, :func:`graspgym.quality.friction_ratio`
+and :func:`graspgym.quality.limit_states`, inlined for speed (tested equal).
 """
 
 from __future__ import annotations

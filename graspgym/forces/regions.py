@@ -108,8 +108,6 @@ class RegionCache:
         T = np.vstack(rows)
         if T.shape[0] == 0:
             T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
-        size = np.abs(T).max(axis=1, keepdims=True)
-        T = np.where(size > 0, T / np.where(size > 0, size, 1.0), 0.0) if False else T
         reg = _Region(active, Q, T)
         self._known[active] = reg
         self.revision += 1
