@@ -14,6 +14,7 @@ an entry here plus its solver path in :mod:`graspgym.forces`.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = [
     "OBJECTIVES",
@@ -25,6 +26,7 @@ __all__ = [
     "check_f_ref",
     "criterion_value",
     "objective_ratio",
+    "ratio_of",
 ]
 
 OBJECTIVES: tuple[str, ...] = ("norm", "minimax", "entropy")
@@ -65,15 +67,27 @@ def criterion_value(objective: str, normal: np.ndarray, f_ref: float = 1.0) -> n
     return terms.sum(axis=-1)
 
 
+@njit(cache=True)
+def ratio_of(kind, value, optimum):
+    """:func:`objective_ratio` of one element, for compiled callers (``kind``
+    the criterion's :func:`code`)."""
+    if kind == ENTROPY:
+        value, optimum = 1.0 + value, 1.0 + optimum
+    return value / optimum if optimum > 0 and optimum < np.inf else np.nan  # NaN fails both
+
+
+@njit(cache=True)
+def _ratios(kind, value, optimum, out):
+    for k in range(value.shape[0]):
+        out[k] = ratio_of(kind, value[k], optimum[k])
+
+
 def objective_ratio(objective: str, value, optimum):
     """How far forces of criterion value ``value`` are from the optimum
     ``optimum``: ``J / J*``, or ``(1 + J) / (1 + J*)`` for entropy, whose
     optimum can be 0. NaN where the optimum is not positive (norm, minimax)
-    or not finite. Works elementwise on arrays."""
-    check_objective(objective)
-    value, optimum = np.asarray(value, float), np.asarray(optimum, float)
-    if objective == "entropy":
-        value, optimum = 1.0 + value, 1.0 + optimum
-    ok = (optimum > 0) & (optimum < np.inf)  # False for NaN
-    r = np.where(ok, value / np.where(ok, optimum, 1.0), np.nan)
-    return float(r) if r.ndim == 0 else r
+    or not finite. Works elementwise on arrays (broadcast)."""
+    v, o = np.broadcast_arrays(np.asarray(value, float), np.asarray(optimum, float))
+    out = np.empty(v.size)
+    _ratios(code(objective), np.ascontiguousarray(v).ravel(), np.ascontiguousarray(o).ravel(), out)
+    return float(out[0]) if v.ndim == 0 else out.reshape(v.shape)

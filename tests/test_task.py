@@ -127,7 +127,7 @@ def test_bad_reward_weights_raise():
 
 @pytest.mark.parametrize("objective", ["norm", "minimax", "entropy"])
 def test_compiled_rules_are_the_library_definitions(objective):
-    from graspgym.objectives import criterion_value, objective_ratio
+    from graspgym.objectives import criterion_value
     from graspgym.quality import friction_ratio, limit_states
 
     task = GraspTask(objective, mu=0.5)
@@ -136,7 +136,11 @@ def test_compiled_rules_are_the_library_definitions(objective):
     optimum = np.concatenate([rng.uniform(0, 3, 60), [0.0, np.inf, np.nan, -1.0]])
     value, ratio = task.quality(forces, optimum)
     assert np.array_equal(value, criterion_value(objective, forces))
-    assert np.array_equal(ratio, objective_ratio(objective, value, optimum), equal_nan=True)
+    shift = 1.0 if objective == "entropy" else 0.0  # (1 + J) / (1 + J*) for entropy
+    ok = (optimum + shift > 0) & (optimum + shift < np.inf)
+    want = np.full(64, np.nan)
+    want[ok] = (value[ok] + shift) / (optimum[ok] + shift)
+    assert np.array_equal(ratio, want, equal_nan=True)
     normal = np.concatenate([rng.uniform(0, 3, (60, 3)), [[0.0, 5e-4, 1e-3]] * 4])
     tangent = rng.uniform(-1.5, 1.5, (64, 3))
     tangent[:, 0] = 0.5 * normal[:, 0] * rng.choice([0.97, 0.98, 0.99, 1.0], 64)  # about the slip threshold

@@ -44,9 +44,9 @@ thresholds :data:`SEPARATION_FORCE` and :data:`SLIP_TOL`.
 
 The rules are compiled per element; :meth:`GraspTask.evaluate` applies all
 of a step's in one call to a batch of rows (the single env is a batch of one).
-The compiled ratio and contact states are the definitions of
-:func:`graspgym.objectives.objective_ratio`, :func:`graspgym.quality.friction_ratio`
-and :func:`graspgym.quality.limit_states`, inlined for speed (tested equal).
+The ratio is :func:`graspgym.objectives.ratio_of`; the compiled contact
+states are the planar case of :func:`graspgym.quality.friction_ratio` and
+:func:`graspgym.quality.limit_states`, inlined for speed (tested equal).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..objectives import ENTROPY, check_objective, code, criterion_value
+from ..objectives import check_objective, code, criterion_value, objective_ratio, ratio_of
 from ..quality import pattern
 
 __all__ = [
@@ -91,14 +91,6 @@ def _pose_cost(dx, dy, dphi, c):
 @njit(cache=True)
 def _dropped(dx, dy, dphi, blew, c):
     return math.hypot(dx, dy) > c[_POS_TOL] or abs(dphi) > c[_ANG_TOL] or blew
-
-
-@njit(cache=True)
-def _ratio(value, optimum, c):
-    """``J / J*`` (``(1 + J) / (1 + J*)`` for entropy); NaN unless ``0 < J* < inf``."""
-    if c[_KIND] == ENTROPY:
-        value, optimum = 1.0 + value, 1.0 + optimum
-    return value / optimum if optimum > 0 and optimum < np.inf else np.nan
 
 
 @njit(cache=True)
@@ -156,12 +148,6 @@ def _rows_contacts(normal, tangent, mu, ratio, states):
 
 
 @njit(cache=True)
-def _rows_ratio(value, optimum, c, ratio):
-    for k in range(value.shape[0]):
-        ratio[k] = _ratio(value[k], optimum[k], c)
-
-
-@njit(cache=True)
 def _rows(value, optimum, pose, blew, normal, tangent, mu, phi, phi_prev, c, dropped, real, codes):
     """Every rule of a step, row by row (:meth:`GraspTask.evaluate`): into
     ``real`` the ratio, the reward, its terms and the friction ratios, into
@@ -170,7 +156,7 @@ def _rows(value, optimum, pose, blew, normal, tangent, mu, phi, phi_prev, c, dro
     for k in range(value.shape[0]):
         dx, dy, dphi = pose[k, 0], pose[k, 1], pose[k, 2]
         dropped[k] = _dropped(dx, dy, dphi, blew[k], c)
-        real[k, 0] = _ratio(value[k], optimum[k], c)
+        real[k, 0] = ratio_of(c[_KIND], value[k], optimum[k])
         cost = _pose_cost(dx, dy, dphi, c)
         real[k, 1] = _reward(real[k, 0], cost, dropped[k], phi[k], phi_prev[k], c, real[k, 2:7])
         _contacts(normal[k], tangent[k], mu[k : k + 1], real[k, 7:], codes[k, 1:])
@@ -280,10 +266,7 @@ class GraspTask:
         at 0) and its ratio to the optimum ``J*``: ``J / J*`` (``(1 + J) / (1 +
         J*)`` for entropy, whose optimum can be 0), NaN unless ``0 < J* < inf``."""
         value = criterion_value(self.objective, np.maximum(np.asarray(forces, float), 0.0))
-        v, o = np.broadcast_arrays(np.asarray(value, float), np.asarray(optimal_objective, float))
-        ratio = np.empty(v.size)
-        _rows_ratio(np.ascontiguousarray(v).ravel(), np.ascontiguousarray(o).ravel(), self._c, ratio)
-        return value, float(ratio[0]) if v.ndim == 0 else ratio.reshape(v.shape)
+        return value, objective_ratio(self.objective, value, optimal_objective)
 
     def potential(self, command, optimal) -> np.ndarray:
         """``phi = -|f_cmd - f*| / max_force`` (0 where ``f*`` is unknown)."""
