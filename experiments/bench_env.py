@@ -132,11 +132,13 @@ def _free_vec_env(n: int):
     from stable_baselines3.common.vec_env import VecEnv
 
     probe = gym.make(ENV_ID)
+    observation_space, action_space = probe.observation_space, probe.action_space
+    probe.close()
 
     class FreeVecEnv(VecEnv):
         def __init__(self):
-            super().__init__(n, probe.observation_space, probe.action_space)
-            self._obs = np.zeros((n, *probe.observation_space.shape), np.float32)
+            super().__init__(n, observation_space, action_space)
+            self._obs = np.zeros((n, *observation_space.shape), np.float32)
             self._rew, self._done = np.zeros(n, np.float32), np.zeros(n, bool)
             self._infos = [{} for _ in range(n)]
 
