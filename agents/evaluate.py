@@ -22,6 +22,15 @@ Per policy, over ``episodes`` seeded episodes (seeds ``seed, seed+1, ...``):
   ``||f_cmd||`` [N]; ``mean_return``, ``mean_length``; ``episodes``;
 * ``step_time_us``: the policy's mean inference time per step.
 
+With ``per_episode`` (``--per-episode``) the metrics also hold
+``per_episode``: one list entry per episode of ``success``, ``return``,
+``length``, ``force_norm`` (the episode's mean ``||f_cmd||``),
+``objective_ratio`` (its mean over the steps where the ratio is finite) and
+``ratio_steps`` (how many those are), so that confidence intervals can
+resample episodes: the step-weighted means above are
+``sum(force_norm * length) / sum(length)`` and
+``sum(objective_ratio * ratio_steps) / sum(ratio_steps)``.
+
 The same seed gives the same numbers. With one ``--policy`` the JSON's top
 level holds these keys; with several, one entry per policy.
 """
@@ -51,6 +60,8 @@ from .policies import BASELINES, TRUST_FLAG, load_policy, policy_env_kwargs
 __all__ = [
     "evaluate",
     "evaluate_vector",
+    "vector_actor",
+    "pooled_means",
     "evaluate_specs",
     "make_env",
     "parse_env_kwargs",
@@ -78,14 +89,16 @@ def _check_seed(seed) -> None:
     checks.whole("seed", seed, 0)  # the episodes' seeds: seed, seed + 1, ...
 
 
-def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = False) -> dict:
+def evaluate(
+    policy, env, episodes: int = 20, seed: int = 0, progress: bool = False, per_episode: bool = False
+) -> dict:
     """Run ``episodes`` episodes of ``policy`` (anything with SB3's
     ``predict``) deterministically; return the metrics of the module docstring."""
     checks.whole("episodes", episodes, 1)
     _check_seed(seed)
     successes, returns, lengths = [], [], []
     ratios, mus, poses, forces = [], [], [], []
-    infer = 0.0
+    infer, state = 0.0, None
     bar = None
     if progress:
         from tqdm import tqdm
@@ -96,7 +109,9 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
         total, held, length = 0.0, True, 0
         while True:
             t0 = time.perf_counter()
-            action, _ = policy.predict(obs, episode_start=np.array([length == 0]), deterministic=True)
+            action, state = policy.predict(
+                obs, state, episode_start=np.array([length == 0]), deterministic=True
+            )
             infer += time.perf_counter() - t0
             obs, reward, term, trunc, info = env.step(action)
             length += 1
@@ -115,15 +130,17 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
             bar.update()
     if bar is not None:
         bar.close()
-    return _summary(successes, returns, lengths, ratios, mus, poses, forces, infer)
+    return _summary(successes, returns, lengths, ratios, mus, poses, forces, infer, per_episode)
 
 
-def _summary(successes, returns, lengths, ratios, mus, poses, forces, infer: float) -> dict:
+def _summary(
+    successes, returns, lengths, ratios, mus, poses, forces, infer: float, per_episode: bool = False
+) -> dict:
     """The metrics of the module docstring from per-episode outcomes and per-step
     records (episode after episode, step after step)."""
     mus = np.array(mus, dtype=float)
     finite = np.isfinite(mus)
-    return {
+    out = {
         "success_rate": float(np.mean(successes)),
         "mean_objective_ratio": float(np.nanmean(ratios)),
         "mean_mu_ratio": float(mus[finite].mean()) if finite.any() else float("nan"),
@@ -135,9 +152,61 @@ def _summary(successes, returns, lengths, ratios, mus, poses, forces, infer: flo
         "episodes": len(successes),
         "step_time_us": 1e6 * infer / max(int(np.sum(lengths)), 1),
     }
+    if per_episode:
+        out["per_episode"] = _episodes(successes, returns, lengths, ratios, forces)
+    return out
 
 
-def evaluate_vector(act, venv, seed: int = 0) -> dict:
+def _episodes(successes, returns, lengths, ratios, forces) -> dict:
+    """The per-episode lists of the module docstring from the step records."""
+    ends = np.cumsum(lengths)[:-1]
+    ratio_parts = np.split(np.asarray(ratios, dtype=float), ends)
+    force_parts = np.split(np.asarray(forces, dtype=float), ends)
+    steps = [int(np.isfinite(r).sum()) for r in ratio_parts]
+    return {
+        "success": [bool(x) for x in successes],
+        "return": [float(x) for x in returns],
+        "length": [int(x) for x in lengths],
+        "force_norm": [float(f.mean()) for f in force_parts],
+        "objective_ratio": [float(np.nanmean(r)) if k else float("nan") for r, k in zip(ratio_parts, steps)],
+        "ratio_steps": steps,
+    }
+
+
+def pooled_means(per_episode: dict, index=None) -> dict:
+    """``success_rate``, ``mean_force_norm`` and ``mean_objective_ratio`` (the
+    step-weighted means) of the episodes ``index`` (default all; repeats
+    count again: a bootstrap resample) of a ``per_episode`` record."""
+    take = (lambda k: np.asarray(per_episode[k], dtype=float)) if index is None else (
+        lambda k: np.asarray(per_episode[k], dtype=float)[..., index]
+    )  # fmt: skip
+    length, steps = take("length"), take("ratio_steps")
+    ratio = np.where(steps > 0, take("objective_ratio"), 0.0)
+    return {
+        "success_rate": take("success").mean(-1),
+        "mean_force_norm": (take("force_norm") * length).sum(-1) / length.sum(-1),
+        "mean_objective_ratio": (ratio * steps).sum(-1) / np.maximum(steps.sum(-1), 1),
+    }
+
+
+def vector_actor(policy):
+    """``act(observations) -> actions`` for :func:`evaluate_vector` from a
+    policy with SB3's ``predict`` (deterministic), carrying its recurrent
+    state and telling it where the episodes start (the first call: every
+    sub-env runs one episode there)."""
+    state, first = None, [True]
+
+    def act(obs):
+        nonlocal state
+        start = np.full(len(obs), first[0])
+        first[0] = False
+        actions, state = policy.predict(obs, state, episode_start=start, deterministic=True)
+        return actions
+
+    return act
+
+
+def evaluate_vector(act, venv, seed: int = 0, per_episode: bool = False) -> dict:
     """:func:`evaluate` with the episodes side by side: episode ``e`` (seed
     ``seed + e``) is sub-env ``e`` of ``venv``, a native vector env (full
     infos, ``NEXT_STEP`` autoreset) of as many sub-envs as episodes, and
@@ -168,13 +237,13 @@ def evaluate_vector(act, venv, seed: int = 0) -> dict:
         alive &= ~(term | trunc)
     episodes = [slice(0, n) for n in lengths.tolist()]
 
-    def per_episode(rows):  # (T, E, ...) -> episode after episode, step after step
+    def by_episode(rows):  # (T, E, ...) -> episode after episode, step after step
         stacked = np.stack(rows)
         return np.concatenate([stacked[steps, e] for e, steps in enumerate(episodes)])
 
     return _summary(
-        held.tolist(), totals.tolist(), lengths.tolist(), per_episode(ratio), per_episode(mu),
-        per_episode(pose), per_episode(force), infer * E,
+        held.tolist(), totals.tolist(), lengths.tolist(), by_episode(ratio), by_episode(mu),
+        by_episode(pose), by_episode(force), infer * E, per_episode,
     )  # fmt: skip
 
 
@@ -200,6 +269,7 @@ def evaluate_specs(
     progress=False,
     env_id=ENV_ID,
     trust_pickle=False,
+    per_episode=False,
 ) -> dict:
     """Evaluate every policy in ``specs`` (names or policy paths) on fresh
     ``env_id`` envs with ``env_kwargs`` merged into the env's arguments;
@@ -220,7 +290,7 @@ def evaluate_specs(
         loaded[spec] = policy, env
     out = {}
     for spec, (policy, env) in loaded.items():
-        out[spec] = evaluate(policy, env, episodes, seed, progress)
+        out[spec] = evaluate(policy, env, episodes, seed, progress, per_episode)
         env.close()
     return out
 
@@ -278,6 +348,7 @@ def main(argv=None) -> int:
         "--env-kwargs", default=None, help="JSON object of env arguments, e.g. '{\"sensor_delay\": 5}'"
     )
     p.add_argument("--json", help="write the metrics as JSON")
+    p.add_argument("--per-episode", action="store_true", help="the JSON also holds every episode's outcome")
     args = p.parse_args(argv)
     env_kwargs = {"disturbance": args.disturbance} if args.disturbance else {}
     try:
@@ -291,6 +362,7 @@ def main(argv=None) -> int:
             progress=True,
             env_id=args.env,
             trust_pickle=args.trust_pickle,
+            per_episode=args.per_episode,
         )
     except ValueError as exc:
         print(f"{p.prog}: error: {exc}", file=sys.stderr)

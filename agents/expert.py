@@ -3,15 +3,16 @@
 The expert reads the disturbance ``w`` (the wrist sensor), the pose error
 ``e`` and the velocity ``v`` from the observation, adds a PD corrective
 wrench that pulls drift back, and commands the optimal normal forces of the
-env's criterion at the design friction ``mu * safety`` (the friction safety
-margin)::
+env's criterion at a design friction ``mu_d`` (by default the env's
+``design_mu * safety``; ``design_friction`` sets it to any value > 0, below
+or above the world's friction)::
 
-    f = argmin J(f_n)  s.t.  G f = -(w - w_pd),  |f_t| <= safety mu f_n,
+    f = argmin J(f_n)  s.t.  G f = -(w - w_pd),  |f_t| <= mu_d f_n,
     w_pd = -(K_p e + K_d v)
 
 Without the wrist sensor (``observe_wrench=False``, ThreeFingerBlind-v0)
 the expert estimates ``w`` with :class:`WrenchEstimator` from the measured
-contact forces and the velocity.
+contact forces and the velocity, optionally smoothed over steps.
 
 Every controller here speaks stable-baselines3's
 ``predict(observation, state=None, episode_start=None, deterministic=True)``
@@ -22,6 +23,9 @@ experts, baselines and learned policies.
 from __future__ import annotations
 
 import numpy as np
+
+from graspgym import checks
+from graspgym.envs.core import template_solver
 
 __all__ = ["OptimalForceExpert", "WrenchEstimator", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
 
@@ -61,20 +65,28 @@ class WrenchEstimator:
     the step just taken (one step old), and exact up to the contact forces'
     change within the step (they are measured on its last physics substep).
 
-    Stateful (the last velocity) and batched over leading axes. A new
-    episode starts where ``episode_start`` says so or, when that is not
+    ``smoothing`` ``a`` in ``[0, 1)`` filters the estimate exponentially,
+    ``w_k = (1 - a) w_est,k + a w_{k-1}`` (0: no filter), trading lag for
+    noise.
+
+    Stateful (the last velocity and estimate) and batched over leading axes.
+    A new episode starts where ``episode_start`` says so or, when that is not
     given, where the observation is the reset one (pose error, velocity and
     contact forces all exactly zero); there the previous velocity is taken
-    as zero.
+    as zero and the filter restarts from the raw estimate.
     """
 
-    def __init__(self, env):
+    def __init__(self, env, smoothing: float = 0.0):
         u = env.unwrapped
         self.env = u
+        self.smoothing = checks.finite("smoothing", smoothing, minimum=0)
+        if self.smoothing >= 1.0:
+            raise ValueError(f"smoothing must be in [0, 1), got {smoothing!r}")
         self._design = None
         self._sync()
         self.dt = u.control_dt
         self._v = None
+        self._w = None
 
     def _sync(self) -> None:
         """Read the object's inertia and grasp matrices again when the design
@@ -90,7 +102,7 @@ class WrenchEstimator:
         )  # geometry only: friction does not enter
 
     def reset(self) -> None:
-        self._v = None
+        self._v = self._w = None
 
     def __call__(self, observation, episode_start=None) -> np.ndarray:
         """``w_est`` (shape ``(..., 3)``) for observations ``(..., d)``."""
@@ -109,7 +121,12 @@ class WrenchEstimator:
         contact = np.stack(
             [c * body[..., 0] - s * body[..., 1], s * body[..., 0] + c * body[..., 1], body[..., 2]], -1
         )
-        return self.inertia * (v - prev) / self.dt - contact
+        w = self.inertia * (v - prev) / self.dt - contact
+        a = self.smoothing
+        if a and self._w is not None and self._w.shape == w.shape:
+            w = np.where(start[..., None], w, (1.0 - a) * w + a * self._w)
+        self._w = w.copy()
+        return w
 
 
 class OptimalForceExpert(_Policy):
@@ -122,7 +139,12 @@ class OptimalForceExpert(_Policy):
     mapping. Without the wrist sensor it reads the wrench from its
     :class:`WrenchEstimator` (:attr:`estimator`, None when it reads the
     sensor); ``estimate_wrench=True`` uses the estimator even with a sensor
-    (on ThreeFingerDelay-v0 a fresh estimate beats the late, noisy reading).
+    (on ThreeFingerDelay-v0 a fresh estimate beats the late, noisy reading),
+    ``estimator_smoothing`` its filter. ``design_friction`` (> 0) is the
+    friction coefficient the solver designs at, in place of the env's
+    ``design_mu * safety``: one argument from far below to above the world's
+    friction (the env's ``objective_ratio`` still compares with the env's
+    optimum, so every setting is measured against the same reference).
     """
 
     def __init__(
@@ -131,8 +153,16 @@ class OptimalForceExpert(_Policy):
         natural_frequency: float = 15.0,
         damping_ratio: float = 1.0,
         estimate_wrench: bool | None = None,
+        design_friction: float | None = None,
+        estimator_smoothing: float = 0.0,
     ):
         super().__init__(env)
+        checks.finite("natural_frequency", natural_frequency, positive=True)
+        checks.finite("damping_ratio", damping_ratio, minimum=0)
+        if design_friction is not None:
+            design_friction = checks.finite("design_friction", design_friction, positive=True)
+        self.design_friction = design_friction
+        """the solver's friction coefficient (None: the env's design friction)"""
         if estimate_wrench is None:
             estimate_wrench = not self.env.observe_wrench
         if not estimate_wrench and not self.env.observe_wrench:
@@ -143,7 +173,7 @@ class OptimalForceExpert(_Policy):
             raise ValueError(
                 "estimate_wrench=True needs action_mode='absolute' (residual actions use the sensor)"
             )
-        self.estimator = WrenchEstimator(self.env) if estimate_wrench else None
+        self.estimator = WrenchEstimator(self.env, estimator_smoothing) if estimate_wrench else None
         self._gains, self._design = (natural_frequency, damping_ratio), None
         self._sync()
 
@@ -155,7 +185,11 @@ class OptimalForceExpert(_Policy):
         self._design = self.env.design_grasp
         natural_frequency, damping_ratio = self._gains
         mass, inertia = self.env.object_inertia()
-        self.solver = self.env.design_solver()
+        self._env_solver = self.env.design_solver()  # the env's own: the residual base
+        self.solver = self._env_solver
+        if self.design_friction is not None:
+            grasp = self.env.design_grasp.with_mu(self.design_friction)
+            self.solver = template_solver(grasp, self.env.objective, self.env.disturbance).copy()
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
         self.kp = np.array([mass * w2, mass * w2, inertia * w2])
         self.kd = np.array([mass * zw, mass * zw, inertia * zw])
@@ -187,7 +221,7 @@ class OptimalForceExpert(_Policy):
         u = self.env
         if u.action_mode == "absolute":
             return u.force_to_action(self.forces(obs))
-        base = u.residual_base(self.solver.solve(u.decode_observation(obs)[0]))  # as the env computes it
+        base = u.residual_base(self._env_solver.solve(u.decode_observation(obs)[0]))  # as the env has it
         return u.force_to_action(self.forces(obs), base)
 
 

@@ -1,0 +1,328 @@
+"""The expert's frontier: what the optimal-force expert achieves over its knobs.
+
+    python -m agents.frontier --task graspgym/ThreeFingerBlind-v0 --episodes 200 --json blind.json
+
+A learned policy beats a controller with a tuning knob only where no setting
+of the knob does as well, so the expert (:class:`agents.expert.OptimalForceExpert`)
+is swept over its settings, each evaluated on the same seeded episodes on
+the native vector env (one expert per sub-env):
+
+* its design friction ``mu_d`` (``design_friction``) from 0.3 to 2 times the
+  world's nominal friction ``mu`` (:data:`FACTORS`, geometric), then
+  :data:`REFINE` more points on each side of the knee (the least-force
+  setting whose success is within :data:`KNEE_TOL` of the best);
+* at the knee's friction, its other knobs (:func:`knob_settings`): the PD
+  gains (``natural_frequency``, ``damping_ratio``), the Blind estimator's
+  filter (``estimator_smoothing``) and, with a delayed or noisy wrist
+  sensor, the estimate in place of the reading (``estimate_wrench``).
+
+Each point (:func:`episode_stats`): success rate with its 95% Wilson
+interval, mean force norm ``||f_cmd||`` [N] and objective ratio (step-weighted
+over the episodes) with 95% percentile-bootstrap intervals over episodes,
+mean return. ``pareto`` marks the points no other point beats on both
+success and force. A policy is dominated (:func:`dominated_by`) when some
+setting's success interval overlaps the policy's and its mean force is at
+most the policy's.
+
+:func:`beyond_training` lists a task's conditions outside its training
+ranges (friction, delay, mass, disturbance, noise); :func:`evaluation_venv`
+builds the vector env of a condition.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from graspgym.envs import ENV_KWARGS
+
+from .evaluate import evaluate_vector, pooled_means, vector_actor
+from .expert import OptimalForceExpert
+from .stats import REPS, bootstrap_ci, wilson
+
+__all__ = [
+    "FACTORS",
+    "REFINE",
+    "KNEE_TOL",
+    "DEFAULT_KNOBS",
+    "evaluation_venv",
+    "expert_actor",
+    "episode_stats",
+    "evaluate_setting",
+    "knob_settings",
+    "sweep",
+    "mark_pareto",
+    "dominated_by",
+    "reference_setting",
+    "beyond_training",
+    "nominal_friction",
+    "main",
+]
+
+FACTORS = tuple(np.round(np.geomspace(0.3, 2.0, 9), 4).tolist())
+"""coarse design frictions, as multiples of the world's nominal friction"""
+REFINE = 2
+"""extra points on each side of the knee"""
+KNEE_TOL = 0.01
+"""success within this of the best counts as the best (the knee: the least force there)"""
+DEFAULT_KNOBS = {"natural_frequency": 15.0, "damping_ratio": 1.0, "estimator_smoothing": 0.0}
+OBJECTIVE = "norm"
+
+
+def evaluation_venv(task: str, episodes: int, condition: dict | None = None, objective: str = OBJECTIVE):
+    """The vector env of ``episodes`` sub-envs of ``task`` under ``condition``
+    (``{"env_kwargs": {...}, "largest_disturbance": [lo, hi]}``, both optional).
+    ``largest_disturbance`` replaces the range each episode's largest force is
+    drawn from after the env is built, so the wrist sensor keeps the scale of
+    the training configuration (a larger configured range would rescale the
+    observed wrench, which no policy was trained to read)."""
+    condition = condition or {}
+    venv = gym.make_vec(task, episodes, objective=objective, **condition.get("env_kwargs", {}))
+    largest = condition.get("largest_disturbance")
+    if largest is not None:
+        lo, hi = (float(x) for x in largest)
+        if not 0 < lo <= hi:
+            raise ValueError(f"largest_disturbance must be 0 < lo <= hi, got {largest!r}")
+        venv.unwrapped.core.magnitude_range = (lo, hi)
+    return venv
+
+
+def nominal_friction(task: str) -> float:
+    """The world's nominal friction coefficient of ``task`` (its ``mu``)."""
+    env = gym.make(task)
+    try:
+        return float(env.unwrapped.mu)
+    finally:
+        env.close()
+
+
+def expert_actor(venv, setting: dict):
+    """``act(observations)`` of one :class:`OptimalForceExpert` per sub-env with
+    ``setting`` (its keyword arguments; ``design_friction`` None: the env's)."""
+    experts = [OptimalForceExpert(venv.unwrapped.sub_env(i), **setting) for i in range(venv.num_envs)]
+
+    class Experts:  # the experts side by side, as one policy
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            start = np.zeros(len(obs), bool) if episode_start is None else np.asarray(episode_start)
+            rows = [e.predict(o, episode_start=s[None])[0] for e, o, s in zip(experts, obs, start)]
+            return np.stack(rows), state
+
+    return vector_actor(Experts())
+
+
+def episode_stats(per_episode: dict, reps: int = REPS, seed: int = 0) -> dict:
+    """The point of a ``per_episode`` record (module docstring)."""
+    n = len(per_episode["success"])
+    means = pooled_means(per_episode)
+    boot = lambda key: bootstrap_ci(lambda idx: pooled_means(per_episode, idx)[key], n, reps, seed)  # noqa: E731
+    return {
+        "episodes": n,
+        "success": float(means["success_rate"]),
+        "success_ci": list(wilson(int(np.sum(per_episode["success"])), n)),
+        "force_norm": float(means["mean_force_norm"]),
+        "force_norm_ci": list(boot("mean_force_norm")),
+        "objective_ratio": float(means["mean_objective_ratio"]),
+        "objective_ratio_ci": list(boot("mean_objective_ratio")),
+        "return": float(np.mean(per_episode["return"])),
+    }
+
+
+def evaluate_setting(task, setting, episodes, seed, condition=None, reps=REPS) -> dict:
+    """One expert setting on ``episodes`` episodes from ``seed``: its point."""
+    venv = evaluation_venv(task, episodes, condition)
+    try:
+        m = evaluate_vector(expert_actor(venv, setting), venv, seed, per_episode=True)
+    finally:
+        venv.close()
+    return {**_setting_entry(setting), **episode_stats(m["per_episode"], reps, seed)}
+
+
+def _setting_entry(setting: dict) -> dict:
+    """The setting's arguments as the summary names them (the defaults filled in)."""
+    return {"design_friction": setting.get("design_friction"), **DEFAULT_KNOBS, **setting}
+
+
+def knob_settings(task: str, design_friction: float) -> list[dict]:
+    """The other knobs at ``design_friction`` (module docstring), one changed at a time."""
+    kwargs = ENV_KWARGS[task]
+    out = [{"natural_frequency": w} for w in (10.0, 22.0)] + [{"damping_ratio": z} for z in (0.7, 1.4)]
+    if not kwargs.get("observe_wrench", True):
+        out += [{"estimator_smoothing": a} for a in (0.3, 0.6)]
+    elif kwargs.get("sensor_delay", 0) or kwargs.get("obs_noise", 0):
+        out += [{"estimate_wrench": True}, {"estimate_wrench": True, "estimator_smoothing": 0.3}]
+    return [{"design_friction": design_friction, **k} for k in out]
+
+
+def _knee(points: list[dict]) -> int:
+    """Index of the least-force point whose success is within KNEE_TOL of the best."""
+    best = max(p["success"] for p in points)
+    near = [i for i, p in enumerate(points) if p["success"] >= best - KNEE_TOL]
+    return min(near, key=lambda i: points[i]["force_norm"])
+
+
+def sweep(
+    task: str,
+    episodes: int = 200,
+    seed: int = 0,
+    factors=FACTORS,
+    refine: int = REFINE,
+    knobs: bool = True,
+    reps: int = REPS,
+    log=print,
+) -> dict:
+    """The frontier of ``task`` (module docstring): ``{"nominal_friction",
+    "default", "points"}``, the points sorted by design friction (the knob
+    settings after them), ``default`` the expert as the env configures it."""
+    mu = nominal_friction(task)
+
+    def run(setting):
+        point = evaluate_setting(task, setting, episodes, seed, reps=reps)
+        log(
+            f"  {task} {setting}: success {point['success']:.3f}, force {point['force_norm']:.3f} N, "
+            f"ratio {point['objective_ratio']:.3f}"
+        )
+        return point
+
+    frictions = sorted({round(f * mu, 6) for f in factors})
+    points = [run({"design_friction": d}) for d in frictions]
+    k = _knee(points)
+    if refine and len(points) > 1:
+        extra = []
+        for j in (k - 1, k + 1):
+            if 0 <= j < len(points):
+                a, b = sorted((frictions[j], frictions[k]))
+                extra += np.geomspace(a, b, refine + 2)[1:-1].round(6).tolist()
+        points += [run({"design_friction": d}) for d in extra]
+        points.sort(key=lambda p: p["design_friction"])
+    if knobs:
+        points += [run(s) for s in knob_settings(task, points[_knee(points)]["design_friction"])]
+    default = run({})
+    default["design_friction"] = _env_design_friction(task)
+    return {"nominal_friction": mu, "default": default, "points": mark_pareto(points)}
+
+
+def _env_design_friction(task: str) -> float:
+    env = gym.make(task)
+    try:
+        return float(env.unwrapped.design_mu * env.unwrapped.safety)
+    finally:
+        env.close()
+
+
+def mark_pareto(points: list[dict]) -> list[dict]:
+    """``points`` with ``pareto``: no other point has success >= and force <= it, one strictly."""
+    for p in points:
+        p["pareto"] = not any(
+            q["success"] >= p["success"]
+            and q["force_norm"] <= p["force_norm"]
+            and (q["success"] > p["success"] or q["force_norm"] < p["force_norm"])
+            for q in points
+        )
+    return points
+
+
+def setting_of(point: dict) -> dict:
+    """The expert's keyword arguments of a point."""
+    keys = ("design_friction", *DEFAULT_KNOBS, "estimate_wrench")
+    return {k: point[k] for k in keys if k in point}
+
+
+def dominated_by(success_lo: float, force_norm: float, points: list[dict]) -> dict | None:
+    """The least-force expert point whose success interval reaches the lower
+    end ``success_lo`` of the policy's (the intervals overlap: no significant
+    difference in success) with mean force <= ``force_norm``; None if none does."""
+    hits = [p for p in points if p["success_ci"][1] >= success_lo and p["force_norm"] <= force_norm]
+    if not hits:
+        return None
+    best = min(hits, key=lambda p: (p["force_norm"], -p["success"]))
+    return {**setting_of(best), "success": best["success"], "force_norm": best["force_norm"]}
+
+
+def reference_setting(force_norm: float, points: list[dict]) -> dict:
+    """The expert's best point on a policy's force budget: the highest success
+    among points with mean force <= ``force_norm`` (ties: the least force);
+    the least-force point when every point needs more."""
+    within = [p for p in points if p["force_norm"] <= force_norm]
+    if not within:
+        return min(points, key=lambda p: p["force_norm"])
+    return max(within, key=lambda p: (p["success"], -p["force_norm"]))
+
+
+def beyond_training(task: str) -> dict:
+    """``{name: condition}`` (:func:`evaluation_venv`'s) outside ``task``'s
+    training ranges: friction 0.75x below and 1.25x above the range, an object
+    0.6x lighter and 1.6x heavier than its range (the expert's gains keep
+    the nominal mass), the largest disturbance force 1.5x the range's top,
+    the sensor delay 0 and +3 steps, and obs noise +0.05 (with a wrist
+    sensor). Friction and mass are fixed per condition (a range of one value)."""
+    kw = ENV_KWARGS[task]
+    env = gym.make(task)
+    u = env.unwrapped
+    mu_lo, mu_hi = kw.get("mu_range") or (u.mu, u.mu)
+    m_lo, m_hi = kw.get("mass_range") or (u.object_inertia()[0],) * 2
+    top = (kw.get("magnitude_range") or (u.disturbance.hi, u.disturbance.hi))[1]
+    delay, noise, design = u.sensor_delay, u.obs_noise, u.design_mu
+    env.close()
+    pin = {"design_mu": design}  # the design stays the training one
+    out = {
+        "nominal": {},
+        f"friction {0.75 * mu_lo:.3g}": {"env_kwargs": {**pin, "mu_range": [round(0.75 * mu_lo, 6)] * 2}},
+        f"friction {1.25 * mu_hi:.3g}": {"env_kwargs": {**pin, "mu_range": [round(1.25 * mu_hi, 6)] * 2}},
+        f"mass {0.6 * m_lo:.3g} kg": {"env_kwargs": {"mass_range": [round(0.6 * m_lo, 6)] * 2}},
+        f"mass {1.6 * m_hi:.3g} kg": {"env_kwargs": {"mass_range": [round(1.6 * m_hi, 6)] * 2}},
+        f"disturbance {1.5 * top:.3g} N": {"largest_disturbance": [1.5 * top] * 2},
+        f"delay {delay + 3} steps": {"env_kwargs": {"sensor_delay": delay + 3}},
+    }
+    if delay:
+        out["delay 0 steps"] = {"env_kwargs": {"sensor_delay": 0}}
+    if kw.get("observe_wrench", True):
+        out[f"noise {noise + 0.05:.3g}"] = {"env_kwargs": {"obs_noise": noise + 0.05}}
+    else:
+        del out[f"delay {delay + 3} steps"]  # no wrist sensor: nothing to delay
+    return out
+
+
+def evaluate_policy(task, policy, episodes, seed, condition=None) -> dict:
+    """A loaded policy (SB3's ``predict``) on the episodes of a condition:
+    :func:`evaluate_vector`'s metrics with ``per_episode``."""
+    venv = evaluation_venv(task, episodes, condition)
+    try:
+        return evaluate_vector(vector_actor(policy), venv, seed, per_episode=True)
+    finally:
+        venv.close()
+
+
+def main(argv=None) -> int:
+    from .cli import Parser, check_env_id
+
+    p = Parser(prog="python -m agents.frontier", description=__doc__.split("\n")[0])
+    p.add_argument("--task", default="graspgym/ThreeFinger-v0")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=10_000, help="first episode seed")
+    p.add_argument("--json", default=None, help="write the sweep as JSON")
+    args = p.parse_args(argv)
+    try:
+        check_env_id(args.task)
+        if args.episodes < 1 or args.seed < 0:
+            raise ValueError(f"--episodes must be >= 1 and --seed >= 0, got {args.episodes}, {args.seed}")
+    except ValueError as exc:
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    result = sweep(args.task, args.episodes, args.seed)
+    for q in result["points"]:
+        print(
+            f"{setting_of(q)}: success {q['success']:.3f} {q['success_ci']}, force {q['force_norm']:.3f}"
+            f" N, ratio {q['objective_ratio']:.3f}{' (pareto)' if q['pareto'] else ''}"
+        )
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,155 @@
+"""The benchmark's statistics (agents.stats), the per-episode evaluation, the
+expert's design friction and the frontier's rules (agents.frontier)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import graspgym  # noqa: F401
+from agents import frontier, stats
+from agents.evaluate import evaluate, evaluate_vector, make_env, pooled_means
+from agents.expert import OptimalForceExpert, WrenchEstimator
+
+BLIND = "graspgym/ThreeFingerBlind-v0"
+NOMINAL = "graspgym/ThreeFinger-v0"
+
+
+def test_wilson_matches_the_closed_form_and_covers_the_rate():
+    lo, hi = stats.wilson(50, 100)
+    assert lo == pytest.approx(0.4038, abs=1e-4) and hi == pytest.approx(0.5962, abs=1e-4)
+    lo, hi = stats.wilson(200, 200)
+    assert hi == 1.0 and lo == pytest.approx(0.98116, abs=1e-4)  # 1 / (1 + z^2 / n)
+    for k in (0, 3, 17, 20):
+        lo, hi = stats.wilson(k, 20)
+        assert lo <= k / 20 <= hi
+    with pytest.raises(ValueError, match="successes"):
+        stats.wilson(5, 4)
+
+
+def test_bootstrap_of_a_mean_is_seeded_and_near_the_normal_interval():
+    x = np.random.default_rng(1).normal(size=400)
+    ci = stats.bootstrap_ci(lambda idx: x[idx].mean(-1), len(x), seed=3)
+    assert ci == stats.bootstrap_ci(lambda idx: x[idx].mean(-1), len(x), seed=3)
+    half = 1.96 * x.std() / np.sqrt(len(x))
+    assert ci[0] == pytest.approx(x.mean() - half, abs=0.25 * half)
+    assert ci[1] == pytest.approx(x.mean() + half, abs=0.25 * half)
+
+
+def test_iqm_drops_the_outer_quartiles():
+    assert stats.iqm([1, 2, 3, 4, 100]) == pytest.approx(3.0)
+    assert stats.iqm([0, 1, 1, 1, 1, 1, 1, 50]) == pytest.approx(1.0)
+
+
+def test_stratified_bootstrap_resamples_within_each_task():
+    scores = {"a": [0.0, 0.0, 0.0], "b": [1.0, 1.0, 1.0]}
+    assert stats.stratified_bootstrap_ci(scores, np.mean, reps=200) == (0.5, 0.5)
+    lo, hi = stats.stratified_bootstrap_ci({"a": [0.1, 0.5, 0.9, 0.3, 0.7]}, reps=500)
+    assert 0.1 <= lo < stats.iqm([0.1, 0.5, 0.9, 0.3, 0.7]) < hi <= 0.9
+
+
+def test_probability_of_improvement_and_profiles():
+    assert stats.probability_of_improvement([2, 3], [0, 1]) == 1.0
+    assert stats.probability_of_improvement([1, 1], [1, 1]) == 0.5
+    assert stats.probability_of_improvement([0, 2], [1]) == 0.5
+    prof = stats.performance_profile({"a": [0.0, 1.0], "b": [0.5, 2.0]}, [-1, 0.25, 1.5, 3], reps=100)
+    assert prof["fraction"] == [1.0, 0.75, 0.25, 0.0]
+    assert all(lo <= f <= hi for lo, f, hi in zip(prof["lo"], prof["fraction"], prof["hi"]))
+
+
+def _expert_actor(venv, **kw):
+    return frontier.expert_actor(venv, kw)
+
+
+def test_per_episode_records_give_back_the_pooled_metrics_and_match_the_single_env():
+    venv = gym.make_vec(BLIND, 6)
+    m = evaluate_vector(_expert_actor(venv), venv, seed=40, per_episode=True)
+    back = pooled_means(m["per_episode"])
+    for key in ("success_rate", "mean_force_norm", "mean_objective_ratio"):
+        assert back[key] == pytest.approx(m[key], rel=1e-12)
+    env = make_env(BLIND)
+    one = evaluate(OptimalForceExpert(env), env, 6, 40, per_episode=True)["per_episode"]
+    for key in ("success", "length", "force_norm", "objective_ratio", "ratio_steps"):
+        assert one[key] == pytest.approx(m["per_episode"][key], rel=1e-9), key
+
+
+def test_design_friction_is_the_env_design_at_its_value_and_reaches_above_safety_one():
+    env = make_env(NOMINAL)
+    u = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    default = OptimalForceExpert(env)
+    same = OptimalForceExpert(env, design_friction=u.design_mu * u.safety)
+    above = OptimalForceExpert(env, design_friction=1.5 * u.mu)
+    np.testing.assert_allclose(same.forces(obs), default.forces(obs), rtol=1e-9)
+    assert above.solver.grasp.contacts[0].mu == pytest.approx(1.5 * u.mu)
+    assert np.sum(above.forces(obs)) < np.sum(default.forces(obs))  # more friction assumed: less squeeze
+    with pytest.raises(ValueError, match="design_friction"):
+        OptimalForceExpert(env, design_friction=0.0)
+
+
+def test_estimator_smoothing_is_the_exponential_filter_of_the_raw_estimate():
+    env = make_env(BLIND)
+    raw, smooth = WrenchEstimator(env), WrenchEstimator(env, smoothing=0.4)
+    obs, _ = env.reset(seed=5)
+    expert = OptimalForceExpert(env)
+    prev = None
+    for step in range(6):
+        r, s = raw(obs, [step == 0]), smooth(obs, [step == 0])
+        expected = r if prev is None else 0.6 * r + 0.4 * prev
+        np.testing.assert_allclose(s, expected, rtol=1e-12, atol=1e-12)
+        prev = s
+        obs, *_ = env.step(expert.predict(obs)[0])
+    with pytest.raises(ValueError, match="smoothing"):
+        WrenchEstimator(env, smoothing=1.0)
+
+
+def test_a_larger_disturbance_keeps_the_sensor_scale():
+    plain = frontier.evaluation_venv(NOMINAL, 3)
+    large = frontier.evaluation_venv(NOMINAL, 3, {"largest_disturbance": [3.0, 3.0]})
+    np.testing.assert_array_equal(plain.unwrapped.core.wrench_scale, large.unwrapped.core.wrench_scale)
+    plain.reset(seed=0)
+    large.reset(seed=0)
+    assert [large.unwrapped.core.process(i).hi for i in range(3)] == [3.0] * 3  # each episode's top force
+    assert [plain.unwrapped.core.process(i).hi for i in range(3)] == [2.0] * 3
+    with pytest.raises(ValueError, match="largest_disturbance"):
+        frontier.evaluation_venv(NOMINAL, 1, {"largest_disturbance": [2.0, 1.0]})
+
+
+def _point(df, success, force, n=200):
+    ci = list(stats.wilson(round(success * n), n))
+    return {"design_friction": df, "success": success, "success_ci": ci, "force_norm": force}
+
+
+def test_domination_needs_success_within_the_interval_and_no_more_force():
+    points = [_point(0.2, 1.0, 2.5), _point(0.3, 0.99, 2.6), _point(0.4, 0.995, 1.8), _point(0.6, 0.9, 1.5)]
+    points = frontier.mark_pareto(points)
+    assert [p["pareto"] for p in points] == [True, False, True, True]
+    held = stats.wilson(200, 200)[0]  # a policy that held 200 of 200
+    assert frontier.dominated_by(held, 1.9, points)["design_friction"] == 0.4  # 199/200 overlaps
+    assert frontier.dominated_by(held, 1.7, points) is None  # less force than any setting that holds
+    assert frontier.dominated_by(stats.wilson(1000, 1000)[0], 1.9, points)["design_friction"] == 0.4
+    assert frontier.dominated_by(1.0, 1.9, points) is None  # only 200/200 reaches 1, with 2.5 N
+    assert frontier.dominated_by(1.0, 2.6, points)["design_friction"] == 0.2
+    assert frontier.dominated_by(0.85, 1.6, points)["design_friction"] == 0.6
+    assert frontier.reference_setting(2.0, points)["design_friction"] == 0.4
+    assert frontier.reference_setting(1.0, points)["design_friction"] == 0.6
+
+
+def test_conditions_leave_every_training_range():
+    conds = frontier.beyond_training("graspgym/ThreeFingerUncertain-v0")
+    lo, hi = 0.25, 0.5
+    frictions = [c["env_kwargs"]["mu_range"][0] for n, c in conds.items() if n.startswith("friction")]
+    assert min(frictions) < lo and max(frictions) > hi
+    assert conds["disturbance 4.5 N"] == {"largest_disturbance": [4.5, 4.5]}
+    assert not any(n.startswith("noise") for n in frontier.beyond_training(BLIND))  # no wrist sensor
+
+
+@pytest.mark.long
+def test_the_sweep_on_blind_holds_at_the_knee_and_marks_its_pareto_points():
+    result = frontier.sweep(BLIND, 20, 10_000, factors=(0.5, 1.0, 1.5), refine=1, knobs=False, reps=100,
+                            log=lambda *_: None)  # fmt: skip
+    pts = result["points"]
+    assert len(pts) in (4, 5) and [p["design_friction"] for p in pts] == sorted(p["design_friction"] for p in pts)
+    assert any(p["pareto"] for p in pts) and result["default"]["design_friction"] == pytest.approx(0.32)
+    for p in pts:
+        assert p["success_ci"][0] <= p["success"] <= p["success_ci"][1]
+        assert p["force_norm_ci"][0] <= p["force_norm"] <= p["force_norm_ci"][1]
