@@ -132,13 +132,15 @@ def episode_stats(per_episode: dict, reps: int = REPS, seed: int = 0) -> dict:
 
 
 def evaluate_setting(task, setting, episodes, seed, condition=None, reps=REPS) -> dict:
-    """One expert setting on ``episodes`` episodes from ``seed``: its point."""
+    """One expert setting on ``episodes`` episodes from ``seed``: its point
+    (with its ``per_episode`` record)."""
     venv = evaluation_venv(task, episodes, condition)
     try:
         m = evaluate_vector(expert_actor(venv, setting), venv, seed, per_episode=True)
     finally:
         venv.close()
-    return {**_setting_entry(setting), **episode_stats(m["per_episode"], reps, seed)}
+    point = episode_stats(m["per_episode"], reps, seed)
+    return {**_setting_entry(setting), **point, "per_episode": m["per_episode"]}
 
 
 def _setting_entry(setting: dict) -> dict:

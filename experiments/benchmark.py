@@ -1,31 +1,52 @@
-"""The benchmark table, RL Zoo style: every policy on every task.
+"""The learning benchmark: learned policies against the expert's whole frontier.
 
-    python experiments/benchmark.py                  # the full run (about 75 minutes here)
-    python experiments/benchmark.py --scale 0.25     # every training budget a quarter as long
+    python experiments/benchmark.py                        # the full run (hours)
+    python experiments/benchmark.py --quick                # the smoke run (<= 10 min; benchmark_quick/)
+    python experiments/benchmark.py --task graspgym/ThreeFingerBlind-v0 --algo ppo --seeds 5
+    python experiments/benchmark.py --ray-address auto     # the training cells as Ray tasks
 
-For the nominal task ``graspgym/ThreeFinger-v0`` and each registered variant
-(``ThreeFingerBlind-v0``, ``ThreeFingerDelay-v0``, ``ThreeFingerUncertain-v0``),
-all on the norm criterion:
+On the nominal task and each variant (:data:`TASKS`), norm criterion:
 
-* the baselines ``expert``, ``random`` and ``squeeze`` (no training);
-* each algorithm of :data:`RUNS` (PPO and SAC, from scratch and warm-started
-  by BC + DAgger), trained by :func:`agents.train.train` for its budget of
-  RL steps, :data:`SEEDS` training seeds for the main algorithm (PPO), one
-  for the others.
+1. **The expert's frontier** (:func:`agents.frontier.sweep`): the expert
+   swept over its design friction (0.3 to 2 times the world's nominal
+   friction, finer near the knee) and its other knobs, each point on
+   ``--episodes`` episodes from ``--seed`` (unseen by training and model
+   selection, which evaluate from seed 1000): success with its Wilson 95%
+   interval, force norm and objective ratio with bootstrap 95% intervals.
+2. **Learned cells** (:data:`CELLS`): each algorithm trained by ``python -m
+   agents.train`` for its budget (:data:`BUDGETS`: PPO family 1M env steps,
+   SAC/TD3 300k; PPO from scratch on the fast learner, which stops early at
+   its target) on ``--seeds`` training seeds (default 5), each seed's best
+   policy evaluated on the frontier's episodes. Per cell, over the seeds:
+   the interquartile mean (IQM) with a 95% stratified-bootstrap interval of
+   success, force norm, objective ratio and the normalized return
+   ``(R - R_random) / (R_expert - R_random)`` (random policy 0, the expert at
+   its default 1); ``dominated_by``, the least-force expert setting whose
+   success interval overlaps the cell's (the IQM's interval, or the Wilson
+   interval of all its episodes, whichever reaches lower) with mean force at
+   most the cell's IQM; the probability of improvement of the cell's seeds
+   over the expert's best setting on the cell's force budget
+   (:func:`agents.frontier.reference_setting`; success higher, force lower,
+   against that setting's episode-bootstrap distribution).
+3. **Across tasks**: performance profiles of the normalized return (the
+   fraction of runs above each threshold, stratified-bootstrap bands) and
+   its IQM per cell; learning curves (IQM over seeds, bootstrap bands).
+4. **Robustness** (:func:`agents.frontier.beyond_training`): every cell's
+   seeds and the expert's Pareto points (and default) under conditions
+   outside the task's training ranges, on ``--robust-episodes`` episodes;
+   ``behind`` lists where a cell is dominated by an expert setting there.
 
-Every policy is evaluated on ``--episodes`` episodes (seeds ``--seed``, ...)
-by :func:`agents.evaluate.evaluate`. The table reports mean ± std over
-training seeds of success rate, objective ratio and force norm [N], with
-the environment steps each training used (RL steps plus the expert's BC +
-DAgger steps) and its wall time; the learning curves (the evaluations
-during training, mean ± std over seeds, against environment steps) are one
-PNG per task.
-
-Resumable: each run writes its own result file
-``runs/<task>/<policy>/seed<k>.json`` (atomically, when it is finished); a
-rerun skips the finished runs and only re-aggregates into ``benchmark.md``,
-``summary.json`` and ``curves_<task>.png``. Models and RL Zoo logs go under
-``models/`` and ``logs/`` (not part of the results).
+Resumable cell by cell: every unit (a task's frontier, its random baseline,
+one training seed of one cell, the expert under the conditions) writes its
+own JSON under ``runs/`` (atomically, when finished) and a rerun skips the
+finished ones; a training seed killed midway resumes from its checkpoint
+(``agents.train``'s). Then everything is aggregated into ``summary.json``,
+``benchmark.md``, the figures (``frontier_<task>.png``, ``curves_<task>.png``,
+``profiles.png``) and the docs page ``--docs`` (written from
+``summary.json``). ``--ray-address ADDR`` runs the training seeds as Ray
+tasks (``ray.init(address=ADDR)``; ``local`` starts a cluster here): each is
+the same ``agents.train`` command, so the results equal a local run's.
+Models and logs go under ``models/`` and ``logs/`` (not results).
 """
 
 from __future__ import annotations
@@ -33,330 +54,759 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # this checkout's packages first
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # this checkout's packages first
 import graspgym  # noqa: E402, F401 - registers the environments
+from agents import frontier, stats  # noqa: E402
+from agents.stats import iqm  # noqa: E402
 
 __all__ = [
-    "RUNS",
     "TASKS",
+    "CELLS",
     "BUDGETS",
     "SEEDS",
-    "plan",
-    "run_benchmark",
+    "QUICK",
+    "Settings",
     "SettingsMismatch",
+    "plan",
+    "run_unit",
+    "run_benchmark",
     "aggregate",
+    "render_page",
     "main",
 ]
 
-NOMINAL = "graspgym/ThreeFinger-v0"
 TASKS = (
-    NOMINAL,
+    "graspgym/ThreeFinger-v0",
     "graspgym/ThreeFingerBlind-v0",
     "graspgym/ThreeFingerDelay-v0",
     "graspgym/ThreeFingerUncertain-v0",
 )
-BASELINES = ("expert", "random", "squeeze")
-RUNS = (("ppo", "none"), ("ppo", "dagger"), ("sac", "none"), ("sac", "dagger"))
-"""(algorithm, warm start) pairs trained on every task"""
-MAIN_ALGO = "ppo"
-SEEDS = 3
-"""training seeds of the main algorithm (the others: one)"""
-BUDGETS = {
-    ("ppo", "none"): 200_000,
-    ("ppo", "dagger"): 20_000,
-    ("sac", "none"): 40_000,
-    ("sac", "dagger"): 10_000,
+CELLS = {
+    # cell: (agents.train --algo, more agents.train arguments, --warm-start)
+    "ppo-none": ("ppo", (), "none"),
+    "ppo-dagger": ("ppo", (), "dagger"),
+    "ppo_fs4-none": ("ppo", ("--frame-stack", "4"), "none"),
+    "recurrent_ppo-none": ("recurrent_ppo", (), "none"),
+    "sac-none": ("sac", (), "none"),
+    "td3-none": ("td3", (), "none"),
 }
-"""RL steps per run at ``--scale 1``: about 75 minutes for the four tasks on this 2-core machine"""
+"""the learned cells (``ppo_fs4``: PPO on the last 4 observations; ``recurrent_ppo``: sb3-contrib's LSTM)"""
+ALGORITHMS = tuple(dict.fromkeys(c.split("-")[0] for c in CELLS))
+BUDGETS = {"ppo": 1_000_000, "ppo_fs4": 1_000_000, "recurrent_ppo": 1_000_000, "sac": 300_000, "td3": 300_000}
+"""RL env steps per training seed"""
+SEEDS = 5
+QUICK = {
+    "cells": ("ppo-none", "sac-none"),
+    "budgets": {"ppo": 20_000, "sac": 600},
+    "seeds": 2,
+    "episodes": 50,
+    "robust_episodes": 20,
+    "factors": (0.3, 0.6, 1.0, 1.4, 2.0),
+    "refine": 0,
+    "knobs": False,
+    "reps": 500,
+}
+"""the smoke run (``--quick``): two cells, tiny budgets, a coarse frontier"""
 OBJECTIVE = "norm"
+EVAL_SEED = 10_000
+TAUS = np.round(np.linspace(-0.5, 1.5, 41), 3)
+"""normalized-return thresholds of the performance profiles"""
 
 
-def _slug(name: str) -> str:
-    return name.replace("graspgym/", "").replace("/", "-")
+def _slug(task: str) -> str:
+    return task.replace("graspgym/", "").replace("/", "-")
 
 
-def registered_tasks() -> list[str]:
-    """The tasks of :data:`TASKS` that Gymnasium knows (the variants may not be registered yet)."""
-    return [t for t in TASKS if t in gym.registry]
+class SettingsMismatch(ValueError):
+    """A finished unit in ``--out`` ran under other settings."""
 
 
-def plan(tasks, seeds: int = SEEDS) -> list[tuple[str, str, int]]:
-    """Every run as (task, policy name, seed): baselines, then the trained algorithms."""
-    out = []
+class Settings(dict):
+    """What a finished unit must have run with to be reused: budgets, seeds'
+    evaluation episodes, the frontier's grid, bootstrap resamples."""
+
+    @classmethod
+    def make(cls, quick=False, episodes=None, robust_episodes=None, seed=EVAL_SEED, budgets=None):
+        q = QUICK if quick else {}
+        return cls(
+            quick=bool(quick),
+            episodes=int(episodes or q.get("episodes", 200)),
+            robust_episodes=int(robust_episodes or q.get("robust_episodes", 200)),
+            eval_seed=int(seed),
+            budgets=dict(budgets or q.get("budgets", BUDGETS)),
+            factors=list(q.get("factors", frontier.FACTORS)),
+            refine=int(q.get("refine", frontier.REFINE)),
+            knobs=bool(q.get("knobs", True)),
+            reps=int(q.get("reps", stats.REPS)),
+        )
+
+
+def plan(tasks, cells, seeds: int) -> list[dict]:
+    """Every unit: per task its frontier and random baseline, every cell's
+    training seeds, then the expert under the conditions."""
+    units = []
     for task in tasks:
-        out += [(task, b, 0) for b in BASELINES]
-        for algo, warm in RUNS:
-            for seed in range(seeds if algo == MAIN_ALGO else 1):
-                out.append((task, f"{algo}-{warm}", seed))
-    return out
+        units += [{"kind": "frontier", "task": task}, {"kind": "random", "task": task}]
+        units += [{"kind": "seed", "task": task, "cell": c, "seed": k} for c in cells for k in range(seeds)]
+        units.append({"kind": "expert_robustness", "task": task})
+    return units
+
+
+def unit_path(out: Path, unit: dict) -> Path:
+    base = out / "runs" / _slug(unit["task"])
+    if unit["kind"] == "seed":
+        return base / unit["cell"] / f"seed{unit['seed']}.json"
+    return base / f"{unit['kind']}.json"
 
 
 def _write_atomic(path: Path, payload: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, default=float))
+    tmp.write_text(json.dumps(payload, indent=1, default=float))
     os.replace(tmp, path)
 
 
-def _evaluate(spec: str, task: str, episodes: int, seed: int) -> dict:
-    from agents.evaluate import evaluate_specs
-
-    return evaluate_specs([spec], OBJECTIVE, episodes, seed, env_id=task)[spec]
+# -- the units -----------------------------------------------------------------------------
 
 
-def run_one(out: Path, task: str, name: str, seed: int, args) -> dict:
-    """Train (unless a baseline) and evaluate one policy; returns its result."""
-    if name in BASELINES:
-        t0 = time.perf_counter()
-        metrics = _evaluate(name, task, args.episodes, args.seed)
-        return {
-            "task": task,
-            "policy": name,
-            "seed": seed,
-            "eval": metrics,
-            "env_steps": 0,
-            "train_wall_time_s": 0.0,
-            "eval_wall_time_s": time.perf_counter() - t0,
-            "curve": [],
-        }
-    from agents.train import train
+def _train_command(unit: dict, settings: dict, model: Path, log_dir: Path) -> list[str]:
+    algo, extra, warm = CELLS[unit["cell"]]
+    steps = settings["budgets"][unit["cell"].split("-")[0]]
+    return [
+        sys.executable, "-m", "agents.train", "--algo", algo, *extra, "--warm-start", warm,
+        "--objective", OBJECTIVE, "--env", unit["task"], "--timesteps", str(steps),
+        "--seed", str(unit["seed"]), "--out", str(model), "--log-dir", str(log_dir),
+    ]  # fmt: skip
 
-    algo, warm_start = name.split("-")
-    model = out / "models" / _slug(task) / name / f"seed{seed}"
-    timesteps = max(1, int(round(BUDGETS[(algo, warm_start)] * args.scale)))
-    meta = train(
-        algo,
-        OBJECTIVE,
-        timesteps,
-        seed,
-        str(model),
-        env_id=task,
-        hyperparams=(args.hyperparams or {}).get(algo),
-        warm=(args.warm or {}).get(algo),
-        warm_start=warm_start,
-        log_dir=str(out / "logs" / _slug(task) / name / f"seed{seed}"),
-        progress=False,
+
+def train_seed(unit: dict, settings: dict, out: str) -> dict:
+    """Train one seed of one cell with ``python -m agents.train`` (one torch
+    thread: the same command gives the same policy); its sidecar's metadata."""
+    out = Path(out)
+    model = out / "models" / _slug(unit["task"]) / unit["cell"] / f"seed{unit['seed']}"
+    log_dir = out / "logs" / _slug(unit["task"]) / unit["cell"] / f"seed{unit['seed']}"
+    cmd = _train_command(unit, settings, model, log_dir)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise RuntimeError(
+            f"agents.train failed for {unit['task']} {unit['cell']} seed {unit['seed']}: {last}"
+        )
+    meta = json.loads(model.with_suffix(".json").read_text())
+    return {"model": str(model), "command": " ".join(cmd[1:]), **{k: meta.get(k) for k in _META}}
+
+
+_META = ("timesteps", "bc_env_steps", "train_wall_time_s", "curve", "backend", "stopped_at_target")
+
+
+def _policy_stats(task, policy, settings, condition=None, episodes=None) -> dict:
+    m = frontier.evaluate_policy(
+        task, policy, episodes or settings["episodes"], settings["eval_seed"], condition
     )
-    t0 = time.perf_counter()
-    metrics = _evaluate(str(model), task, args.episodes, args.seed)
+    point = frontier.episode_stats(m["per_episode"], settings["reps"], settings["eval_seed"])
+    return {**point, "per_episode": m["per_episode"]}
+
+
+def evaluate_seed(unit: dict, trained: dict, settings: dict, trust_pickle: bool = False) -> dict:
+    """A trained seed on the frontier's episodes and under every condition."""
+    from agents.evaluate import make_env
+    from agents.policies import load_policy
+
+    task = unit["task"]
+    env = make_env(task, objective=OBJECTIVE)
+    policy = load_policy(trained["model"], env, 0, trust_pickle)
+    env.close()
+    nominal = _policy_stats(task, policy, settings)
+    robust = {}
+    for name, cond in frontier.beyond_training(task).items():
+        r = _policy_stats(task, policy, settings, cond, settings["robust_episodes"])
+        robust[name] = {k: v for k, v in r.items() if k != "per_episode"}
+    bc = trained.get("bc_env_steps") or 0
+    curve = [{**p, "env_steps": p["step"] + bc} for p in trained.get("curve") or []]
     return {
-        "task": task,
-        "policy": name,
-        "seed": seed,
-        "eval": metrics,
-        "rl_env_steps": meta["timesteps"],
-        "bc_env_steps": meta["bc_env_steps"],
-        "env_steps": meta["timesteps"] + meta["bc_env_steps"],
-        "train_wall_time_s": meta["train_wall_time_s"],
-        "eval_wall_time_s": time.perf_counter() - t0,
-        "curve": [{**p, "env_steps": p["step"] + meta["bc_env_steps"]} for p in meta["curve"]],
-        "model": str(model),
+        **trained,
+        "curve": curve,
+        "env_steps": int(trained["timesteps"] or 0) + int(bc),
+        "eval": nominal,
+        "robustness": robust,
     }
 
 
-def result_path(out: Path, task: str, name: str, seed: int) -> Path:
-    return out / "runs" / _slug(task) / name / f"seed{seed}.json"
+def run_unit(unit: dict, settings: dict, out: str, trust_pickle: bool = False) -> dict:
+    """Run one unit of :func:`plan` (everything but a seed's training is
+    evaluation on this process) and return its result."""
+    task, t0 = unit["task"], time.perf_counter()
+    if unit["kind"] == "frontier":
+        result = frontier.sweep(
+            task, settings["episodes"], settings["eval_seed"], settings["factors"], settings["refine"],
+            settings["knobs"], settings["reps"], log=lambda *_: None,
+        )  # fmt: skip
+    elif unit["kind"] == "random":
+        from agents.expert import RandomPolicy
+
+        venv = frontier.evaluation_venv(task, 1)
+        policy = RandomPolicy(venv.unwrapped.sub_env(0), seed=0)
+        venv.close()
+        result = _policy_stats(task, policy, settings)
+    elif unit["kind"] == "expert_robustness":
+        front = _load(Path(out), {"kind": "frontier", "task": task})
+        points = [p for p in front["points"] if p["pareto"]] + [front["default"]]
+        result = {}
+        for name, cond in frontier.beyond_training(task).items():
+            result[name] = [
+                frontier.evaluate_setting(
+                    task,
+                    _expert_kwargs(p),
+                    settings["robust_episodes"],
+                    settings["eval_seed"],
+                    cond,
+                    settings["reps"],
+                )  # fmt: skip
+                for p in points
+            ]
+            result[name][-1]["default"] = True
+    else:
+        result = evaluate_seed(unit, train_seed(unit, settings, out), settings, trust_pickle)
+    settings = _relevant(settings, unit)
+    return {**unit, "settings": settings, "wall_time_s": time.perf_counter() - t0, "result": result}
 
 
-class SettingsMismatch(ValueError):
-    """A finished run in ``--out`` ran under other settings."""
+def _relevant(settings: dict, unit: dict) -> dict:
+    """The settings a unit's result depends on (the budgets only a training seed's)."""
+    if unit["kind"] == "seed":
+        return {**settings, "quick": None, "budgets": settings["budgets"][unit["cell"].split("-")[0]]}
+    return {k: v for k, v in settings.items() if k not in ("quick", "budgets")}
 
 
-def _check_same_settings(paths, scale: float, episodes: int, seed: int) -> None:
-    """Finished runs are reused only under the settings they ran with
+def _expert_kwargs(point: dict) -> dict:
+    kw = frontier.setting_of(point)
+    return {
+        k: v for k, v in kw.items() if not (k in frontier.DEFAULT_KNOBS and v == frontier.DEFAULT_KNOBS[k])
+    }
+
+
+def _check_settings(units, settings: dict) -> None:
+    """Finished units are reused only under the settings they ran with
     (checked for all of them before anything runs)."""
-    want = {"scale": scale, "episodes": episodes, "eval_seed": seed}
-    for path in paths:
-        have = json.loads(path.read_text()).get("settings")
+    for unit, path in units:
+        have, want = json.loads(path.read_text()).get("settings"), _relevant(settings, unit)
         if have != want:
-            raise SettingsMismatch(
-                f"{path} ran with {have}, not {want}: rerun with those settings or another --out"
-            )
+            raise SettingsMismatch(f"{path} ran with {have}, not {want}: rerun with those or another --out")
+
+
+def _map_units(units, settings, out, ray_address, trust_pickle, log):
+    """``(unit, result)`` as each finishes: here, or the training seeds as Ray tasks."""
+    local = [u for u in units if ray_address is None or u["kind"] != "seed"]
+    remote = [u for u in units if u not in local]
+    futures = {}
+    if remote:
+        import ray
+
+        ray.init(address=None if ray_address == "local" else ray_address, ignore_reinit_error=True)
+        module = sys.modules[run_unit.__module__]
+        ray.cloudpickle.register_pickle_by_value(module)  # a script: the workers cannot import it
+        task = ray.remote(num_cpus=1)(run_unit)
+        futures = {task.remote(u, dict(settings), str(out), trust_pickle): u for u in remote}
+    order = {"frontier": 0, "random": 1, "seed": 2, "expert_robustness": 3}
+    for unit in sorted(local, key=lambda u: order[u["kind"]]):
+        log(f"benchmark: {unit}")
+        yield unit, run_unit(unit, settings, out, trust_pickle)
+    while futures:
+        import ray
+
+        ready, _ = ray.wait(list(futures), num_returns=1)
+        unit = futures.pop(ready[0])
+        log(f"benchmark: {unit} (ray)")
+        yield unit, ray.get(ready[0])
 
 
 def run_benchmark(
     out,
-    tasks=None,
+    tasks=TASKS,
+    cells=tuple(CELLS),
     seeds: int = SEEDS,
-    scale: float = 1.0,
-    episodes: int = 100,
-    seed: int = 0,
-    hyperparams: dict | None = None,
-    warm: dict | None = None,
+    settings: Settings | None = None,
+    ray_address: str | None = None,
+    docs: str | None = None,
+    trust_pickle: bool = False,
     log=print,
 ) -> dict:
-    """Run every unfinished run of :func:`plan`, then :func:`aggregate`.
-    ``hyperparams`` / ``warm``: per algorithm, overrides of the RL Zoo entry
-    and the warm-start config (the smoke test's tiny budgets). Returns
-    ``{"ran": [...], "skipped": [...], "table": path}``."""
+    """Run every unfinished unit of :func:`plan`, then :func:`aggregate`;
+    returns ``{"ran": [...], "skipped": [...], "summary": path}``."""
     out = Path(out)
-    args = argparse.Namespace(scale=scale, episodes=episodes, seed=seed, hyperparams=hyperparams, warm=warm)
-    tasks = registered_tasks() if tasks is None else list(tasks)
-    ran, skipped = [], []
-    runs = [(task, name, k, result_path(out, task, name, k)) for task, name, k in plan(tasks, seeds)]
-    _check_same_settings([p for *_, p in runs if p.exists()], scale, episodes, seed)
-    for task, name, k, path in runs:
-        if path.exists():
-            skipped.append(str(path))
-            continue
-        log(f"benchmark: {task} {name} seed {k} ...")
-        result = run_one(out, task, name, k, args)
-        result["settings"] = {"scale": scale, "episodes": episodes, "eval_seed": seed}
-        _write_atomic(path, result)
-        ran.append(str(path))
-        m = result["eval"]
-        log(
-            f"  success {m['success_rate']:.2f}, objective ratio {m['mean_objective_ratio']:.3f}, "
-            f"force norm {m['mean_force_norm']:.2f} N, train {result['train_wall_time_s']:.0f} s"
-        )
-    table = aggregate(out, tasks, episodes, seed, scale)
-    return {"ran": ran, "skipped": skipped, "table": str(table)}
+    settings = settings or Settings.make()
+    units = plan(tasks, cells, seeds)
+    paths = {id(u): unit_path(out, u) for u in units}
+    _check_settings([(u, paths[id(u)]) for u in units if paths[id(u)].exists()], settings)
+    todo = [u for u in units if not paths[id(u)].exists()]
+    skipped = [str(paths[id(u)]) for u in units if u not in todo]
+    ran = []
+    # the expert under the conditions needs the frontier's points: after it
+    first = [u for u in todo if u["kind"] != "expert_robustness"]
+    for batch in (first, [u for u in todo if u["kind"] == "expert_robustness"]):
+        for unit, result in _map_units(batch, settings, out, ray_address, trust_pickle, log):
+            path = unit_path(out, unit)
+            _write_atomic(path, result)
+            ran.append(str(path))
+    summary = aggregate(out, tasks, cells, settings, docs)
+    return {"ran": ran, "skipped": skipped, "summary": str(summary)}
 
 
-def _mean_std(values) -> tuple[float, float]:
-    v = np.asarray(values, float)
-    return float(np.mean(v)), float(np.std(v)) if len(v) > 1 else 0.0
+# -- aggregation ---------------------------------------------------------------------------
 
 
-def _cell(values, fmt: str) -> str:
-    mean, std = _mean_std(values)
-    return fmt.format(mean) + (f" ± {fmt.format(std)}" if len(values) > 1 else "")
+def _load(out: Path, unit: dict):
+    path = unit_path(out, unit)
+    return json.loads(path.read_text())["result"] if path.exists() else None
 
 
-def aggregate(out, tasks, episodes: int = 100, seed: int = 0, scale: float = 1.0) -> Path:
-    """The Markdown table, ``summary.json`` and the learning-curve PNGs from the result files."""
-    out = Path(out)
-    summary, lines = (
-        {},
-        [
-            f"# Benchmark ({OBJECTIVE} criterion, {episodes} evaluation episodes from seed {seed})",
-            "",
-            "mean ± std over training seeds; env steps: RL steps + the expert's BC/DAgger steps "
-            f"(RL budgets: {scale:g} x the full run's, experiments/benchmark.py BUDGETS).",
-            "",
-        ],
-    )
-    order = list(BASELINES) + [f"{a}-{w}" for a, w in RUNS]
-    for task in tasks:
-        rows = {}
-        for name in order:
-            files = sorted((out / "runs" / _slug(task) / name).glob("seed*.json"))
-            if files:
-                rows[name] = [json.loads(f.read_text()) for f in files]
-        if not rows:
-            continue
-        lines += [
-            f"## {task}",
-            "",
-            "| policy | seeds | success | objective ratio | force norm [N] | "
-            "env steps | train wall time [s] |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        summary[task] = {}
-        for name, results in rows.items():
-            got = {
-                k: [r["eval"][k] for r in results]
-                for k in ("success_rate", "mean_objective_ratio", "mean_force_norm")
-            }
-            steps = [r["env_steps"] for r in results]
-            wall = [r["train_wall_time_s"] for r in results]
-            summary[task][name] = {
-                "seeds": len(results),
-                **{k: _mean_std(v) for k, v in got.items()},
-                "env_steps": _mean_std(steps),
-                "train_wall_time_s": _mean_std(wall),
-            }
-            cells = [_cell(got["success_rate"], "{:.3f}"), _cell(got["mean_objective_ratio"], "{:.3f}")]
-            cells += [
-                _cell(got["mean_force_norm"], "{:.2f}"),
-                str(int(np.mean(steps))),
-                _cell(wall, "{:.0f}"),
-            ]
-            lines.append(f"| {name} | {len(results)} | " + " | ".join(cells) + " |")
-        lines.append("")
-        png = plot_curves(out, task, {k: v for k, v in rows.items() if k not in BASELINES})
-        if png is not None:
-            lines += [f"![learning curves]({png.name})", ""]
-    table = out / "benchmark.md"
-    out.mkdir(parents=True, exist_ok=True)
-    table.write_text("\n".join(lines))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    return table
+def _interval(values, reps, seed) -> list[float]:
+    return list(stats.stratified_bootstrap_ci({"task": values}, iqm, reps, seed))
 
 
-def plot_curves(out: Path, task: str, rows: dict) -> Path | None:
-    """Success rate and objective ratio of the evaluations during training,
-    mean ± std over seeds (interpolated on a common grid), against env steps."""
-    curves = {k: [r["curve"] for r in v if r["curve"]] for k, v in rows.items()}
-    curves = {k: v for k, v in curves.items() if v}
-    if not curves:
+def _replicates(per_episode: dict, reps: int, seed: int) -> dict:
+    """Episode-bootstrap replicates of a point's pooled means."""
+    from agents.evaluate import pooled_means
+
+    n = len(per_episode["success"])
+    idx = np.random.default_rng(seed).integers(0, n, size=(reps, n))
+    return pooled_means(per_episode, idx)
+
+
+def cell_summary(task, cell, runs, front, random, settings) -> dict:
+    """The cell's entry of ``summary.json`` from its seeds' results."""
+    reps, seed = settings["reps"], settings["eval_seed"]
+    algo, _, warm = CELLS[cell]
+    ev = [r["eval"] for r in runs]
+    success = [e["success"] for e in ev]
+    force = [e["force_norm"] for e in ev]
+    ratio = [e["objective_ratio"] for e in ev]
+    r_rand, r_exp = random["return"], front["default"]["return"]
+    norm = [(e["return"] - r_rand) / (r_exp - r_rand) for e in ev]
+    success_ci = _interval(success, reps, seed)
+    held = sum(int(np.sum(e["per_episode"]["success"])) for e in ev)
+    pooled_lo = stats.wilson(held, sum(e["episodes"] for e in ev))[0]
+    points = front["points"] + [front["default"]]
+    force_iqm = float(iqm(force))
+    ref = frontier.reference_setting(force_iqm, points)
+    boot = _replicates(ref["per_episode"], reps, seed)
+    poi = {
+        "reference": frontier.setting_of(ref),
+        "success": stats.probability_of_improvement(success, boot["success_rate"]),
+        "force_norm": stats.probability_of_improvement(-np.asarray(force), -boot["mean_force_norm"]),
+    }
+    return {
+        "algo": cell.split("-")[0],
+        "train_algo": algo,
+        "warm_start": warm,
+        "seeds": len(runs),
+        "env_steps": int(np.median([r["env_steps"] for r in runs])),
+        "success_iqm": float(iqm(success)),
+        "success_ci": success_ci,
+        "force_norm_iqm": force_iqm,
+        "force_norm_ci": _interval(force, reps, seed),
+        "objective_ratio_iqm": float(iqm(ratio)),
+        "objective_ratio_ci": _interval(ratio, reps, seed),
+        "normalized_return_iqm": float(iqm(norm)),
+        "normalized_return_ci": _interval(norm, reps, seed),
+        "normalized_returns": norm,
+        "dominated_by": frontier.dominated_by(min(success_ci[0], pooled_lo), force_iqm, points),
+        "probability_of_improvement": poi,
+        "train_wall_time_s": float(np.sum([r.get("train_wall_time_s") or 0 for r in runs])),
+    }
+
+
+def _frontier_entry(p: dict) -> dict:
+    """A point as ``summary.json`` lists it (no per-episode records)."""
+    keys = ("design_friction", "success", "success_ci", "force_norm", "force_norm_ci", "objective_ratio")
+    more = (*frontier.DEFAULT_KNOBS, "estimate_wrench", "objective_ratio_ci", "pareto")
+    return {**{k: p[k] for k in keys}, **{k: p[k] for k in more if k in p}}
+
+
+def robustness_table(task, out, cells, seeds, settings) -> dict | None:
+    """Per condition: the expert's default and best point, each cell's IQMs
+    and the expert setting that dominates it there (``behind``)."""
+    expert = _load(out, {"kind": "expert_robustness", "task": task})
+    if expert is None:
         return None
+    rows, behind = {}, []
+    for name, points in expert.items():
+        default = next(p for p in points if p.get("default"))
+        best = max(points, key=lambda p: (p["success"], -p["force_norm"]))
+        row = {
+            "expert_default": _brief(default),
+            "expert_best": {**_brief(best), **frontier.setting_of(best)},
+        }
+        for cell in cells:
+            runs = [_load(out, {"kind": "seed", "task": task, "cell": cell, "seed": k}) for k in range(seeds)]
+            runs = [r["robustness"][name] for r in runs if r is not None and name in r["robustness"]]
+            if not runs:
+                continue
+            s, f = float(iqm([r["success"] for r in runs])), float(iqm([r["force_norm"] for r in runs]))
+            lo = float(iqm([r["success_ci"][0] for r in runs]))
+            dom = frontier.dominated_by(lo, f, points)
+            row[cell] = {"success": s, "force_norm": f, "dominated_by": dom}
+            if dom is not None:
+                behind.append({"condition": name, "cell": cell, "dominated_by": dom})
+        rows[name] = row
+    return {"episodes": settings["robust_episodes"], "conditions": rows, "behind": behind}
+
+
+def _brief(p: dict) -> dict:
+    return {"success": p["success"], "force_norm": p["force_norm"], "objective_ratio": p["objective_ratio"]}
+
+
+def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None) -> Path:
+    """``summary.json``, ``benchmark.md``, the figures and the docs page from the unit files."""
+    out = Path(out)
+    settings = settings or Settings.make()
+    summary = {"settings": dict(settings), "objective": OBJECTIVE, "tasks": {}, "across_tasks": {}}
+    curves = {}
+    seeds_of = {}
+    for task in tasks:
+        front, random = (
+            _load(out, {"kind": "frontier", "task": task}),
+            _load(out, {"kind": "random", "task": task}),
+        )
+        if front is None:
+            continue
+        entry = {
+            "nominal_friction": front["nominal_friction"],
+            "expert_default": _frontier_entry(front["default"]),
+            "expert_frontier": [_frontier_entry(p) for p in front["points"]],
+            "random": None if random is None else _brief(random),
+            "cells": {},
+        }
+        for cell in cells:
+            runs = sorted(out.glob(f"runs/{_slug(task)}/{cell}/seed*.json"))
+            runs = [json.loads(p.read_text())["result"] for p in runs]
+            if not runs or random is None:
+                continue
+            seeds_of[cell] = max(seeds_of.get(cell, 0), len(runs))
+            entry["cells"][cell] = cell_summary(task, cell, runs, front, random, settings)
+            curves.setdefault(task, {})[cell] = [r["curve"] for r in runs if r["curve"]]
+        entry["robustness"] = robustness_table(task, out, cells, max(seeds_of.values(), default=0), settings)
+        summary["tasks"][task] = entry
+    for cell in cells:
+        scores = {
+            t: e["cells"][cell]["normalized_returns"]
+            for t, e in summary["tasks"].items()
+            if cell in e["cells"]
+        }
+        if scores:
+            summary["across_tasks"][cell] = {
+                "normalized_return_iqm": float(iqm(np.concatenate(list(scores.values())))),
+                "normalized_return_ci": list(stats.stratified_bootstrap_ci(scores, iqm, settings["reps"])),
+                "profile": stats.performance_profile(scores, TAUS, settings["reps"]),
+                "tasks": len(scores),
+            }
+    out.mkdir(parents=True, exist_ok=True)
+    figures = _figures(out, summary, curves, settings)
+    summary["figures"] = figures
+    path = out / "summary.json"
+    path.write_text(json.dumps(summary, indent=1))
+    (out / "benchmark.md").write_text(render_page(summary, out, images_from=out))
+    if docs:
+        Path(docs).parent.mkdir(parents=True, exist_ok=True)
+        Path(docs).write_text(render_page(summary, out, images_from=Path(docs).parent, title=True))
+    return path
+
+
+# -- figures and the page ------------------------------------------------------------------
+
+
+def _figures(out: Path, summary: dict, curves: dict, settings: dict) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    figures = {}
+    for task, entry in summary["tasks"].items():
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        pts = entry["expert_frontier"]
+        ax.scatter(
+            [p["force_norm"] for p in pts],
+            [p["success"] for p in pts],
+            s=12,
+            c="0.6",
+            label="expert settings",
+        )
+        pareto = sorted((p for p in pts if p.get("pareto")), key=lambda p: p["force_norm"])
+        ax.plot(
+            [p["force_norm"] for p in pareto],
+            [p["success"] for p in pareto],
+            "k-",
+            lw=1.2,
+            label="expert frontier",
+        )
+        d = entry["expert_default"]
+        ax.plot([d["force_norm"]], [d["success"]], "k*", ms=10, label="expert default")
+        for cell, c in entry["cells"].items():
+            xe = np.abs(np.array(c["force_norm_ci"])[:, None] - c["force_norm_iqm"])
+            ye = np.abs(np.array(c["success_ci"])[:, None] - c["success_iqm"])
+            ax.errorbar(
+                [c["force_norm_iqm"]], [c["success_iqm"]], xerr=xe, yerr=ye, fmt="o", capsize=3, label=cell
+            )
+        ax.set_xlabel("mean force norm [N]")
+        ax.set_ylabel("success rate")
+        ax.set_title(f"{_slug(task)}: success against force ({settings['episodes']} episodes)", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        name = f"frontier_{_slug(task)}.png"
+        fig.savefig(out / name, dpi=90)
+        plt.close(fig)
+        figures[f"frontier {task}"] = name
+        if curves.get(task):
+            figures[f"curves {task}"] = _curves_figure(out, task, curves[task], settings, plt)
+    if summary["across_tasks"]:
+        fig, ax = plt.subplots(figsize=(6.4, 4))
+        for cell, a in summary["across_tasks"].items():
+            p = a["profile"]
+            ax.plot(p["tau"], p["fraction"], label=cell)
+            ax.fill_between(p["tau"], p["lo"], p["hi"], alpha=0.2)
+        ax.set_xlabel("normalized return threshold (random 0, expert default 1)")
+        ax.set_ylabel("fraction of runs above")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "profiles.png", dpi=90)
+        plt.close(fig)
+        figures["performance profiles"] = "profiles.png"
+    return figures
+
+
+def _curves_figure(out, task, cells: dict, settings, plt) -> str:
+    """Success rate and force norm during training: IQM over seeds, 95% bootstrap bands."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name, runs in curves.items():
+    for cell, runs in cells.items():
         lo = max(c[0]["env_steps"] for c in runs)
         hi = min(c[-1]["env_steps"] for c in runs)
-        grid = np.linspace(lo, hi, 50) if hi > lo else np.array([lo])
-        for ax, key in zip(axes, ("success_rate", "mean_objective_ratio")):
+        grid = np.linspace(lo, hi, 30) if hi > lo else np.array([lo])
+        for ax, key in zip(axes, ("success_rate", "mean_force_norm")):
             ys = np.array([np.interp(grid, [p["env_steps"] for p in c], [p[key] for p in c]) for c in runs])
-            mean, std = ys.mean(axis=0), ys.std(axis=0)
-            ax.plot(grid, mean, label=f"{name} ({len(runs)})")
-            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+            mid = iqm(ys, axis=0)
+            band = np.array([_interval(ys[:, j], 200, settings["eval_seed"]) for j in range(len(grid))])
+            ax.plot(grid, mid, label=f"{cell} ({len(runs)})")
+            ax.fill_between(grid, band[:, 0], band[:, 1], alpha=0.2)
     axes[0].set_ylabel("success rate")
-    axes[1].set_ylabel("objective ratio")
-    axes[1].set_yscale("log")
+    axes[1].set_ylabel("force norm [N]")
     for ax in axes:
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(task)
+    fig.suptitle(f"{task}: IQM over seeds, 95% bootstrap bands", fontsize=10)
     fig.tight_layout()
-    png = out / f"curves_{_slug(task)}.png"
-    fig.savefig(png, dpi=90)
+    name = f"curves_{_slug(task)}.png"
+    fig.savefig(out / name, dpi=90)
     plt.close(fig)
-    return png
+    return name
+
+
+def _fmt_ci(x, ci, f="{:.3f}") -> str:
+    return f"{f.format(x)} [{f.format(ci[0])}, {f.format(ci[1])}]"
+
+
+def _fmt_setting(s: dict | None) -> str:
+    if s is None:
+        return "-"
+    knobs = [
+        f"{k} {v:g}" for k, v in s.items() if k in frontier.DEFAULT_KNOBS and v != frontier.DEFAULT_KNOBS[k]
+    ]
+    knobs += ["estimated wrench"] if s.get("estimate_wrench") else []
+    return f"mu_d {s['design_friction']:.3g}" + (f" ({', '.join(knobs)})" if knobs else "")
+
+
+def render_page(summary: dict, out: Path, images_from: Path, title: bool = False) -> str:
+    """The benchmark page (Markdown) from ``summary.json``'s content; images
+    are linked relative to ``images_from``."""
+    s = summary["settings"]
+    rel = os.path.relpath(out, images_from)
+    img = lambda name: f"![{name}]({name if rel == '.' else f'{rel}/{name}'})"  # noqa: E731
+    lines = [f"# Learning benchmark{' (quick run)' if s['quick'] else ''}", ""] if title else []
+    if s["quick"]:
+        budgets = ", ".join(f"{k} {v}" for k, v in s["budgets"].items())
+        lines += [
+            f"**Quick run** (`python experiments/benchmark.py --quick`): smoke-test budgets ({budgets} env "
+            "steps), few seeds and episodes. It shows that the protocol runs end to end; its numbers are "
+            "not the benchmark's.",
+            "",
+        ]
+    lines += [
+        f"Norm criterion; {s['episodes']} evaluation episodes from seed {s['eval_seed']} for every "
+        f"expert setting and policy, {s['robust_episodes']} under each robustness condition. "
+        "Cells: IQM over training seeds with 95% stratified-bootstrap intervals; expert points: "
+        "Wilson (success) and bootstrap (force, ratio) 95% intervals over episodes. Normalized return: "
+        "random policy 0, the expert at its default 1. Written by `experiments/benchmark.py` from "
+        "`summary.json`.",
+        "",
+    ]
+    for task, e in summary["tasks"].items():
+        lines += _task_section(task, e, summary["figures"], img)
+    if summary["across_tasks"]:
+        lines += ["## Across tasks", "", "| cell | tasks | normalized return IQM |", "|---|---|---|"]
+        for cell, a in summary["across_tasks"].items():
+            nr = _fmt_ci(a["normalized_return_iqm"], a["normalized_return_ci"], "{:.2f}")
+            lines.append(f"| {cell} | {a['tasks']} | {nr} |")
+        lines += ["", img(summary["figures"]["performance profiles"]), ""]
+    return "\n".join(lines)
+
+
+def _task_section(task: str, e: dict, figures: dict, img) -> list[str]:
+    d = e["expert_default"]
+    lines = [
+        f"## {_slug(task)}",
+        "",
+        f"World friction {e['nominal_friction']:g}; expert default {_fmt_setting(d)}: success "
+        f"{_fmt_ci(d['success'], d['success_ci'])}, force {_fmt_ci(d['force_norm'], d['force_norm_ci'])} N.",
+        "",
+        "| expert setting | success | force norm [N] | objective ratio | frontier |",
+        "|---|---|---|---|---|",
+    ]
+    for p in e["expert_frontier"]:
+        lines.append(
+            f"| {_fmt_setting(p)} | {_fmt_ci(p['success'], p['success_ci'])} | "
+            f"{_fmt_ci(p['force_norm'], p['force_norm_ci'], '{:.2f}')} | {p['objective_ratio']:.3f} | "
+            f"{'yes' if p.get('pareto') else ''} |"
+        )
+    lines.append("")
+    if e["cells"]:
+        lines += [
+            "| cell | seeds | env steps | success IQM | force norm IQM [N] | objective ratio IQM | "
+            "normalized return IQM | dominated by | P(improvement) success / force |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for cell, c in e["cells"].items():
+            poi = c["probability_of_improvement"]
+            cols = [
+                cell, str(c["seeds"]), str(c["env_steps"]), _fmt_ci(c["success_iqm"], c["success_ci"]),
+                _fmt_ci(c["force_norm_iqm"], c["force_norm_ci"], "{:.2f}"), f"{c['objective_ratio_iqm']:.3f}",
+                _fmt_ci(c["normalized_return_iqm"], c["normalized_return_ci"], "{:.2f}"),
+                _fmt_setting(c["dominated_by"]),
+                f"{poi['success']:.2f} / {poi['force_norm']:.2f} vs {_fmt_setting(poi['reference'])}",
+            ]  # fmt: skip
+            lines.append("| " + " | ".join(cols) + " |")
+        lines.append("")
+    lines += [img(figures[f"frontier {task}"]), ""]
+    if f"curves {task}" in figures:
+        lines += [img(figures[f"curves {task}"]), ""]
+    if e.get("robustness"):
+        lines += _robustness_section(e["robustness"], list(e["cells"]))
+    return lines
+
+
+def _robustness_section(rob: dict, cells: list[str]) -> list[str]:
+    cells = [c for c in cells if any(c in row for row in rob["conditions"].values())]
+    lines = [f"Outside the training ranges ({rob['episodes']} episodes; success / force [N]):", ""]
+    lines += ["| condition | expert default | expert best | " + " | ".join(cells) + " |"]
+    lines += ["|---" * (3 + len(cells)) + "|"]
+    brief = lambda r: f"{r['success']:.2f} / {r['force_norm']:.2f}"  # noqa: E731
+    for name, row in rob["conditions"].items():
+        got = [
+            brief(row[c]) + (" (dominated)" if row[c]["dominated_by"] else "") if c in row else "-"
+            for c in cells
+        ]
+        best = f"{brief(row['expert_best'])} ({_fmt_setting(row['expert_best'])})"
+        lines.append(f"| {name} | {brief(row['expert_default'])} | {best} | " + " | ".join(got) + " |")
+    lines.append("")
+    if rob["behind"]:
+        worse = sorted({f"{b['cell']} under {b['condition']}" for b in rob["behind"]})
+        lines += ["Learned policies fall behind the expert (dominated): " + "; ".join(worse) + ".", ""]
+    return lines
+
+
+# -- the command line ----------------------------------------------------------------------
+
+
+def available_algorithms() -> set[str]:
+    """The cells' training algorithms that this checkout's ``agents.train`` offers."""
+    from agents.policies import ALGOS
+
+    done = subprocess.run(
+        [sys.executable, "-m", "agents.train", "--help"], cwd=ROOT, capture_output=True, text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+    have = {c.split("-")[0] for c, (algo, extra, _) in CELLS.items() if algo in ALGOS or algo in done.stdout}
+    if "--frame-stack" not in done.stdout:
+        have.discard("ppo_fs4")
+    return have
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python experiments/benchmark.py", description=__doc__.split("\n")[0])
-    p.add_argument("--out", default="experiments/results/benchmark")
+    p.add_argument("--out", default=None, help="results (default experiments/results/benchmark[_quick])")
+    p.add_argument("--task", action="append", help=f"Gymnasium id (repeatable; default: {', '.join(TASKS)})")
+    p.add_argument("--algo", action="append", help=f"algorithm (repeatable): {', '.join(ALGORITHMS)}")
+    p.add_argument("--seeds", type=int, default=None, help=f"training seeds per cell (default {SEEDS})")
+    p.add_argument("--episodes", type=int, default=None, help="evaluation episodes (default 200)")
+    p.add_argument("--robust-episodes", type=int, default=None, help="episodes per condition (default 200)")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation episode seed")
+    p.add_argument("--quick", action="store_true", help="the smoke run: tiny budgets, two cells, 2 seeds")
+    p.add_argument("--ray-address", default=None, help="run the training seeds as Ray tasks (local: here)")
+    p.add_argument("--docs", default="docs/benchmark.md", help="the docs page to write ('' for none)")
     p.add_argument(
-        "--task", action="append", help="Gymnasium id (repeatable; default: every registered task)"
+        "--trust-pickle", action="store_true", help="load trained models that exist only as pickles"
     )
-    p.add_argument("--scale", type=float, default=1.0, help="factor on every run's RL budget")
-    p.add_argument("--seeds", type=int, default=SEEDS, help="training seeds of the main algorithm")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0, help="first evaluation episode seed")
     args = p.parse_args(argv)
-    for name, ok, what in (
-        ("--scale", args.scale > 0, "a number > 0"),
-        ("--seeds", args.seeds >= 1, "a whole number >= 1"),
-        ("--episodes", args.episodes >= 1, "a whole number >= 1"),
-    ):
-        if not ok:
-            print(f"{p.prog}: error: {name} must be {what}, got {getattr(args, name[2:])}", file=sys.stderr)
-            return 2
-    unknown = [t for t in args.task or [] if t not in gym.registry]
-    if unknown:
-        print(f"{p.prog}: error: unknown env id {unknown[0]!r}", file=sys.stderr)
+
+    seeds = args.seeds if args.seeds is not None else (QUICK["seeds"] if args.quick else SEEDS)
+    cells = [c for c in (QUICK["cells"] if args.quick else CELLS)]
+    counts = (("seeds", seeds), ("episodes", args.episodes), ("robust-episodes", args.robust_episodes))
+    problems = [f"--{n} must be a whole number >= 1, got {v}" for n, v in counts if v is not None and v < 1]
+    problems += [f"--seed must be >= 0, got {args.seed}"] if args.seed < 0 else []
+    problems += [
+        f"unknown task {t!r}; choose from {', '.join(TASKS)}" for t in args.task or [] if t not in TASKS
+    ]
+    problems += [
+        f"unknown algorithm {a!r}; choose from {', '.join(ALGORITHMS)}"
+        for a in args.algo or []
+        if a not in ALGORITHMS
+    ]
+    problems = [x for x in problems if x]
+    if not problems and args.algo:
+        cells = [c for c in CELLS if c.split("-")[0] in args.algo]
+        missing = sorted(set(args.algo) - available_algorithms())
+        if missing:
+            problems.append(f"agents.train here does not offer {', '.join(missing)} yet")
+    elif not problems:
+        have = available_algorithms()
+        dropped = [c for c in cells if c.split("-")[0] not in have]
+        cells = [c for c in cells if c not in dropped]
+        if dropped:
+            print(
+                f"benchmark.py: agents.train here does not offer {', '.join(dropped)}: skipped",
+                file=sys.stderr,
+            )
+    if problems:
+        print(f"{p.prog}: error: {problems[0]}", file=sys.stderr)
         return 2
+    out = args.out or f"experiments/results/benchmark{'_quick' if args.quick else ''}"
+    settings = Settings.make(args.quick, args.episodes, args.robust_episodes, args.seed)
     try:
-        done = run_benchmark(args.out, args.task, args.seeds, args.scale, args.episodes, args.seed)
-    except SettingsMismatch as e:  # finished runs of other settings in --out
+        done = run_benchmark(
+            out,
+            args.task or TASKS,
+            cells,
+            seeds,
+            settings,
+            args.ray_address,
+            args.docs or None,
+            args.trust_pickle,
+        )
+    except (SettingsMismatch, RuntimeError) as e:
         print(f"benchmark.py: error: {e}", file=sys.stderr)
         return 2
-    print(f"{len(done['ran'])} runs done, {len(done['skipped'])} already finished; table: {done['table']}")
+    print(f"{len(done['ran'])} units run, {len(done['skipped'])} already finished; {done['summary']}")
     return 0
 
 

@@ -1,88 +1,127 @@
-"""Smoke test of experiments/benchmark.py: tiny budgets into a tmp dir; a
-rerun skips the finished runs and only re-aggregates."""
+"""experiments/benchmark.py: the plan, the command line's checks, and a tiny
+end-to-end run into a tmp dir (a rerun skips every finished unit)."""
 
 import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-NOMINAL = "graspgym/ThreeFinger-v0"
-TINY_HYPERPARAMS = {
-    "ppo": {
-        "n_envs": 2,
-        "n_steps": 32,
-        "batch_size": 32,
-        "n_epochs": 1,
-        "policy_kwargs": "dict(net_arch=[16])",
-    },
-    "sac": {"n_envs": 1, "learning_starts": 16, "batch_size": 16, "buffer_size": 1000, "gradient_steps": 1},
-}
-TINY_WARM = {
-    name: {
-        "bc": {"expert_steps": 200, "dagger_iterations": 1, "dagger_steps": 100, "epochs": 1},
-        "eval": {"freq": 32, "episodes": 1},
-    }
-    for name in ("ppo", "sac")
-}
+BLIND = "graspgym/ThreeFingerBlind-v0"
+FRONTIER_KEYS = {"design_friction", "success", "success_ci", "force_norm", "force_norm_ci", "objective_ratio"}
+CELL_KEYS = {
+    "algo", "warm_start", "seeds", "env_steps", "success_iqm", "success_ci", "force_norm_iqm",
+    "force_norm_ci", "objective_ratio_iqm", "normalized_return_iqm", "dominated_by",
+}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def bench():
     spec = importlib.util.spec_from_file_location("benchmark", ROOT / "experiments" / "benchmark.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules["benchmark"] = module  # Ray pickles its functions by value from here
     spec.loader.exec_module(module)
     return module
 
 
-def test_plan_has_three_seeds_for_the_main_algorithm_and_one_for_the_others(bench):
-    runs = bench.plan([NOMINAL])
-    names = [name for _, name, _ in runs]
-    assert names.count("ppo-none") == names.count("ppo-dagger") == 3
-    assert names.count("sac-none") == names.count("sac-dagger") == 1
-    assert {"expert", "random", "squeeze"} <= set(names)
-
-
-def test_tiny_benchmark_writes_the_table_and_a_rerun_skips_finished_runs(bench, tmp_path):
-    kwargs = dict(
-        tasks=[NOMINAL],
-        seeds=2,
-        scale=1e-3,
-        episodes=1,
-        hyperparams=TINY_HYPERPARAMS,
-        warm=TINY_WARM,
-        log=lambda *_: None,
+def test_the_plan_trains_every_cell_on_five_seeds_after_the_frontier(bench):
+    units = bench.plan(bench.TASKS, bench.CELLS, bench.SEEDS)
+    for task in bench.TASKS:
+        mine = [u for u in units if u["task"] == task]
+        assert mine[0]["kind"] == "frontier" and mine[-1]["kind"] == "expert_robustness"
+        for cell in bench.CELLS:
+            assert sorted(u["seed"] for u in mine if u.get("cell") == cell) == [0, 1, 2, 3, 4]
+    assert (
+        bench.BUDGETS["ppo"] == bench.BUDGETS["recurrent_ppo"] == 1_000_000
+        and bench.BUDGETS["sac"] == 300_000
     )
-    first = bench.run_benchmark(tmp_path, **kwargs)
-    planned = bench.plan([NOMINAL], seeds=2)
-    assert len(first["ran"]) == len(planned) and not first["skipped"]
-    result = json.loads(Path(first["ran"][-1]).read_text())
-    assert result["policy"] == "sac-dagger" and result["env_steps"] == result["rl_env_steps"] + 300
-    scratch = json.loads(bench.result_path(tmp_path, NOMINAL, "ppo-none", 1).read_text())
-    assert scratch["bc_env_steps"] == 0 and scratch["curve"][0]["step"] == 0
-    table = Path(first["table"]).read_text()
-    for name in ("expert", "random", "squeeze", "ppo-none", "ppo-dagger", "sac-none", "sac-dagger"):
-        assert f"| {name} |" in table
-    assert "| ppo-none | 2 |" in table and " ± " in table
-    assert (tmp_path / "curves_ThreeFinger-v0.png").exists()
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary[NOMINAL]["expert"]["success_rate"][0] == 1.0
+
+
+def test_the_training_command_is_agents_train_with_the_cells_arguments(bench, tmp_path):
+    unit = {"kind": "seed", "task": BLIND, "cell": "ppo_fs4-none", "seed": 3}
+    cmd = bench._train_command(unit, bench.Settings.make(), tmp_path / "m", tmp_path / "l")
+    assert cmd[1:3] == ["-m", "agents.train"]
+    text = " ".join(cmd)
+    assert "--algo ppo --frame-stack 4 --warm-start none" in text and "--timesteps 1000000 --seed 3" in text
+    unit = {"kind": "seed", "task": BLIND, "cell": "sac-none", "seed": 0}
+    assert "--timesteps 600" in " ".join(
+        bench._train_command(unit, bench.Settings.make(True), tmp_path, tmp_path)
+    )
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--seeds", "0"], "--seeds must be a whole number >= 1, got 0"),
+        (["--task", "graspgym/Nope-v0"], "unknown task 'graspgym/Nope-v0'"),
+        (["--algo", "dqn"], "unknown algorithm 'dqn'"),
+        (["--episodes", "0"], "--episodes must be"),
+    ],
+)
+def test_bad_arguments_are_one_line_and_status_2(bench, capsys, tmp_path, argv, message):
+    assert bench.main(["--out", str(tmp_path), "--docs", "", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not any(tmp_path.iterdir())  # nothing ran
+
+
+TINY = dict(quick=True, episodes=8, robust_episodes=4, budgets={"ppo": 20_000, "sac": 300})
+
+
+@pytest.mark.long
+def test_tiny_benchmark_writes_the_schema_and_a_rerun_skips_finished_units(bench, tmp_path):
+    settings = bench.Settings.make(**TINY)
+    kwargs = dict(tasks=[BLIND], cells=["ppo-none"], seeds=1, settings=settings, log=lambda *_: None)
+    docs = tmp_path / "docs" / "benchmark.md"
+    first = bench.run_benchmark(tmp_path / "out", docs=str(docs), **kwargs)
+    assert len(first["ran"]) == 4 and not first["skipped"]  # frontier, random, one seed, robustness
+    summary = json.loads(Path(first["summary"]).read_text())
+    task = summary["tasks"][BLIND]
+    assert task["expert_frontier"] and all(FRONTIER_KEYS <= set(p) for p in task["expert_frontier"])
+    cell = task["cells"]["ppo-none"]
+    assert CELL_KEYS <= set(cell) and cell["seeds"] == 1 and cell["warm_start"] == "none"
+    assert cell["env_steps"] >= 20_000
+    lo, hi = cell["success_ci"]
+    assert lo <= cell["success_iqm"] <= hi
+    dom = cell["dominated_by"]
+    if dom is not None:  # the rule: an expert setting with no more force, success within the interval
+        assert dom["force_norm"] <= cell["force_norm_iqm"]
+    rob = task["robustness"]
+    assert "nominal" in rob["conditions"] and "ppo-none" in rob["conditions"]["nominal"]
+    assert all(b["cell"] == "ppo-none" for b in rob["behind"])
+    out = tmp_path / "out"
+    assert (out / "frontier_ThreeFingerBlind-v0.png").exists() and (out / "profiles.png").exists()
+    page = docs.read_text()
+    assert "# Learning benchmark (quick run)" in page and f"{cell['force_norm_iqm']:.2f}" in page
+    assert "(../out/frontier_ThreeFingerBlind-v0.png)" in page
 
     stamps = {p: Path(p).stat().st_mtime_ns for p in first["ran"]}
-    again = bench.run_benchmark(tmp_path, **kwargs)
+    again = bench.run_benchmark(tmp_path / "out", **kwargs)
     assert not again["ran"] and sorted(again["skipped"]) == sorted(first["ran"])
     assert all(Path(p).stat().st_mtime_ns == t for p, t in stamps.items())
-    random_run = bench.result_path(tmp_path, NOMINAL, "random", 0)
+    assert json.loads(Path(again["summary"]).read_text())["tasks"] == summary["tasks"]  # seeded intervals
+    random_run = out / "runs" / "ThreeFingerBlind-v0" / "random.json"
     random_run.unlink()
-    third = bench.run_benchmark(tmp_path, **kwargs)
-    assert third["ran"] == [str(random_run)] and random_run.exists()
-    with pytest.raises(ValueError, match="ran with .*'scale': 0.001.*another --out"):
-        bench.run_benchmark(tmp_path, **{**kwargs, "scale": 2e-3})
+    third = bench.run_benchmark(tmp_path / "out", **kwargs)
+    assert third["ran"] == [str(random_run)]
+    other = bench.Settings.make(**{**TINY, "episodes": 9})
+    with pytest.raises(bench.SettingsMismatch, match="another --out"):
+        bench.run_benchmark(tmp_path / "out", **{**kwargs, "settings": other})
 
 
-def test_bad_arguments_are_one_line_and_status_2(bench, capsys, tmp_path):
-    assert bench.main(["--out", str(tmp_path), "--scale", "0"]) == 2
-    assert bench.main(["--out", str(tmp_path), "--task", "graspgym/Nope-v0"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 2 and "--scale must be" in err and "unknown env id" in err
+@pytest.mark.long
+def test_a_seed_run_as_a_ray_task_equals_the_local_run(bench, tmp_path):
+    ray = pytest.importorskip("ray")
+    settings = bench.Settings.make(**TINY)
+    unit = {"kind": "seed", "task": BLIND, "cell": "ppo-none", "seed": 0}
+    local = bench.run_unit(unit, settings, str(tmp_path / "local"))
+    try:
+        ((_, remote),) = bench._map_units(
+            [unit], settings, str(tmp_path / "ray"), "local", False, lambda *_: 0
+        )
+    finally:
+        ray.shutdown()
+    assert remote["result"]["eval"] == local["result"]["eval"]
+    assert remote["result"]["robustness"] == local["result"]["robustness"]

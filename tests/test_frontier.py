@@ -148,7 +148,8 @@ def test_the_sweep_on_blind_holds_at_the_knee_and_marks_its_pareto_points():
     result = frontier.sweep(BLIND, 20, 10_000, factors=(0.5, 1.0, 1.5), refine=1, knobs=False, reps=100,
                             log=lambda *_: None)  # fmt: skip
     pts = result["points"]
-    assert len(pts) in (4, 5) and [p["design_friction"] for p in pts] == sorted(p["design_friction"] for p in pts)
+    frictions = [p["design_friction"] for p in pts]
+    assert len(pts) in (4, 5) and frictions == sorted(frictions)
     assert any(p["pareto"] for p in pts) and result["default"]["design_friction"] == pytest.approx(0.32)
     for p in pts:
         assert p["success_ci"][0] <= p["success"] <= p["success_ci"][1]
