@@ -10,11 +10,14 @@ the native vector env (one expert per sub-env):
 * its design friction ``mu_d`` (``design_friction``) from 0.3 to 2 times the
   world's nominal friction ``mu`` (:data:`FACTORS`, geometric), then
   :data:`REFINE` more points on each side of the knee (the least-force
-  setting whose success is within :data:`KNEE_TOL` of the best);
-* at the knee's friction, its other knobs (:func:`knob_settings`): the PD
-  gains (``natural_frequency``, ``damping_ratio``), the Blind estimator's
-  filter (``estimator_smoothing``) and, with a delayed or noisy wrist
-  sensor, the estimate in place of the reading (``estimate_wrench``).
+  setting whose success is within :data:`KNEE_TOL` of the best) and past the
+  edge (the highest friction there, where success starts to fall);
+* at the knee's friction, its other knobs (:func:`knob_settings`), one at a
+  time: the PD gains (``natural_frequency``, ``damping_ratio``), the Blind
+  estimator's filter (``estimator_smoothing``) and, with a delayed or noisy
+  wrist sensor, the estimate in place of the reading (``estimate_wrench``);
+  when the best of them beats the knee, the coarse design frictions again
+  with that setting (one round of coordinate search).
 
 Each point (:func:`episode_stats`): success rate with its 95% Wilson
 interval, mean force norm ``||f_cmd||`` [N] and objective ratio (step-weighted
@@ -166,6 +169,13 @@ def _knee(points: list[dict]) -> int:
     return min(near, key=lambda i: points[i]["force_norm"])
 
 
+def _edge(points: list[dict]) -> int:
+    """Index of the highest design friction whose success is within KNEE_TOL of
+    the best (beyond it the success falls: the frontier's cliff)."""
+    best = max(p["success"] for p in points)
+    return max(i for i, p in enumerate(points) if p["success"] >= best - KNEE_TOL)
+
+
 def sweep(
     task: str,
     episodes: int = 200,
@@ -191,17 +201,23 @@ def sweep(
 
     frictions = sorted({round(f * mu, 6) for f in factors})
     points = [run({"design_friction": d}) for d in frictions]
-    k = _knee(points)
     if refine and len(points) > 1:
-        extra = []
-        for j in (k - 1, k + 1):
-            if 0 <= j < len(points):
-                a, b = sorted((frictions[j], frictions[k]))
-                extra += np.geomspace(a, b, refine + 2)[1:-1].round(6).tolist()
-        points += [run({"design_friction": d}) for d in extra]
+        k, edge = _knee(points), _edge(points)
+        extra = set()
+        for i, j in {(k - 1, k), (k, k + 1), (edge, edge + 1)}:
+            if 0 <= i and j < len(points):
+                extra |= set(np.geomspace(frictions[i], frictions[j], refine + 2)[1:-1].round(6).tolist())
+        points += [run({"design_friction": d}) for d in sorted(extra)]
         points.sort(key=lambda p: p["design_friction"])
     if knobs:
-        points += [run(s) for s in knob_settings(task, points[_knee(points)]["design_friction"])]
+        knee = points[_knee(points)]
+        tried = [run(s) for s in knob_settings(task, knee["design_friction"])]
+        points += tried
+        best = max(tried, key=lambda p: (p["success"], -p["force_norm"]))
+        if (best["success"], -best["force_norm"]) > (knee["success"], -knee["force_norm"]):
+            # a knob that beats the knee: the design friction swept again with it
+            more = {k: v for k, v in setting_of(best).items() if k != "design_friction"}
+            points += [run({**more, "design_friction": d}) for d in frictions if d != best["design_friction"]]
     default = run({})
     default["design_friction"] = _env_design_friction(task)
     return {"nominal_friction": mu, "default": default, "points": mark_pareto(points)}

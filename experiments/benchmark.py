@@ -202,7 +202,8 @@ def train_seed(unit: dict, settings: dict, out: str) -> dict:
             f"agents.train failed for {unit['task']} {unit['cell']} seed {unit['seed']}: {last}"
         )
     meta = json.loads(model.with_suffix(".json").read_text())
-    return {"model": str(model), "command": " ".join(cmd[1:]), **{k: meta.get(k) for k in _META}}
+    command = " ".join(cmd[1:]).replace(str(out), "$OUT")  # $OUT: the benchmark's --out
+    return {"model": str(model), "command": command, **{k: meta.get(k) for k in _META}}
 
 
 _META = ("timesteps", "bc_env_steps", "train_wall_time_s", "curve", "backend", "stopped_at_target")
@@ -276,6 +277,7 @@ def run_unit(unit: dict, settings: dict, out: str, trust_pickle: bool = False) -
             result[name][-1]["default"] = True
     else:
         result = evaluate_seed(unit, train_seed(unit, settings, out), settings, trust_pickle)
+        result["model"] = os.path.relpath(result["model"], out)  # the results name no machine's paths
     settings = _relevant(settings, unit)
     return {**unit, "settings": settings, "wall_time_s": time.perf_counter() - t0, "result": result}
 
@@ -342,7 +344,7 @@ def run_benchmark(
 ) -> dict:
     """Run every unfinished unit of :func:`plan`, then :func:`aggregate`;
     returns ``{"ran": [...], "skipped": [...], "summary": path}``."""
-    out = Path(out)
+    out = Path(out).resolve()  # Ray workers need not share this process's working directory
     settings = settings or Settings.make()
     units = plan(tasks, cells, seeds)
     paths = {id(u): unit_path(out, u) for u in units}
@@ -647,8 +649,13 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
         f"expert setting and policy, {s['robust_episodes']} under each robustness condition. "
         "Cells: IQM over training seeds with 95% stratified-bootstrap intervals; expert points: "
         "Wilson (success) and bootstrap (force, ratio) 95% intervals over episodes. Normalized return: "
-        "random policy 0, the expert at its default 1. Written by `experiments/benchmark.py` from "
-        "`summary.json`.",
+        "random policy 0, the expert at its default 1. A cell is *dominated* by the least-force expert "
+        "setting whose success interval overlaps the cell's with mean force at most the cell's IQM; "
+        "P(improvement) compares the cell's seeds with the expert's best setting on the cell's force "
+        "budget (higher success, lower force; 0.5 is a tie). Expert settings: design friction `mu_d` "
+        "(the friction the solver assumes) and the knobs that differ from the default (PD natural "
+        "frequency and damping, the wrench estimator's smoothing, the estimate in place of the sensor). "
+        "Written by `experiments/benchmark.py` from `summary.json`.",
         "",
     ]
     for task, e in summary["tasks"].items():

@@ -149,7 +149,7 @@ def test_the_sweep_on_blind_holds_at_the_knee_and_marks_its_pareto_points():
                             log=lambda *_: None)  # fmt: skip
     pts = result["points"]
     frictions = [p["design_friction"] for p in pts]
-    assert len(pts) in (4, 5) and frictions == sorted(frictions)
+    assert 3 < len(pts) <= 6 and frictions == sorted(frictions)
     assert any(p["pareto"] for p in pts) and result["default"]["design_friction"] == pytest.approx(0.32)
     for p in pts:
         assert p["success_ci"][0] <= p["success"] <= p["success_ci"][1]

@@ -491,7 +491,9 @@ def write_api_pages(src: Path) -> None:
 
 
 def headline_table(summary: dict) -> str:
-    """Success rate / force norm per task and policy (PPO: mean over its seeds)."""
+    """Success rate / force norm per task and policy (learned cells: over their seeds)."""
+    if "tasks" in summary:  # experiments/benchmark.py's protocol: the expert at its default, cells' IQMs
+        summary = {task: protocol_rows(entry) for task, entry in summary["tasks"].items()}
     names = [n for n in HEADLINE if any(n in rows for rows in summary.values())]
 
     def steps(name: str) -> str:
@@ -507,6 +509,21 @@ def headline_table(summary: dict) -> str:
         ]
         lines.append(f"| {slug(task)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def protocol_rows(entry: dict) -> dict:
+    """One task of the protocol's ``summary.json`` as the headline's rows."""
+    d = entry["expert_default"]
+    rows = {
+        "expert": {"success_rate": [d["success"]], "mean_force_norm": [d["force_norm"]], "env_steps": [0]}
+    }
+    for name, c in entry["cells"].items():
+        rows[name] = {
+            "success_rate": [c["success_iqm"]],
+            "mean_force_norm": [c["force_norm_iqm"]],
+            "env_steps": [c["env_steps"]],
+        }
+    return rows
 
 
 def rllib_table(path: Path) -> str:
