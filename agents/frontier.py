@@ -250,13 +250,14 @@ def setting_of(point: dict) -> dict:
 
 
 def dominated_by(success_lo: float, force_norm: float, points: list[dict]) -> dict | None:
-    """The least-force expert point whose success interval reaches the lower
-    end ``success_lo`` of the policy's (the intervals overlap: no significant
-    difference in success) with mean force <= ``force_norm``; None if none does."""
+    """Of the expert points whose success interval reaches the lower end
+    ``success_lo`` of the policy's (the intervals overlap: no significant
+    difference in success) with mean force <= ``force_norm``, the one of the
+    highest success (then the least force); None if there is none."""
     hits = [p for p in points if p["success_ci"][1] >= success_lo and p["force_norm"] <= force_norm]
     if not hits:
         return None
-    best = min(hits, key=lambda p: (p["force_norm"], -p["success"]))
+    best = max(hits, key=lambda p: (p["success"], -p["force_norm"]))
     return {**setting_of(best), "success": best["success"], "force_norm": best["force_norm"]}
 
 

@@ -21,11 +21,12 @@ On the nominal task and each variant (:data:`TASKS`), norm criterion:
    the interquartile mean (IQM) with a 95% stratified-bootstrap interval of
    success, force norm, objective ratio and the normalized return
    ``(R - R_random) / (R_expert - R_random)`` (random policy 0, the expert at
-   its default 1); ``dominated_by``, the least-force expert setting whose
-   success interval overlaps the cell's (the IQM's interval, or the Wilson
-   interval of all its episodes, whichever reaches lower) with mean force at
-   most the cell's IQM; the probability of improvement of the cell's seeds
-   over the expert's best setting on the cell's force budget
+   its default 1); ``dominated_by``, the expert setting of the highest
+   success (then the least force) whose success interval overlaps the
+   cell's (the IQM's interval, or the Wilson interval of all its episodes,
+   whichever reaches lower) with mean force at most the cell's IQM; the
+   probability of improvement of the cell's seeds over the expert's best
+   setting on the cell's force budget
    (:func:`agents.frontier.reference_setting`; success higher, force lower,
    against that setting's episode-bootstrap distribution).
 3. **Across tasks**: performance profiles of the normalized return (the
@@ -649,8 +650,9 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
         f"expert setting and policy, {s['robust_episodes']} under each robustness condition. "
         "Cells: IQM over training seeds with 95% stratified-bootstrap intervals; expert points: "
         "Wilson (success) and bootstrap (force, ratio) 95% intervals over episodes. Normalized return: "
-        "random policy 0, the expert at its default 1. A cell is *dominated* by the least-force expert "
-        "setting whose success interval overlaps the cell's with mean force at most the cell's IQM; "
+        "random policy 0, the expert at its default 1. A cell is *dominated* when an expert setting's "
+        "success interval overlaps the cell's with mean force at most the cell's IQM (shown: the "
+        "highest-success such setting); "
         "P(improvement) compares the cell's seeds with the expert's best setting on the cell's force "
         "budget (higher success, lower force; 0.5 is a tie). Expert settings: design friction `mu_d` "
         "(the friction the solver assumes) and the knobs that differ from the default (PD natural "
