@@ -1,6 +1,8 @@
 """The benchmark's statistics (agents.stats), the per-episode evaluation, the
 expert's design friction and the frontier's rules (agents.frontier)."""
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -154,3 +156,16 @@ def test_the_sweep_on_blind_holds_at_the_knee_and_marks_its_pareto_points():
     for p in pts:
         assert p["success_ci"][0] <= p["success"] <= p["success_ci"][1]
         assert p["force_norm_ci"][0] <= p["force_norm"] <= p["force_norm_ci"][1]
+
+
+def test_the_evaluate_cli_writes_per_episode_outcomes_on_request(tmp_path):
+    from agents.evaluate import main
+
+    path = tmp_path / "m.json"
+    argv = ["--policy", "expert", "--episodes", "3", "--seed", "7", "--json", str(path)]
+    assert main([*argv, "--per-episode"]) == 0
+    m = json.loads(path.read_text())
+    assert len(m["per_episode"]["success"]) == 3
+    assert sum(m["per_episode"]["success"]) / 3 == pytest.approx(m["success_rate"])
+    assert main(["--policy", "expert", "--episodes", "1", "--json", str(path)]) == 0
+    assert "per_episode" not in json.loads(path.read_text())
