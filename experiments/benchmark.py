@@ -106,7 +106,7 @@ BUDGETS = {"ppo": 1_000_000, "ppo_fs4": 1_000_000, "recurrent_ppo": 1_000_000, "
 SEEDS = 5
 QUICK = {
     "cells": ("ppo-none", "sac-none"),
-    "budgets": {"ppo": 20_000, "sac": 600},
+    "budgets": {"ppo": 20_000, "ppo_fs4": 20_000, "recurrent_ppo": 4096, "sac": 600, "td3": 600},
     "seeds": 2,
     "episodes": 50,
     "robust_episodes": 20,
@@ -638,7 +638,8 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
     img = lambda name: f"![{name}]({name if rel == '.' else f'{rel}/{name}'})"  # noqa: E731
     lines = [f"# Learning benchmark{' (quick run)' if s['quick'] else ''}", ""] if title else []
     if s["quick"]:
-        budgets = ", ".join(f"{k} {v}" for k, v in s["budgets"].items())
+        ran = {c["algo"] for e in summary["tasks"].values() for c in e["cells"].values()}
+        budgets = ", ".join(f"{k} {v}" for k, v in s["budgets"].items() if k in ran)
         lines += [
             f"**Quick run** (`python experiments/benchmark.py --quick`): smoke-test budgets ({budgets} env "
             "steps), few seeds and episodes. It shows that the protocol runs end to end; its numbers are "
