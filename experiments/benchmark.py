@@ -46,7 +46,9 @@ finished ones; a training seed killed midway resumes from its checkpoint
 ``profiles.png``) and the docs page ``--docs`` (written from
 ``summary.json``). ``--ray-address ADDR`` runs the training seeds as Ray
 tasks (``ray.init(address=ADDR)``; ``local`` starts a cluster here): each is
-the same ``agents.train`` command, so the results equal a local run's.
+the same ``agents.train`` command, so the results equal a local run's (the
+nodes need this checkout and ``--out`` at the same paths, e.g. a shared
+file system, and the same packages).
 Models and logs go under ``models/`` and ``logs/`` (not results).
 """
 
