@@ -198,3 +198,23 @@ def test_the_dataset_expert_holds_random_levels_row_by_row(tmp_path):
     act = Behaviour(RANDOM, ["expert"] * 4, seed=0)
     episodes = rollout(RANDOM, act, episodes=4, seed=0, num_envs=4)
     assert episode_metrics(episodes)["success_rate"] == 1.0
+
+
+def test_compiled_sums_add_in_numpys_order():
+    """The level arithmetic's sums are numpy's, bit for bit (pairwise blocks from 8 terms)."""
+    rng = np.random.default_rng(0)
+    for n in list(range(1, 40)) * 20:
+        a = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, n)
+        assert levels._sum(a) == a.sum()
+
+
+def test_the_fused_product_rounds_once():
+    """``_dot2`` is ``a0 b0 + a1 b1`` with the second product not rounded:
+    exactly the rounded exact value (checked in rationals)."""
+    from fractions import Fraction
+
+    rng = np.random.default_rng(1)
+    for a0, a1, b0, b1 in rng.normal(size=(500, 4)):
+        prod = float(a0 * b0)
+        exact = Fraction(a1) * Fraction(b1) + Fraction(prod)
+        assert levels._dot2(a0, a1, b0, b1) == float(exact)

@@ -32,6 +32,13 @@ every machine), in this order:
 The level's grasp is in metres with its centre at the polygon's area
 centroid (the centre of mass of a uniform plate), contacts at the level's
 friction.
+
+The draws run in one compiled loop (:func:`_draw`) whose arithmetic is
+specified to the bit, so a level is the same on every machine: IEEE 754
+operations without contraction, a two-term product ``a_0 b_0 + a_1 b_1`` of
+the matrix products as one fused multiply-add ``fma(a_1, b_1, a_0 b_0)``,
+and sums in numpy's summation order (:func:`_sum`); cosines and sines of
+the vertex angles from the C library, as numpy takes them.
 """
 
 from __future__ import annotations
@@ -41,10 +48,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .. import checks
-from ..grasp import Grasp
-from ..presets import polygon, polygon_centroid
+from ..grasp import Contact, Grasp
 from ..quality import hull_epsilon
 
 __all__ = ["Level", "LevelSpec", "draw_level", "epsilon_of", "LEVEL_SALT", "MIN_EPSILON", "MAX_ACROSS"]
@@ -98,31 +106,184 @@ class Level:
         )
 
 
-def _diameter(P: np.ndarray) -> float:
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a b + c`` rounded once (IEEE 754 fused multiply-add: the same bits on
+    every machine, hardware FMA or libm's)."""
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
+@njit(cache=True, inline="always")
+def _dot2(a0, a1, b0, b1):
+    """``a0 b0 + a1 b1`` as a 2-term matrix product rounds it: ``fma(a1, b1, a0 b0)``."""
+    return _fma(a1, b1, a0 * b0)
+
+
+@njit(cache=True)
+def _matmul(A, B):
+    """``A @ B`` for an inner dimension of 2, each entry :func:`_dot2`."""
+    out = np.empty((A.shape[0], B.shape[1]))
+    for i in range(A.shape[0]):
+        for j in range(B.shape[1]):
+            out[i, j] = _dot2(A[i, 0], A[i, 1], B[0, j], B[1, j])
+    return out
+
+
+@njit(cache=True)
+def _sum(a):
+    """``a.sum()`` in numpy's order for up to 128 terms: left to right below 8,
+    else eight running sums added pairwise, then the rest."""
+    n = a.shape[0]
+    if n < 8:
+        total = 0.0
+        for i in range(n):
+            total += a[i]
+        return total
+    r = a[:8].copy()
+    full = n - n % 8
+    for i in range(8, full, 8):
+        for j in range(8):
+            r[j] += a[i + j]
+    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for i in range(full, n):
+        total += a[i]
+    return total
+
+
+@njit(cache=True)
+def _diameter(P):
     """Largest distance between two vertices."""
-    d = P[:, None, :] - P[None, :, :]
-    return float(np.sqrt((d * d).sum(-1).max()))
+    best = 0.0
+    for i in range(P.shape[0]):
+        for j in range(P.shape[0]):
+            dx, dy = P[i, 0] - P[j, 0], P[i, 1] - P[j, 1]
+            best = max(best, dx * dx + dy * dy)
+    return math.sqrt(best)
 
 
-def _polygon(rng: np.random.Generator, across: tuple[float, float]) -> np.ndarray | None:
-    """A convex polygon (V, 2) counter-clockwise, or None if its aspect is too large."""
-    V = int(rng.integers(VERTICES[0], VERTICES[1] + 1))
+@njit(cache=True)
+def _centroid(P):
+    """The area centroid of a counter-clockwise polygon (:func:`graspgym.presets.polygon_centroid`)."""
+    V = P.shape[0]
+    cross, cx, cy = np.empty(V), np.empty(V), np.empty(V)
+    for i in range(V):
+        j = (i + 1) % V
+        cross[i] = P[i, 0] * P[j, 1] - P[j, 0] * P[i, 1]
+    for i in range(V):
+        j = (i + 1) % V
+        cx[i] = (P[i, 0] + P[j, 0]) * cross[i]
+        cy[i] = (P[i, 1] + P[j, 1]) * cross[i]
+    six_area = 6 * (_sum(cross) / 2)
+    return np.array([_sum(cx) / six_area, _sum(cy) / six_area])
+
+
+@njit(cache=True)
+def _edge_normals(P):
+    """Each edge's unit inward normal (V, 2) and length (V,) of a counter-clockwise polygon."""
+    V = P.shape[0]
+    normals, lengths = np.empty((V, 2)), np.empty(V)
+    for i in range(V):
+        j = (i + 1) % V
+        ex, ey = P[j, 0] - P[i, 0], P[j, 1] - P[i, 1]
+        lengths[i] = math.sqrt(ex * ex + ey * ey)
+        normals[i, 0], normals[i, 1] = -ey / lengths[i], ex / lengths[i]
+    return normals, lengths
+
+
+@njit(cache=True)
+def _polygon(rng, lo, hi):
+    """A convex polygon (V, 2) counter-clockwise, and whether its aspect is within ``MAX_ASPECT``."""
+    V = rng.integers(VERTICES[0], VERTICES[1] + 1)
     while True:
         angles = np.sort(rng.uniform(0.0, 2 * math.pi, V))
-        gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
-        if gaps.max() <= MAX_GAP:
+        widest = angles[0] + 2 * math.pi - angles[V - 1]
+        for i in range(V - 1):
+            widest = max(widest, angles[i + 1] - angles[i])
+        if widest <= MAX_GAP:
             break
-    P = np.column_stack([np.cos(angles), np.sin(angles)])
-    stretch, axis = rng.uniform(1.0, 3.0), rng.uniform(0.0, math.pi)
+    P = np.empty((V, 2))
+    for i in range(V):
+        P[i, 0], P[i, 1] = np.cos(angles[i]), np.sin(angles[i])
+    stretch = rng.uniform(1.0, 3.0)
+    axis = rng.uniform(0.0, math.pi)
     c, s = math.cos(axis), math.sin(axis)
     R = np.array([[c, -s], [s, c]])
-    P = P @ R @ np.diag([stretch, 1.0]) @ R.T  # stretched along the direction `axis`
-    P *= rng.uniform(*across) / _diameter(P)
-    edges = np.roll(P, -1, axis=0) - P
-    normals = np.column_stack([-edges[:, 1], edges[:, 0]]) / np.linalg.norm(edges, axis=1)[:, None]
-    proj = P @ normals.T  # a convex polygon's width is attained along an edge normal
-    widths = proj.max(axis=0) - proj.min(axis=0)
-    return None if _diameter(P) / min(widths) > MAX_ASPECT else P
+    S = np.array([[stretch, 0.0], [0.0, 1.0]])
+    P = _matmul(_matmul(_matmul(P, R), S), R.T.copy())  # stretched along the direction `axis`
+    P *= rng.uniform(lo, hi) / _diameter(P)
+    normals, _ = _edge_normals(P)
+    proj = _matmul(P, normals.T.copy())  # a convex polygon's width is attained along an edge normal
+    narrowest = np.inf
+    for j in range(V):
+        narrowest = min(narrowest, proj[:, j].max() - proj[:, j].min())
+    return P, _diameter(P) / narrowest <= MAX_ASPECT
+
+
+@njit(cache=True)
+def _wrenches(points, normals, mu, center, radius):
+    """The primitive wrenches (2n, 3) of planar point contacts (:func:`epsilon_of`)."""
+    n = points.shape[0]
+    W = np.empty((2 * n, 3))
+    for i in range(n):
+        nx, ny = normals[i, 0], normals[i, 1]
+        tx, ty = -ny, nx
+        rx, ry = points[i, 0] - center[0], points[i, 1] - center[1]
+        for row, sign in ((i, 1.0), (n + i, -1.0)):
+            fx, fy = (nx + mu * tx, ny + mu * ty) if sign > 0 else (nx - mu * tx, ny - mu * ty)
+            W[row, 0], W[row, 1] = fx, fy
+            W[row, 2] = (rx * fy - ry * fx) / radius
+    return W
+
+
+@njit(cache=True)
+def _draw(rng, n_fingers, across, mu_range, mass_range, min_epsilon, polygon_tries, placement_tries):  # noqa: C901 - one compiled rejection loop
+    """The draws of one level (module docstring) from ``rng``: ``(P, edges,
+    ts, mu, mass, epsilon, tries)``, the fingers sorted by ``(edge, t)``;
+    ``P`` has no rows when no level was found."""
+    tries = 0
+    for _ in range(polygon_tries):
+        P, fits = _polygon(rng, across[0], across[1])
+        tries += 1
+        if not fits:
+            continue
+        mu = rng.uniform(mu_range[0], mu_range[1])
+        mass = rng.uniform(mass_range[0], mass_range[1])
+        radius = 0.5 * _diameter(P)
+        centre = _centroid(P)
+        V = P.shape[0]
+        normals, lengths = _edge_normals(P)
+        eligible = np.flatnonzero(lengths >= 2 * CLEARANCE)
+        for _ in range(placement_tries if len(eligible) else 0):
+            tries += 1
+            edges = eligible[rng.integers(0, len(eligible), n_fingers)]
+            margin = CLEARANCE / lengths[edges]
+            ts = margin + (1.0 - 2.0 * margin) * rng.random(n_fingers)
+            for i in range(1, n_fingers):  # sorted by (edge, t)
+                j = i
+                while j and (edges[j - 1], ts[j - 1]) > (edges[j], ts[j]):
+                    edges[j - 1], edges[j] = edges[j], edges[j - 1]
+                    ts[j - 1], ts[j] = ts[j], ts[j - 1]
+                    j -= 1
+            points = np.empty((n_fingers, 2))
+            for i in range(n_fingers):
+                a, b = P[edges[i]], P[(edges[i] + 1) % V]
+                points[i, 0] = a[0] + ts[i] * (b[0] - a[0])
+                points[i, 1] = a[1] + ts[i] * (b[1] - a[1])
+            apart = True
+            for i in range(n_fingers):
+                for j in range(i + 1, n_fingers):
+                    dx, dy = points[i, 0] - points[j, 0], points[i, 1] - points[j, 1]
+                    apart = apart and math.sqrt(dx * dx + dy * dy) >= SEPARATION
+            if not apart:
+                continue
+            epsilon = hull_epsilon(_wrenches(points, normals[edges], mu, centre, radius))
+            if epsilon >= min_epsilon:
+                return P, edges, ts, mu, mass, epsilon, tries
+    return np.empty((0, 2)), np.empty(0, np.int64), np.empty(0), 0.0, 0.0, 0.0, tries
 
 
 def epsilon_of(
@@ -130,13 +291,11 @@ def epsilon_of(
 ) -> float:
     """:func:`graspgym.quality.ferrari_canny` of planar point contacts
     ``points`` with unit inward ``normals`` (n, 2) at friction ``mu``, about
-    ``center``, all lengths over ``radius``: the primitive wrenches ``(n_i +-
-    mu t_i, r_i x (n_i +- mu t_i))`` built with array operations."""
-    tangents = np.column_stack([-normals[:, 1], normals[:, 0]])
-    f = np.concatenate([normals + mu * tangents, normals - mu * tangents])
-    r = np.concatenate([points, points]) - center
-    m = (r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]) / radius
-    return float(hull_epsilon(np.column_stack([f, m])))
+    ``center``, all lengths over ``radius``: the hull of the primitive
+    wrenches ``(n_i +- mu t_i, r_i x (n_i +- mu t_i))``."""
+    points, normals = np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float)
+    center = np.ascontiguousarray(center, float)
+    return float(hull_epsilon(_wrenches(points, normals, float(mu), center, float(radius))))
 
 
 @lru_cache(maxsize=4096)
@@ -144,33 +303,17 @@ def draw_level(index: int, spec: LevelSpec = LevelSpec()) -> Level:
     """Level ``index`` under ``spec`` (module docstring); cached."""
     index = checks.whole("level", index, 0)
     rng = np.random.default_rng((index, LEVEL_SALT))
-    tries = 0
-    for _ in range(POLYGON_TRIES):
-        P = _polygon(rng, spec.across)
-        tries += 1
-        if P is None:
-            continue
-        mu, mass = float(rng.uniform(*spec.mu_range)), float(rng.uniform(*spec.mass_range))
-        radius = 0.5 * _diameter(P)
-        centre = polygon_centroid(P)
-        lengths = np.linalg.norm(np.roll(P, -1, axis=0) - P, axis=1)
-        eligible = np.flatnonzero(lengths >= 2 * CLEARANCE)
-        for _ in range(PLACEMENT_TRIES if len(eligible) else 0):
-            tries += 1
-            edges = eligible[rng.integers(0, len(eligible), spec.n_fingers)]
-            margin = CLEARANCE / lengths[edges]
-            ts = margin + (1.0 - 2.0 * margin) * rng.random(spec.n_fingers)
-            placements = sorted(zip(edges.tolist(), ts.tolist()))
-            points = np.array([P[e] + t * (P[(e + 1) % len(P)] - P[e]) for e, t in placements])
-            gaps = np.linalg.norm(points[:, None] - points[None], axis=-1) + np.eye(len(points)) * SEPARATION
-            if gaps.min() < SEPARATION:
-                continue
-            ends = np.array([P[(e + 1) % len(P)] - P[e] for e, _ in placements])
-            normals = np.column_stack([-ends[:, 1], ends[:, 0]]) / np.linalg.norm(ends, axis=1)[:, None]
-            epsilon = epsilon_of(points, normals, mu, centre, radius)
-            if epsilon >= MIN_EPSILON:
-                grasp = polygon(P, placements, mu=mu, name=f"level {index}")
-                return Level(index, grasp, mu, mass, epsilon, tries)
+    P, edges, ts, mu, mass, epsilon, tries = _draw(
+        rng, spec.n_fingers, spec.across, spec.mu_range, spec.mass_range,
+        MIN_EPSILON, POLYGON_TRIES, PLACEMENT_TRIES,
+    )  # fmt: skip
+    if len(P):
+        V, contacts = len(P), []
+        for e, t in zip(edges.tolist(), ts.tolist()):  # presets.polygon's contacts, without its checks
+            a, d = P[e], P[(e + 1) % V] - P[e]
+            contacts.append(Contact(a + t * d, (-d[1], d[0]), mu))
+        grasp = Grasp(tuple(contacts), _centroid(P), f"level {index}", P)
+        return Level(index, grasp, mu, mass, epsilon, tries)
     raise RuntimeError(
         f"level {index}: no convex polygon with a force-closure grasp of {spec.n_fingers} fingers"
         f" (epsilon >= {MIN_EPSILON}) in {POLYGON_TRIES} polygons x {PLACEMENT_TRIES} placements"
