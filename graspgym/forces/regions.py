@@ -39,10 +39,12 @@ import numpy as np
 
 from .kernels import region_solve, region_solve_batch
 
-__all__ = ["RegionCache", "TOL"]
+__all__ = ["RegionCache", "TOL", "STRICT"]
 
 TOL = 1e-11
 """Relative tolerance of the region tests (constraint slack and multipliers)."""
+STRICT = 1e-6
+"""Relative margin of :meth:`RegionCache.learn_strict`, far above an accurate solution's error."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,8 @@ class RegionCache:
         self.max_regions = max_regions
         self._regions: list[_Region] = []
         self._known: dict[frozenset, _Region | None] = {}
+        self._built: dict[frozenset, _Region] = {}  # shared with every copy: what _build has built
+        self._built_free: dict[frozenset, bool] = {}  # ... and what _independent has found
         self.revision = 0
         """counts the changes to what the cache knows (its answers change only with it)"""
         self._T = np.zeros((0, self.D_E.shape[1]))
@@ -84,8 +88,22 @@ class RegionCache:
         """The region of active set ``active`` (built once, ``None`` if empty)."""
         if active in self._known:
             return self._known[active]
+        reg = self._known[active] = self._build(active)
+        self.revision += 1
+        return reg
+
+    def _build(self, active: frozenset) -> _Region:
+        """The region of active set ``active`` (module docstring), learning
+        nothing: built once for the cache and all its copies (a region is a
+        function of the program and ``active`` alone)."""
+        reg = self._built.get(active)
+        if reg is None:
+            reg = self._built[active] = self._region_of(active)
+        return reg
+
+    def _region_of(self, active: frozenset) -> _Region:
         idx = np.array(sorted(active), dtype=np.intp)
-        inactive = np.setdiff1d(np.arange(self.C.shape[0]), idx)
+        inactive = np.array([i for i in range(self.C.shape[0]) if i not in active], dtype=np.intp)
         CA = self.C[idx]
         me, na, nx = self.E.shape[0], len(idx), self.nx
         K = np.zeros((nx + me + na, nx + me + na))
@@ -108,10 +126,17 @@ class RegionCache:
         T = np.vstack(rows)
         if T.shape[0] == 0:
             T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
-        reg = _Region(active, Q, T)
-        self._known[active] = reg
-        self.revision += 1
-        return reg
+        return _Region(active, Q, T)
+
+    def _independent(self, active: frozenset) -> bool:
+        """Whether the rows of ``E`` and the active rows of ``C`` are linearly independent."""
+        free = self._built_free.get(active)
+        if free is None:
+            rows = np.vstack([self.E, self.C[sorted(active)]])
+            free = self._built_free[active] = bool(
+                rows.shape[0] <= self.nx and np.linalg.matrix_rank(rows) == rows.shape[0]
+            )
+        return free
 
     def _insert(self, reg: _Region) -> None:
         if len(self._regions) >= self.max_regions:
@@ -156,6 +181,37 @@ class RegionCache:
                 # learned within the interior point's accuracy; exact only inside at TOL
                 return reg.Q @ p if self.contains(reg, p) else None
         return None
+
+    def learn_strict(self, p: np.ndarray, active: frozenset, accept=None) -> np.ndarray | None:
+        """Learn the region of ``active`` if ``p`` lies inside it by ``STRICT``
+        and return its exact ``x``; ``None``, learning nothing, otherwise.
+
+        Inside by ``STRICT`` means every test row (inactive slack, multiplier)
+        is at least ``STRICT`` times ``max |p|`` times the row's largest
+        entry, and the active rows with ``E`` are linearly independent: then
+        ``x`` is optimal with strict complementarity and unique multipliers,
+        ``active`` is the active set of every optimum, and an accurate
+        solution at ``p`` gives :meth:`learn` this region first (its first
+        candidate, multipliers above slacks); what the cache learns here is
+        what :meth:`learn` learns there. ``accept`` as in :meth:`learn`."""
+        scale = float(np.abs(p).max())
+        reg = self._known[active] if active in self._known else self._build(active)
+        if reg is None or scale == 0.0:
+            return None
+        widest = np.abs(reg.T).max(axis=1)
+        if not (np.all(widest > 0.0) and np.all(reg.T @ p >= STRICT * scale * widest)):
+            return None
+        if not self._independent(active):
+            return None
+        x = reg.Q @ p
+        if accept is not None and not accept(x):
+            return None  # learn rejects it for good on the way to its next candidate
+        if active not in self._known:
+            self._known[active] = reg
+            self.revision += 1
+        if reg not in self._regions:
+            self._insert(reg)
+        return x
 
     def reject(self, active: frozenset) -> None:
         """Forget the region of ``active`` for good (its answer failed the caller's check)."""

@@ -1,21 +1,34 @@
 """Planar ``norm``: ``min ||f_n||_2``, a QP whose solution is piecewise linear in ``p = -w``.
 
-Its regions are learned from Clarabel's solutions and certified by their KKT
-conditions (:mod:`graspgym.forces.regions`); a wrench inside a known region
-costs one matrix product.
+Its regions are learned and certified by their KKT conditions
+(:mod:`graspgym.forces.regions`); a wrench inside a known region costs one
+matrix product. A wrench outside them starts cold: the compiled interior
+point (:func:`graspgym.forces.socp.ipm`) reads an active set off its
+solution (multipliers above slacks), learned when the wrench lies inside
+its region by :data:`~graspgym.forces.regions.STRICT`
+(:meth:`~graspgym.forces.regions.RegionCache.learn_strict`: the region an
+accurate solution teaches, so Clarabel's would teach the same); Clarabel
+solves the rest (boundaries of regions, degenerate multipliers, infeasible
+programs) and teaches its region.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..check import AnswerCheck
+from ...objectives import NORM
+from ..check import CHECK_RTOL, AnswerCheck
 from ..conic import solve_conic
+from ..polish import cone_columns
 from ..program import ForceProgram
 from ..regions import RegionCache
+from ..socp import STALLED, ipm
 from .planar import LearnsRegions, learn_region, normal_hessian, parameter_scale, scaled_equilibrium
 
 __all__ = ["PlanarNorm"]
+
+COLD_TOL = 1e-10  # the interior point's tolerance (normalized program)
+COLD_ITER = 60
 
 
 class PlanarNorm(LearnsRegions):
@@ -27,6 +40,11 @@ class PlanarNorm(LearnsRegions):
         E, D_E = scaled_equilibrium(program)
         C = program.C
         self.regions = RegionCache(normal_hessian(program), E, D_E, C, np.zeros((C.shape[0], program.m)))
+        nx, n = program.nx, program.n
+        self._E, self._C = np.ascontiguousarray(E), np.ascontiguousarray(C)
+        self._cold = (np.zeros(nx), np.zeros(C.shape[0]), *cone_columns(program))
+        self._x0 = np.zeros(nx)
+        self._x0[:n] = 1.0  # strictly inside every cone
 
     def answers_for(self, other: PlanarNorm) -> bool:
         return True  # a copy's regions come after this one's: a hit here is a hit there
@@ -36,10 +54,30 @@ class PlanarNorm(LearnsRegions):
         x = self.regions.lookup(ps)
         if x is not None:
             return x, "region"
+        x = self._solve_cold(p, ps)
+        if x is not None:
+            return x, "region"
         res = solve_conic(self.program, self.program.rhs(-p), "norm")
         if res.infeasible or not res.ok:
             return None, res.failure
         return learn_region(self.regions, ps, res, res.lin_dual, p, self.check)
+
+    def _solve_cold(self, p: np.ndarray, ps: np.ndarray) -> np.ndarray | None:
+        """The region-exact answer at ``p`` from the compiled interior point's
+        active set (module docstring), or ``None`` (nothing learned)."""
+        b = np.zeros(self._E.shape[0])
+        b[: len(ps)] = ps
+        s = float(np.abs(b).max())
+        if s == 0.0:
+            return None
+        c, h, soc, mu = self._cold
+        status, x, _, z, _ = ipm(
+            NORM, self.program.n, 1.0, c, self._E, b / s, self._C, h, soc, mu, self._x0, COLD_TOL, COLD_ITER
+        )
+        if status == STALLED:
+            return None
+        active = frozenset(np.flatnonzero(z > self._C @ x).tolist())
+        return self.regions.learn_strict(ps, active, lambda x: self.check.violation(x, p) <= CHECK_RTOL)
 
     def lookup_batch(self, P: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
         return self.regions.lookup_batch(np.ascontiguousarray(P * self.scale))
