@@ -19,7 +19,9 @@ whose ``f_ref`` becomes ``f_ref / s``), ``l = (c / s) r_E l'`` and
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -44,7 +46,9 @@ class ConicResult:
         return "infeasible" if self.infeasible else "failed"
 
 
+@lru_cache(maxsize=2)
 def _settings(tight: bool):
+    """Clarabel's settings (one object per ``tight``, shared: Clarabel only reads them)."""
     import clarabel
 
     s = clarabel.DefaultSettings()
@@ -59,40 +63,19 @@ def _settings(tight: bool):
     return s
 
 
-def solve_conic(
-    program: ForceProgram,
-    b: np.ndarray,
-    objective: str,
-    *,
-    f_ref: float = 1.0,
-    level: float | None = None,
-    fixed_normal: np.ndarray | None = None,
-    tight: bool = False,
-) -> ConicResult:
-    """Solve one criterion at right-hand side ``b``.
+_MATRICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
-    ``objective`` is ``norm`` (min 1/2 ||f_n||^2), ``minimax`` (min t with
-    ``f_n <= t``), ``entropy``, or ``norm`` with ``level`` set: the minimax
-    tie-break, min 1/2 ||f_n||^2 subject to ``f_n <= level``; or ``tangent``
-    with ``fixed_normal``: min 1/2 ||f_t||^2 with ``f_n`` fixed. ``tight``
-    asks Clarabel for 1e-13 instead of 1e-11, and for infeasibility
-    certificates to 1e-13 instead of 1e-8 (the retry of an inaccurate or
-    infeasible answer).
-    """
+
+def _program_data(program: ForceProgram, objective: str, f_ref: float, level, fixed_normal, b):  # noqa: C901 - one block per criterion
+    """Clarabel's ``(P, q, A, b, cones)`` of the dimensionless program (module
+    docstring) at scaled ``b``, ``f_ref``, ``level`` and ``fixed_normal``. Only
+    the right-hand side depends on those but for entropy (``f_ref`` in ``A``):
+    the other criteria's matrices are built once per program."""
     import clarabel
     from scipy import sparse
 
     n, k, nx = program.n, program.k, program.nx
     r_E, r_C, d = program.units()
-    b = r_E * np.asarray(b, float)
-    s = float(np.abs(b).max())
-    s = s if s > 0 else 1.0
-    E = program.E * r_E[:, None] * d
-    C = program.C * r_C[:, None] * d
-    b = b / s
-    f_ref = f_ref / s
-    level = None if level is None else level / s
-    fixed_normal = None if fixed_normal is None else np.asarray(fixed_normal, float) / s
     extra = {"minimax": 1, "entropy": n}.get(objective, 0)
     nv = nx + extra
     blocks, rhs, cones = [], [], []
@@ -103,9 +86,9 @@ def solve_conic(
         cones.append(cone)
 
     me, mc = program.E.shape[0], program.C.shape[0]
-    add(E, b, clarabel.ZeroConeT(me))
+    add(program.E * r_E[:, None] * d, b, clarabel.ZeroConeT(me))
     if mc:
-        add(-C, np.zeros(mc), clarabel.NonnegativeConeT(mc))
+        add(-(program.C * r_C[:, None] * d), np.zeros(mc), clarabel.NonnegativeConeT(mc))
     for i in program.soc:
         A = np.zeros((1 + k, nx))
         A[0, i] = -program.grasp.contacts[i].mu
@@ -138,10 +121,51 @@ def solve_conic(
             A = np.zeros((n, nv))
             A[:, :n] = np.eye(n)
             add(A, np.full(n, level), clarabel.NonnegativeConeT(n))  # level - f_n,i >= 0
-    A = sparse.csc_matrix(np.vstack(blocks))
-    solver = clarabel.DefaultSolver(
-        sparse.csc_matrix(np.triu(P)), q, A, np.concatenate(rhs), cones, _settings(tight)
-    )
+    rhs = np.concatenate(rhs)
+    if objective == "entropy":
+        return sparse.csc_matrix(np.triu(P)), q, sparse.csc_matrix(np.vstack(blocks)), rhs, cones
+    key = (objective, level is None)
+    cached = _MATRICES.setdefault(program, {})
+    if key not in cached:
+        cached[key] = (sparse.csc_matrix(np.triu(P)), q, sparse.csc_matrix(np.vstack(blocks)), cones)
+    P, q, A, cones = cached[key]
+    return P, q, A, rhs, cones
+
+
+def solve_conic(
+    program: ForceProgram,
+    b: np.ndarray,
+    objective: str,
+    *,
+    f_ref: float = 1.0,
+    level: float | None = None,
+    fixed_normal: np.ndarray | None = None,
+    tight: bool = False,
+) -> ConicResult:
+    """Solve one criterion at right-hand side ``b``.
+
+    ``objective`` is ``norm`` (min 1/2 ||f_n||^2), ``minimax`` (min t with
+    ``f_n <= t``), ``entropy``, or ``norm`` with ``level`` set: the minimax
+    tie-break, min 1/2 ||f_n||^2 subject to ``f_n <= level``; or ``tangent``
+    with ``fixed_normal``: min 1/2 ||f_t||^2 with ``f_n`` fixed. ``tight``
+    asks Clarabel for 1e-13 instead of 1e-11, and for infeasibility
+    certificates to 1e-13 instead of 1e-8 (the retry of an inaccurate or
+    infeasible answer).
+    """
+    import clarabel
+
+    n, nx = program.n, program.nx
+    r_E, r_C, d = program.units()
+    b = r_E * np.asarray(b, float)
+    s = float(np.abs(b).max())
+    s = s if s > 0 else 1.0
+    b = b / s
+    f_ref = f_ref / s
+    level = None if level is None else level / s
+    fixed_normal = None if fixed_normal is None else np.asarray(fixed_normal, float) / s
+    me, mc = program.E.shape[0], program.C.shape[0]
+    P, q, A, rhs, cones = _program_data(program, objective, f_ref, level, fixed_normal, b)
+    solver = clarabel.DefaultSolver(P, q, A, rhs, cones, _settings(tight))
     sol = solver.solve()
     status = str(sol.status)
     # a failed run may hold inf or NaN iterates: they stay so, without warnings

@@ -116,6 +116,11 @@ class ForceProgram:
         return size if size > 0 else 1.0
 
     def units(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:attr:`scalings` (read-only arrays, computed once)."""
+        return self.scalings
+
+    @cached_property
+    def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Diagonal scalings that make the program dimensionless at length ``L``:
         rows of ``E`` (1 for force rows, ``1/L`` for moment rows), rows of ``C``
         (``1/L`` for the torsion rows of soft fingers) and columns (``L`` for
@@ -129,6 +134,8 @@ class ForceProgram:
         d[self.n + self.n * self.k :] = L
         r_C = np.ones(self.C.shape[0])
         r_C[: 2 * self.n_soft] = 1.0 / L  # the torsion rows come first (see ForceProgram.of)
+        for a in (r_E, r_C, d):
+            a.setflags(write=False)
         return r_E, r_C, d
 
     @cached_property
