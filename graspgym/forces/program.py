@@ -82,23 +82,23 @@ class ForceProgram:
         C = np.array(rows) if rows else np.zeros((0, nx))
         return cls(grasp, np.vstack(eq), C, tuple(soc), G_n, G_t)
 
-    @property
+    @cached_property
     def n(self) -> int:
         return self.grasp.n
 
-    @property
+    @cached_property
     def k(self) -> int:
         return self.grasp.n_tangent
 
-    @property
+    @cached_property
     def n_soft(self) -> int:
         return self.nx - self.n - self.n * self.k
 
-    @property
+    @cached_property
     def nx(self) -> int:
         return self.E.shape[1]
 
-    @property
+    @cached_property
     def m(self) -> int:
         """Wrench dimension (3 planar, 6 spatial)."""
         return wrench_dim(self.grasp.dim)
@@ -165,7 +165,8 @@ class ForceProgram:
 
     def tangent_rank_deficient(self) -> bool:
         """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""
+        k = self.k
         free = [i for i, c in enumerate(self.grasp.contacts) if c.mu > 0]
-        cols = np.concatenate([i * self.k + np.arange(self.k) for i in free]) if free else []
+        cols = np.concatenate([i * k + np.arange(k) for i in free]) if free else []
         rows = self.units()[0][: self.m, None]  # moment rows / L: a rank test free of the length unit
         return bool(free) and np.linalg.matrix_rank(rows * self.G_t[:, cols]) < len(cols)
