@@ -66,70 +66,93 @@ def _settings(tight: bool):
 _MATRICES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _program_data(program: ForceProgram, objective: str, f_ref: float, level, fixed_normal, b):  # noqa: C901 - one block per criterion
-    """Clarabel's ``(P, q, A, b, cones)`` of the dimensionless program (module
-    docstring) at scaled ``b``, ``f_ref``, ``level`` and ``fixed_normal``. Only
-    the right-hand side depends on those but for entropy (``f_ref`` in ``A``):
-    the other criteria's matrices are built once per program."""
-    import clarabel
+def _csc(M: np.ndarray):
+    """``scipy.sparse.csc_matrix(M)`` of a dense ``M``, built from its nonzeros directly."""
     from scipy import sparse
 
+    nonzero = M.T != 0
+    where = np.flatnonzero(nonzero)
+    indptr = np.zeros(M.shape[1] + 1, np.int32)
+    np.cumsum(nonzero.sum(axis=1), out=indptr[1:])
+    return sparse.csc_matrix(
+        (M.T.ravel()[where], (where % M.shape[0]).astype(np.int32), indptr), shape=M.shape
+    )
+
+
+def _rhs(program: ForceProgram, objective: str, b, level, fixed_normal) -> np.ndarray:
+    """Clarabel's right-hand side, block by block as :func:`_matrices` stacks the rows."""
+    n, k, mc = program.n, program.k, program.C.shape[0]
+    parts = [b, np.zeros(mc + (1 + k) * len(program.soc))]
+    if objective == "minimax":
+        parts.append(np.zeros(n))
+    elif objective == "entropy":
+        parts.append(np.tile([0.0, 0.0, 1.0], n))
+    elif objective == "tangent":
+        parts.append(np.asarray(fixed_normal, float))
+    elif level is not None:
+        parts.append(np.full(n, level))
+    return np.concatenate(parts)
+
+
+def _matrices(program: ForceProgram, objective: str, f_ref: float, level):  # noqa: C901 - one block per criterion
+    """Clarabel's ``(P, q, A, cones)`` of the dimensionless program (module
+    docstring) at scaled ``f_ref`` (entropy) and with a ``level`` row or
+    not; built once per program, criterion and level row but for entropy
+    (``f_ref`` enters ``A``)."""
+    import clarabel
+
+    key = (objective, level is None)
+    cached = _MATRICES.setdefault(program, {})
+    if objective != "entropy" and key in cached:
+        return cached[key]
     n, k, nx = program.n, program.k, program.nx
     r_E, r_C, d = program.units()
     extra = {"minimax": 1, "entropy": n}.get(objective, 0)
     nv = nx + extra
-    blocks, rhs, cones = [], [], []
+    blocks, cones = [], []
 
-    def add(A, bb, cone):
+    def add(A, cone):
         blocks.append(np.hstack([A, np.zeros((A.shape[0], nv - A.shape[1]))]) if A.shape[1] < nv else A)
-        rhs.append(bb)
         cones.append(cone)
 
     me, mc = program.E.shape[0], program.C.shape[0]
-    add(program.E * r_E[:, None] * d, b, clarabel.ZeroConeT(me))
+    add(program.E * r_E[:, None] * d, clarabel.ZeroConeT(me))
     if mc:
-        add(-(program.C * r_C[:, None] * d), np.zeros(mc), clarabel.NonnegativeConeT(mc))
+        add(-(program.C * r_C[:, None] * d), clarabel.NonnegativeConeT(mc))
     for i in program.soc:
         A = np.zeros((1 + k, nx))
         A[0, i] = -program.grasp.contacts[i].mu
         A[1 + np.arange(k), n + i * k + np.arange(k)] = -1.0
-        add(A, np.zeros(1 + k), clarabel.SecondOrderConeT(1 + k))
+        add(A, clarabel.SecondOrderConeT(1 + k))
     P = np.zeros((nv, nv))
     q = np.zeros(nv)
     if objective == "minimax":
         A = np.zeros((n, nv))
         A[:, :n] = np.eye(n)
         A[:, nx] = -1.0
-        add(A, np.zeros(n), clarabel.NonnegativeConeT(n))  # t - f_n,i >= 0
+        add(A, clarabel.NonnegativeConeT(n))  # t - f_n,i >= 0
         q[nx] = 1.0
     elif objective == "entropy":
         for i in range(n):
             A = np.zeros((3, nv))
             A[0, nx + i] = 1.0  # s0 = -tau_i
             A[1, i] = -1.0 / f_ref  # s1 = u_i
-            add(A, np.array([0.0, 0.0, 1.0]), clarabel.ExponentialConeT())
+            add(A, clarabel.ExponentialConeT())  # (-tau_i, u_i, 1)
         q[nx:] = 1.0
         q[:n] = -1.0 / f_ref
     elif objective == "tangent":
         A = np.zeros((n, nv))
         A[:, :n] = np.eye(n)
-        add(A, np.asarray(fixed_normal, float), clarabel.ZeroConeT(n))
+        add(A, clarabel.ZeroConeT(n))  # f_n fixed
         P[np.arange(n, nx), np.arange(n, nx)] = 1.0
     else:
         P[np.arange(n), np.arange(n)] = 1.0
         if level is not None:
             A = np.zeros((n, nv))
             A[:, :n] = np.eye(n)
-            add(A, np.full(n, level), clarabel.NonnegativeConeT(n))  # level - f_n,i >= 0
-    rhs = np.concatenate(rhs)
-    if objective == "entropy":
-        return sparse.csc_matrix(np.triu(P)), q, sparse.csc_matrix(np.vstack(blocks)), rhs, cones
-    key = (objective, level is None)
-    cached = _MATRICES.setdefault(program, {})
-    if key not in cached:
-        cached[key] = (sparse.csc_matrix(np.triu(P)), q, sparse.csc_matrix(np.vstack(blocks)), cones)
-    P, q, A, cones = cached[key]
-    return P, q, A, rhs, cones
+            add(A, clarabel.NonnegativeConeT(n))  # level - f_n,i >= 0
+    cached[key] = (_csc(np.triu(P)), q, _csc(np.vstack(blocks)), cones)
+    return cached[key]
 
 
 def solve_conic(
@@ -164,7 +187,8 @@ def solve_conic(
     level = None if level is None else level / s
     fixed_normal = None if fixed_normal is None else np.asarray(fixed_normal, float) / s
     me, mc = program.E.shape[0], program.C.shape[0]
-    P, q, A, rhs, cones = _program_data(program, objective, f_ref, level, fixed_normal, b)
+    P, q, A, cones = _matrices(program, objective, f_ref, level)
+    rhs = _rhs(program, objective, b, level, fixed_normal)
     solver = clarabel.DefaultSolver(P, q, A, rhs, cones, _settings(tight))
     sol = solver.solve()
     status = str(sol.status)
