@@ -424,8 +424,10 @@ class GraspCore:
         position about the centre of mass over ``across[1] / 2`` and its inward
         normal, as ``(x_1, y_1, nx_1, ny_1, ..., x_n, ...)``, then the design friction."""
         half = 0.5 * self.level_spec.across[1]
-        rows = [np.r_[(c.position - grasp.center) / half, c.normal] for c in grasp.contacts]
-        return np.concatenate([*rows, [design_mu]])
+        contacts = grasp.contacts
+        points = np.array([c.position for c in contacts])
+        normals = np.array([c.normal for c in contacts])
+        return np.append(np.hstack([(points - grasp.center) / half, normals]).ravel(), design_mu)
 
     def step(self, actions: np.ndarray, going: np.ndarray | None = None) -> tuple[np.ndarray, Evaluation]:
         """Advance the sub-envs ``going`` (a mask; default all) by one step
