@@ -45,6 +45,8 @@ TOL = 1e-11
 """Relative tolerance of the region tests (constraint slack and multipliers)."""
 STRICT = 1e-6
 """Relative margin of :meth:`RegionCache.learn_strict`, far above an accurate solution's error."""
+WELL_POSED = 1e-8
+"""Least ratio of the smallest singular value of a KKT matrix to its largest (learn_strict)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ class RegionCache:
         self._regions: list[_Region] = []
         self._known: dict[frozenset, _Region | None] = {}
         self._built: dict[frozenset, _Region] = {}  # shared with every copy: what _build has built
-        self._built_free: dict[frozenset, bool] = {}  # ... and what _independent has found
+        self._posed: dict[frozenset, bool] = {}  # ... and whether each one's KKT matrix is well posed
         self.revision = 0
         """counts the changes to what the cache knows (its answers change only with it)"""
         self._T = np.zeros((0, self.D_E.shape[1]))
@@ -113,7 +115,12 @@ class RegionCache:
         K[nx : nx + me, :nx] = self.E
         K[nx + me :, :nx] = CA
         R = np.vstack([np.zeros((nx, self.D_E.shape[1])), self.D_E, self.D_C[idx]])
-        Z = np.linalg.pinv(K, rcond=1e-12) @ R
+        u, sv, vt = np.linalg.svd(K, full_matrices=False)  # numpy's pinv(K, rcond=1e-12), step by step
+        large = sv > 1e-12 * sv.max()
+        inv = np.divide(1, sv, where=large, out=sv.copy())
+        inv[~large] = 0
+        Z = (vt.T @ (inv[:, None] * u.T)) @ R
+        self._posed[active] = bool(sv.min() > WELL_POSED * sv.max())
         for block in (slice(0, nx), slice(nx + me, None)):  # rounding noise to exact zeros
             Zb = Z[block]
             Zb[np.abs(Zb) < 1e-15 * np.abs(Zb).max(axis=0, initial=0.0)] = 0.0
@@ -127,16 +134,6 @@ class RegionCache:
         if T.shape[0] == 0:
             T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
         return _Region(active, Q, T)
-
-    def _independent(self, active: frozenset) -> bool:
-        """Whether the rows of ``E`` and the active rows of ``C`` are linearly independent."""
-        free = self._built_free.get(active)
-        if free is None:
-            rows = np.vstack([self.E, self.C[sorted(active)]])
-            free = self._built_free[active] = bool(
-                rows.shape[0] <= self.nx and np.linalg.matrix_rank(rows) == rows.shape[0]
-            )
-        return free
 
     def _insert(self, reg: _Region) -> None:
         if len(self._regions) >= self.max_regions:
@@ -188,8 +185,10 @@ class RegionCache:
 
         Inside by ``STRICT`` means every test row (inactive slack, multiplier)
         is at least ``STRICT`` times ``max |p|`` times the row's largest
-        entry, and the active rows with ``E`` are linearly independent: then
-        ``x`` is optimal with strict complementarity and unique multipliers,
+        entry, and the KKT matrix is well posed (its singular values within
+        ``WELL_POSED`` of its largest: the active rows with ``E`` linearly
+        independent and ``x`` unique): then ``x`` is the optimum, with strict
+        complementarity and unique multipliers,
         ``active`` is the active set of every optimum, and an accurate
         solution at ``p`` gives :meth:`learn` this region first (its first
         candidate, multipliers above slacks); what the cache learns here is
@@ -201,7 +200,7 @@ class RegionCache:
         widest = np.abs(reg.T).max(axis=1)
         if not (np.all(widest > 0.0) and np.all(reg.T @ p >= STRICT * scale * widest)):
             return None
-        if not self._independent(active):
+        if not self._posed[active]:
             return None
         x = reg.Q @ p
         if accept is not None and not accept(x):
