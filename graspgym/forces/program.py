@@ -108,7 +108,7 @@ class ForceProgram:
         """True when every cone is polyhedral (planar grasps)."""
         return not self.soc
 
-    @property
+    @cached_property
     def length(self) -> float:
         """The grasp's size ``L = max_i |p_i - c|_inf`` (1 when every contact is at the centre)."""
         arms = np.array([c.position for c in self.grasp.contacts]) - self.grasp.center
