@@ -529,12 +529,15 @@ class GraspCore:
         ``W`` of sub-envs ``envs``: one lookup in the template for all, the
         misses from each sub-env's own solver (what a solver of the episode
         answers); and which of those solvers learned (their answers may change)."""
-        X, hit = template.lookup_batch(W)
-        if template.objective == "minimax":
-            own = [self._solvers[i] for i in envs.tolist()]
-            hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
-        fn, value, violation = template.checked_batch(X, W)
-        hit &= violation <= CHECK_RTOL  # a hit that fails the check goes to the episode's solver
+        if template.objective == "norm" and template.revision == (0, 0):  # knows nothing: no hit
+            fn, value, hit = np.empty((len(W), self.n)), np.empty(len(W)), np.zeros(len(W), dtype=bool)
+        else:
+            X, hit = template.lookup_batch(W)
+            if template.objective == "minimax":
+                own = [self._solvers[i] for i in envs.tolist()]
+                hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
+            fn, value, violation = template.checked_batch(X, W)
+            hit &= violation <= CHECK_RTOL  # a hit that fails the check goes to the episode's solver
         found, learned = np.ones(len(W), dtype=bool), np.zeros(len(W), dtype=bool)
         if hit.all():
             return fn, value, found, learned
