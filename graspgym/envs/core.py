@@ -424,8 +424,10 @@ class GraspCore:
         position about the centre of mass over ``across[1] / 2`` and its inward
         normal, as ``(x_1, y_1, nx_1, ny_1, ..., x_n, ...)``, then the design friction."""
         half = 0.5 * self.level_spec.across[1]
-        rows = [np.r_[(c.position - grasp.center) / half, c.normal] for c in grasp.contacts]
-        return np.concatenate([*rows, [design_mu]])
+        contacts = grasp.contacts
+        points = np.array([c.position for c in contacts])
+        normals = np.array([c.normal for c in contacts])
+        return np.append(np.hstack([(points - grasp.center) / half, normals]).ravel(), design_mu)
 
     def step(self, actions: np.ndarray, going: np.ndarray | None = None) -> tuple[np.ndarray, Evaluation]:
         """Advance the sub-envs ``going`` (a mask; default all) by one step
@@ -527,12 +529,15 @@ class GraspCore:
         ``W`` of sub-envs ``envs``: one lookup in the template for all, the
         misses from each sub-env's own solver (what a solver of the episode
         answers); and which of those solvers learned (their answers may change)."""
-        X, hit = template.lookup_batch(W)
-        if template.objective == "minimax":
-            own = [self._solvers[i] for i in envs.tolist()]
-            hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
-        fn, value, violation = template.checked_batch(X, W)
-        hit &= violation <= CHECK_RTOL  # a hit that fails the check goes to the episode's solver
+        if template.objective == "norm" and template.revision == (0, 0):  # knows nothing: no hit
+            fn, value, hit = np.empty((len(W), self.n)), np.empty(len(W)), np.zeros(len(W), dtype=bool)
+        else:
+            X, hit = template.lookup_batch(W)
+            if template.objective == "minimax":
+                own = [self._solvers[i] for i in envs.tolist()]
+                hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
+            fn, value, violation = template.checked_batch(X, W)
+            hit &= violation <= CHECK_RTOL  # a hit that fails the check goes to the episode's solver
         found, learned = np.ones(len(W), dtype=bool), np.zeros(len(W), dtype=bool)
         if hit.all():
             return fn, value, found, learned

@@ -82,23 +82,23 @@ class ForceProgram:
         C = np.array(rows) if rows else np.zeros((0, nx))
         return cls(grasp, np.vstack(eq), C, tuple(soc), G_n, G_t)
 
-    @property
+    @cached_property
     def n(self) -> int:
         return self.grasp.n
 
-    @property
+    @cached_property
     def k(self) -> int:
         return self.grasp.n_tangent
 
-    @property
+    @cached_property
     def n_soft(self) -> int:
         return self.nx - self.n - self.n * self.k
 
-    @property
+    @cached_property
     def nx(self) -> int:
         return self.E.shape[1]
 
-    @property
+    @cached_property
     def m(self) -> int:
         """Wrench dimension (3 planar, 6 spatial)."""
         return wrench_dim(self.grasp.dim)
@@ -108,7 +108,7 @@ class ForceProgram:
         """True when every cone is polyhedral (planar grasps)."""
         return not self.soc
 
-    @property
+    @cached_property
     def length(self) -> float:
         """The grasp's size ``L = max_i |p_i - c|_inf`` (1 when every contact is at the centre)."""
         arms = np.array([c.position for c in self.grasp.contacts]) - self.grasp.center
@@ -116,6 +116,11 @@ class ForceProgram:
         return size if size > 0 else 1.0
 
     def units(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:attr:`scalings` (read-only arrays, computed once)."""
+        return self.scalings
+
+    @cached_property
+    def scalings(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Diagonal scalings that make the program dimensionless at length ``L``:
         rows of ``E`` (1 for force rows, ``1/L`` for moment rows), rows of ``C``
         (``1/L`` for the torsion rows of soft fingers) and columns (``L`` for
@@ -129,6 +134,8 @@ class ForceProgram:
         d[self.n + self.n * self.k :] = L
         r_C = np.ones(self.C.shape[0])
         r_C[: 2 * self.n_soft] = 1.0 / L  # the torsion rows come first (see ForceProgram.of)
+        for a in (r_E, r_C, d):
+            a.setflags(write=False)
         return r_E, r_C, d
 
     @cached_property
@@ -158,7 +165,8 @@ class ForceProgram:
 
     def tangent_rank_deficient(self) -> bool:
         """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""
+        k = self.k
         free = [i for i, c in enumerate(self.grasp.contacts) if c.mu > 0]
-        cols = np.concatenate([i * self.k + np.arange(self.k) for i in free]) if free else []
+        cols = np.concatenate([i * k + np.arange(k) for i in free]) if free else []
         rows = self.units()[0][: self.m, None]  # moment rows / L: a rank test free of the length unit
         return bool(free) and np.linalg.matrix_rank(rows * self.G_t[:, cols]) < len(cols)

@@ -39,10 +39,14 @@ import numpy as np
 
 from .kernels import region_solve, region_solve_batch
 
-__all__ = ["RegionCache", "TOL"]
+__all__ = ["RegionCache", "TOL", "STRICT"]
 
 TOL = 1e-11
 """Relative tolerance of the region tests (constraint slack and multipliers)."""
+STRICT = 1e-6
+"""Relative margin of :meth:`RegionCache.learn_strict`, far above an accurate solution's error."""
+WELL_POSED = 1e-8
+"""Least ratio of the smallest singular value of a KKT matrix to its largest (learn_strict)."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,8 @@ class RegionCache:
         self.max_regions = max_regions
         self._regions: list[_Region] = []
         self._known: dict[frozenset, _Region | None] = {}
+        self._built: dict[frozenset, _Region] = {}  # shared with every copy: what _build has built
+        self._posed: dict[frozenset, bool] = {}  # ... and whether each one's KKT matrix is well posed
         self.revision = 0
         """counts the changes to what the cache knows (its answers change only with it)"""
         self._T = np.zeros((0, self.D_E.shape[1]))
@@ -84,8 +90,22 @@ class RegionCache:
         """The region of active set ``active`` (built once, ``None`` if empty)."""
         if active in self._known:
             return self._known[active]
+        reg = self._known[active] = self._build(active)
+        self.revision += 1
+        return reg
+
+    def _build(self, active: frozenset) -> _Region:
+        """The region of active set ``active`` (module docstring), learning
+        nothing: built once for the cache and all its copies (a region is a
+        function of the program and ``active`` alone)."""
+        reg = self._built.get(active)
+        if reg is None:
+            reg = self._built[active] = self._region_of(active)
+        return reg
+
+    def _region_of(self, active: frozenset) -> _Region:
         idx = np.array(sorted(active), dtype=np.intp)
-        inactive = np.setdiff1d(np.arange(self.C.shape[0]), idx)
+        inactive = np.array([i for i in range(self.C.shape[0]) if i not in active], dtype=np.intp)
         CA = self.C[idx]
         me, na, nx = self.E.shape[0], len(idx), self.nx
         K = np.zeros((nx + me + na, nx + me + na))
@@ -95,7 +115,12 @@ class RegionCache:
         K[nx : nx + me, :nx] = self.E
         K[nx + me :, :nx] = CA
         R = np.vstack([np.zeros((nx, self.D_E.shape[1])), self.D_E, self.D_C[idx]])
-        Z = np.linalg.pinv(K, rcond=1e-12) @ R
+        u, sv, vt = np.linalg.svd(K, full_matrices=False)  # numpy's pinv(K, rcond=1e-12), step by step
+        large = sv > 1e-12 * sv.max()
+        inv = np.divide(1, sv, where=large, out=sv.copy())
+        inv[~large] = 0
+        Z = (vt.T @ (inv[:, None] * u.T)) @ R
+        self._posed[active] = bool(sv.min() > WELL_POSED * sv.max())
         for block in (slice(0, nx), slice(nx + me, None)):  # rounding noise to exact zeros
             Zb = Z[block]
             Zb[np.abs(Zb) < 1e-15 * np.abs(Zb).max(axis=0, initial=0.0)] = 0.0
@@ -108,10 +133,7 @@ class RegionCache:
         T = np.vstack(rows)
         if T.shape[0] == 0:
             T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
-        reg = _Region(active, Q, T)
-        self._known[active] = reg
-        self.revision += 1
-        return reg
+        return _Region(active, Q, T)
 
     def _insert(self, reg: _Region) -> None:
         if len(self._regions) >= self.max_regions:
@@ -156,6 +178,39 @@ class RegionCache:
                 # learned within the interior point's accuracy; exact only inside at TOL
                 return reg.Q @ p if self.contains(reg, p) else None
         return None
+
+    def learn_strict(self, p: np.ndarray, active: frozenset, accept=None) -> np.ndarray | None:
+        """Learn the region of ``active`` if ``p`` lies inside it by ``STRICT``
+        and return its exact ``x``; ``None``, learning nothing, otherwise.
+
+        Inside by ``STRICT`` means every test row (inactive slack, multiplier)
+        is at least ``STRICT`` times ``max |p|`` times the row's largest
+        entry, and the KKT matrix is well posed (its singular values within
+        ``WELL_POSED`` of its largest: the active rows with ``E`` linearly
+        independent and ``x`` unique): then ``x`` is the optimum, with strict
+        complementarity and unique multipliers,
+        ``active`` is the active set of every optimum, and an accurate
+        solution at ``p`` gives :meth:`learn` this region first (its first
+        candidate, multipliers above slacks); what the cache learns here is
+        what :meth:`learn` learns there. ``accept`` as in :meth:`learn`."""
+        scale = float(np.abs(p).max())
+        reg = self._known[active] if active in self._known else self._build(active)
+        if reg is None or scale == 0.0:
+            return None
+        widest = np.abs(reg.T).max(axis=1)
+        if not (np.all(widest > 0.0) and np.all(reg.T @ p >= STRICT * scale * widest)):
+            return None
+        if not self._posed[active]:
+            return None
+        x = reg.Q @ p
+        if accept is not None and not accept(x):
+            return None  # learn rejects it for good on the way to its next candidate
+        if active not in self._known:
+            self._known[active] = reg
+            self.revision += 1
+        if reg not in self._regions:
+            self._insert(reg)
+        return x
 
     def reject(self, active: frozenset) -> None:
         """Forget the region of ``active`` for good (its answer failed the caller's check)."""
