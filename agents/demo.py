@@ -37,9 +37,10 @@ def _episode_frames(policy_spec: str, seed: int, every: int = 4, trust_pickle: b
     env = gym.make(ENV_ID, render_mode="rgb_array", **policy_env_kwargs(policy_spec))
     policy = load_policy(policy_spec, env, seed, trust_pickle)
     obs, _ = env.reset(seed=seed)
-    frames = [env.render()]
+    frames, state = [env.render()], None
     for step in range(200):
-        action = policy.predict(obs, episode_start=np.array([step == 0]), deterministic=True)[0]
+        start = np.array([step == 0])
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
         obs, _, term, trunc, _ = env.step(action)
         if step % every == every - 1:
             frames.append(env.render())

@@ -93,10 +93,11 @@ def evaluate(policy, env, episodes: int = 20, seed: int = 0, progress: bool = Fa
         bar = tqdm(total=episodes, desc="episodes", leave=False)
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
-        total, held, length = 0.0, True, 0
-        while True:
+        total, held, length, state = 0.0, True, 0, None
+        while True:  # a recurrent policy's state carried, reset by episode_start (agents.memory)
             t0 = time.perf_counter()
-            action, _ = policy.predict(obs, episode_start=np.array([length == 0]), deterministic=True)
+            start = np.array([length == 0])
+            action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
             infer += time.perf_counter() - t0
             obs, reward, term, trunc, info = env.step(action)
             length += 1

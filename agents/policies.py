@@ -16,12 +16,14 @@ from pathlib import Path
 import numpy as np
 
 from .expert import make_baseline
+from .memory import FrameStacked
 from .safe_policy import _sidecar_file, policy_stem, read_policy, safe_file
 
 __all__ = [
     "ALGOS",
     "BASELINES",
     "NormalizedPolicy",
+    "raw_policy",
     "UntrustedPickle",
     "load_policy",
     "sidecar",
@@ -37,10 +39,15 @@ TRUST_FLAG = "--trust-pickle"
 def _algos():
     from stable_baselines3 import PPO, SAC, TD3
 
-    return {"ppo": PPO, "sac": SAC, "td3": TD3}
+    algos = {"ppo": PPO, "sac": SAC, "td3": TD3}
+    try:
+        from sb3_contrib import RecurrentPPO
+    except ImportError:  # sb3-contrib comes with the rl extra
+        return algos
+    return {**algos, "recurrent_ppo": RecurrentPPO}
 
 
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
 
 
 class UntrustedPickle(ValueError):
@@ -56,6 +63,13 @@ class NormalizedPolicy:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = self.normalizer.normalize_obs(np.asarray(observation, dtype=np.float32))
         return self.model.predict(obs, state, episode_start, deterministic)
+
+
+def raw_policy(model, normalizer=None, frame_stack: int = 1):
+    """``model`` (trained on observations ``VecNormalize``-d by ``normalizer``, or
+    None, then ``VecFrameStack``-ed, RL Zoo's order) acting on raw observations."""
+    acting = FrameStacked(model, frame_stack) if frame_stack > 1 else model
+    return NormalizedPolicy(acting, normalizer) if normalizer is not None else acting
 
 
 def sidecar(path) -> dict:
@@ -130,14 +144,15 @@ def _load_sb3(path: str, spec: str):
             model = algos[algo].load(path, device="cpu")
         except Exception as exc:  # noqa: BLE001 - a corrupt or foreign file fails in many ways
             raise ValueError(f"could not load {spec!r} as a {algo.upper()} model ({exc})") from None
-        stats = Path(path).with_suffix(".vecnormalize.pkl")
+        k = int(meta.get("frame_stack") or (meta.get("policy") or {}).get("frame_stack") or 1)
+        stats, normalizer = Path(path).with_suffix(".vecnormalize.pkl"), None
         if meta.get("normalize") and stats.exists():
             with stats.open("rb") as fh:
-                return NormalizedPolicy(model, pickle.load(fh))
-        return model
+                normalizer = pickle.load(fh)
+        return raw_policy(model, normalizer, k)
     for cls in algos.values():  # no sidecar: try each algorithm
         try:
             return cls.load(path, device="cpu")
         except Exception:  # noqa: BLE001 - the wrong class fails in many ways
             continue
-    raise ValueError(f"could not load {spec!r} as a PPO, SAC or TD3 model")
+    raise ValueError(f"could not load {spec!r} as a PPO, SAC, TD3 or RecurrentPPO model")

@@ -51,9 +51,10 @@ def policy_overlay(
     for k, deg in enumerate(iterator):
         opts = {"disturbance": {"process": "constant", "theta": np.radians(deg), "magnitude": magnitude}}
         obs, _ = env.reset(seed=seed, options=opts)
-        forces, mus = [], []
-        for step in range(settle_steps):
-            action = policy.predict(obs, episode_start=np.array([step == 0]), deterministic=True)[0]
+        forces, mus, state = [], [], None
+        for step in range(settle_steps):  # a recurrent policy's state carried (agents.memory)
+            start = np.array([step == 0])
+            action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
             obs, _, term, _, info = env.step(action)
             if term:
                 break

@@ -4,21 +4,28 @@ A policy at stem ``P`` is two files: ``P.safetensors`` (the actor's weights,
 read by :mod:`safetensors`, which holds tensors and nothing else) and the
 JSON sidecar ``P.json`` (training's metadata; its ``"policy"`` entry holds
 everything else: format, algorithm, architecture, action box, observation
-normalization statistics, frame stack, env id and arguments, action mode).
+normalization statistics, frame stack, recurrent cell, env id and arguments,
+action mode).
 Nothing in either file names code to import: the activation is looked up in
 a fixed table, the layers are ``Linear`` layers read in order.
 
-The deterministic action of an observation ``o`` (the newest ``frame_stack``
-observations concatenated, zeros before the episode's first)::
+The deterministic action of an observation ``o``::
 
     x = clip((o - mean) / sqrt(var + eps), -clip_obs, clip_obs)   (float64, then float32; if normalized)
+    x = [x_{t-k+1}, ..., x_t]                                     (frame_stack k > 1: agents.memory)
+    x, (h, c) = LSTM(x, (1 - episode_start) (h, c))                (recurrent: RecurrentPPO's actor LSTM)
     h = act(W_1 x + b_1), ..., y = W_k h + b_k
     a = clip(y, low, high)                                        (squash false: PPO's Gaussian mean)
     a = low + (tanh(y) + 1) / 2 (high - low)                      (squash true: SAC, TD3)
 
 which is stable-baselines3's ``predict(o, deterministic=True)`` for an
-``MlpPolicy`` (with ``VecNormalize``'s ``normalize_obs`` before it), bitwise:
-the same torch operations in the same order. Stochastic actions add
+``MlpPolicy`` (sb3-contrib's ``MlpLstmPolicy``: the state ``(h, c)`` goes in
+and out of ``predict`` as SB3's ``state``, zeros when None), with
+``VecNormalize``'s ``normalize_obs`` before it and ``VecFrameStack`` after
+that, bitwise: the same torch operations in the same order. The sidecar's
+``frame_stack`` is ``k``, its ``recurrent`` ``{"cell": "lstm",
+"hidden_size", "num_layers"}`` or null; the LSTM's weights are the
+``lstm.*`` tensors, named as torch's ``nn.LSTM`` names them. Stochastic actions add
 ``exp(log_std) * N(0, 1)`` to ``y`` (before ``tanh`` when squashed).
 
 :func:`from_sb3` exports a stable-baselines3 model, :func:`write_policy`
@@ -32,6 +39,8 @@ import os
 from pathlib import Path
 
 import numpy as np
+
+from .memory import FrameStack
 
 __all__ = [
     "FORMAT",
@@ -101,12 +110,15 @@ def write_policy(
     obs_norm: dict | None = None,
     log_std=None,
     frame_stack: int = 1,
+    lstm: dict | None = None,
     meta: dict | None = None,
 ) -> Path:
     """Write the safe policy at the stem of ``path``: ``layers`` a list of
     ``(W, b)`` (``W`` of shape (out, in)) applied in order with ``activation``
     between them; ``obs_norm`` ``{"mean", "var", "epsilon", "clip"}`` or None;
-    ``meta`` the rest of the sidecar. Returns the ``.safetensors`` path."""
+    ``lstm`` ``{"hidden_size", "num_layers", "weights": {name: tensor}}`` (torch's
+    ``nn.LSTM`` state dict) before them, or None; ``meta`` the rest of the
+    sidecar. Returns the ``.safetensors`` path."""
     import torch
     from safetensors.torch import save_file
 
@@ -116,6 +128,15 @@ def write_policy(
     for i, (W, b) in enumerate(layers):
         tensors[f"layers.{i}.weight"] = torch.as_tensor(W, dtype=torch.float32).detach().clone().contiguous()
         tensors[f"layers.{i}.bias"] = torch.as_tensor(b, dtype=torch.float32).detach().clone().contiguous()
+    recurrent = None
+    if lstm is not None:
+        recurrent = {
+            "cell": "lstm",
+            "hidden_size": int(lstm["hidden_size"]),
+            "num_layers": int(lstm["num_layers"]),
+        }
+        for name, t in lstm["weights"].items():
+            tensors[f"lstm.{name}"] = torch.as_tensor(t, dtype=torch.float32).detach().clone().contiguous()
     if log_std is not None:
         tensors["log_std"] = torch.as_tensor(log_std, dtype=torch.float32).detach().clone().contiguous()
     norm = None
@@ -139,6 +160,7 @@ def write_policy(
         "action_high": [float(v) for v in np.ravel(action_high)],
         "obs_norm": norm,
         "frame_stack": int(frame_stack),
+        "recurrent": recurrent,
         "env_id": env_id,
         "env_kwargs": env_kwargs,
         "action_mode": env_kwargs.get("action_mode", "absolute"),
@@ -153,6 +175,16 @@ def write_policy(
     _write_atomic(weights, write)
     write_sidecar(path, {**(meta or {}), "policy": spec})
     return weights
+
+
+def _sb3_lstm(model) -> dict | None:
+    """The actor LSTM of an sb3-contrib ``MlpLstmPolicy`` (``write_policy``'s ``lstm``), or None."""
+    lstm = getattr(model.policy, "lstm_actor", None)
+    if lstm is None:
+        return None
+    if lstm.batch_first or lstm.bidirectional or lstm.proj_size or not lstm.bias:
+        raise ValueError("cannot export the LSTM: only unidirectional, biased, unprojected cells")
+    return {"hidden_size": lstm.hidden_size, "num_layers": lstm.num_layers, "weights": lstm.state_dict()}
 
 
 def _sb3_layers(model) -> tuple[list, str, bool, object]:
@@ -173,7 +205,7 @@ def _sb3_layers(model) -> tuple[list, str, bool, object]:
             raise ValueError(f"{name}: expected the TD3 actor to end in Tanh")
         modules, log_std, squash = modules[:-1], None, True
     else:
-        raise ValueError(f"cannot export a {name}: only PPO, SAC and TD3 MlpPolicy actors")
+        raise ValueError(f"cannot export a {name}: only PPO, RecurrentPPO, SAC and TD3 MlpPolicy actors")
     if type(getattr(policy, "actor", policy).features_extractor).__name__ != "FlattenExtractor":
         raise ValueError(f"cannot export {name}: its features extractor is not a FlattenExtractor")
     linear = [m for m in modules if isinstance(m, nn.Linear)]
@@ -192,9 +224,11 @@ def _sb3_layers(model) -> tuple[list, str, bool, object]:
 def from_sb3(
     path, model, normalizer=None, *, env_id: str, env_kwargs: dict, frame_stack: int = 1, meta=None
 ) -> Path:
-    """Export the SB3 ``model`` (PPO, SAC or TD3 ``MlpPolicy``) with its
-    ``VecNormalize`` ``normalizer`` (or None) as the safe policy at ``path``'s stem."""
+    """Export the SB3 ``model`` (PPO, SAC or TD3 ``MlpPolicy``, RecurrentPPO
+    ``MlpLstmPolicy``) trained on ``VecNormalize`` (``normalizer``, or None) under
+    ``VecFrameStack(frame_stack)`` as the safe policy at ``path``'s stem."""
     layers, activation, squash, log_std = _sb3_layers(model)
+    lstm = _sb3_lstm(model)
     norm = None
     if normalizer is not None and normalizer.norm_obs:
         rms = normalizer.obs_rms
@@ -206,7 +240,7 @@ def from_sb3(
     return write_policy(
         path,
         layers,
-        algo=type(model).__name__.lower(),
+        algo="recurrent_ppo" if lstm is not None else type(model).__name__.lower(),
         activation=activation,
         squash=squash,
         action_low=space.low,
@@ -217,6 +251,7 @@ def from_sb3(
         obs_norm=norm,
         log_std=None if log_std is None else log_std.detach(),
         frame_stack=frame_stack,
+        lstm=lstm,
         meta=meta,
     )
 
@@ -251,27 +286,40 @@ class SafePolicy:
         if norm is not None:
             self._norm = (np.asarray(norm["mean"]), np.asarray(norm["var"]), norm["epsilon"], norm["clip"])
         self.frame_stack = int(spec.get("frame_stack", 1))
-        self._stack = None
+        self._stack = FrameStack(self.frame_stack)
         self._generator = torch.Generator().manual_seed(int(seed))
+        self.lstm = None
         n_in = self.net[0].in_features
+        recurrent = spec.get("recurrent")
+        if recurrent is not None:
+            if recurrent.get("cell") != "lstm":
+                raise ValueError(f"recurrent cell must be 'lstm', got {recurrent.get('cell')!r}")
+            weights = {k[len("lstm.") :]: v for k, v in tensors.items() if k.startswith("lstm.")}
+            hidden, n_layers = int(recurrent["hidden_size"]), int(recurrent["num_layers"])
+            self.lstm = nn.LSTM(weights["weight_ih_l0"].shape[1], hidden, n_layers).eval()
+            self.lstm.load_state_dict(weights)
+            if n_in != hidden:
+                raise ValueError(f"policy layers take {n_in} inputs, its LSTM gives {hidden}")
+            n_in = self.lstm.input_size
         if n_in != int(np.prod(shape)) * self.frame_stack:
             raise ValueError(
                 f"policy weights take {n_in} inputs, its spec says {shape} x frame stack {self.frame_stack}"
             )
 
-    def _stacked(self, obs: np.ndarray, episode_start) -> np.ndarray:
-        """The newest ``frame_stack`` observations along the last axis (zeros before the first)."""
-        k = self.frame_stack
-        if k == 1:
-            return obs
-        d = obs.shape[-1]
-        if self._stack is None or self._stack.shape[:-1] != obs.shape[:-1]:
-            self._stack = np.zeros((*obs.shape[:-1], d * k), dtype=obs.dtype)
-        if episode_start is not None:
-            start = np.broadcast_to(np.asarray(episode_start, dtype=bool), obs.shape[:-1])
-            self._stack[start] = 0.0
-        self._stack = np.concatenate([self._stack[..., d:], obs], axis=-1)
-        return self._stack.copy()
+    def _recur(self, x, state, episode_start):
+        """RecurrentPPO's actor LSTM over one step of the rows ``x``: (features, new state)."""
+        import torch
+
+        n, shape = x.shape[0], (self.lstm.num_layers, x.shape[0], self.lstm.hidden_size)
+        h, c = (np.zeros(shape, np.float32),) * 2 if state is None else state
+        h, c = (
+            torch.as_tensor(np.asarray(h), dtype=torch.float32),
+            torch.as_tensor(np.asarray(c), dtype=torch.float32),
+        )
+        start = np.zeros(n) if episode_start is None else np.broadcast_to(np.asarray(episode_start), (n,))
+        keep = (1.0 - torch.tensor(start, dtype=torch.float32)).view(1, n, 1)
+        y, (h, c) = self.lstm(x.unsqueeze(0), (keep * h, keep * c))
+        return y[0], (h.numpy(), c.numpy())
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         import torch
@@ -281,12 +329,16 @@ class SafePolicy:
         single = obs.shape == shape
         if not single and obs.shape[1:] != shape:
             raise ValueError(f"observation must have shape {shape} or (N, *{shape}), got {obs.shape}")
-        obs = self._stacked(obs.reshape(-1, *shape), episode_start)
+        obs = obs.reshape(-1, *shape)
         if self._norm is not None:
             mean, var, eps, clip = self._norm
             obs = np.clip((obs - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
+        obs = self._stack.push(obs, episode_start)
         with torch.no_grad():
-            y = self.net(torch.as_tensor(obs))
+            x = torch.as_tensor(obs)
+            if self.lstm is not None:
+                x, state = self._recur(x, state, episode_start)
+            y = self.net(x)
             if not deterministic and self.log_std is not None:
                 noise = torch.randn(y.shape, generator=self._generator)
                 y = y + torch.exp(self.log_std) * noise

@@ -71,13 +71,17 @@ from .cli import Parser, check_counts, check_env_id, command_line, fail, has, re
 from .evaluate import ENV_ID, evaluate, evaluate_vector
 from .expert import OptimalForceExpert
 from .imitation import BCConfig, dagger
-from .policies import ALGOS, NormalizedPolicy
+from .memory import actor, stack_env
+from .memory import check as check_memory
+from .policies import ALGOS, raw_policy
 from .safe_policy import from_sb3, policy_stem, write_sidecar
 from .sb3_resume import checkpoint_callback, load_sb3, save_sb3
 
 __all__ = ["train", "main", "zoo_conf_file", "load_warm_start", "clone_expert", "WARM_STARTS"]
 
 ZOO_FILES = {"ppo": "rlzoo.yml", "sac": "rlzoo_sac.yml", "td3": "rlzoo_td3.yml"}
+ZOO_FILES["recurrent_ppo"] = "rlzoo_recurrent_ppo.yml"  # from scratch only (agents.memory)
+ZOO_ALGOS = {"recurrent_ppo": "ppo_lstm"}  # RL Zoo's names where they differ
 SCRATCH_FILES = {"ppo": "rlzoo_scratch.yml", "sac": "rlzoo_sac_scratch.yml"}
 WARM_STARTS = ("none", "bc", "dagger")
 
@@ -141,12 +145,12 @@ def _experiment(
 
     class Experiment(ExperimentManager):
         def create_envs(self, n_envs, eval_env=False, no_log=False):
-            if self.env_wrapper is not None or self.vec_env_wrapper is not None or self.frame_stack:
+            if self.env_wrapper is not None or self.vec_env_wrapper is not None:
                 return super().create_envs(n_envs, eval_env, no_log)
             kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
             log_dir = None if eval_env or no_log else self.save_path
             env = training_env(self.env_name.gym_id, kwargs, n_envs, self.seed, log_dir)
-            return self._maybe_normalize(env, eval_env)
+            return stack_env(self._maybe_normalize(env, eval_env), self.frame_stack or 1)  # RL Zoo's order
 
         def read_hyperparameters(self):
             params, saved = super().read_hyperparameters()
@@ -155,12 +159,13 @@ def _experiment(
             self.args.env_kwargs = env_kwargs  # args.yml: what rl_zoo3.enjoy reads back
             return params, saved
 
+    zoo_algo = ZOO_ALGOS.get(algo, algo)
     args = argparse.Namespace(
-        algo=algo, env=env_id, objective=objective, seed=seed, n_timesteps=timesteps, env_kwargs=None
+        algo=zoo_algo, env=env_id, objective=objective, seed=seed, n_timesteps=timesteps, env_kwargs=None
     )
     return Experiment(
         args,
-        algo,
+        zoo_algo,
         env_id,
         log_dir,
         tensorboard_log=str(Path(log_dir) / "tb") if has("tensorboard") else "",
@@ -191,7 +196,7 @@ def _evaluation(acting, eval_env, env_kwargs: dict, episodes: int, seed: int, ve
     if not vector:
         return lambda: evaluate(acting, eval_env, episodes, seed)
     venv = gym.make_vec(eval_env.spec.id, episodes, **env_kwargs)
-    return lambda: evaluate_vector(lambda o: acting.predict(o, deterministic=True)[0], venv, seed)
+    return lambda: evaluate_vector(actor(acting), venv, seed)
 
 
 def _saver(stem: Path, model, normalizer, frame_stack: int, identity: dict):
@@ -232,6 +237,7 @@ def train(
     target: tuple[float, float] | None = None,
     vector_eval: bool = False,
     checkpoint_freq: int = 100_000,
+    frame_stack: int = 1,
 ) -> dict:
     """Warm-start and fine-tune ``algo`` on ``env_id`` with criterion ``objective``
     on stable-baselines3 through RL Zoo.
@@ -246,12 +252,16 @@ def train(
     Every ``checkpoint_freq`` RL steps (0: never) the run is checkpointed in
     ``P.checkpoint/`` (:mod:`agents.sb3_resume`); a rerun with a checkpoint
     there resumes after the warm start, from the checkpoint's step, to the
-    same ``timesteps`` (``resumed_from`` in the sidecar).
+    same ``timesteps`` (``resumed_from`` in the sidecar). ``frame_stack``
+    ``k`` > 1 trains on the ``k`` newest observations (:mod:`agents.memory`).
     Returns the sidecar's metadata."""
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
 
     _check_inputs(algo, objective, env_id, warm_start, checkpoint_freq)
+    check_memory(algo, warm_start, frame_stack, "sb3")
+    stack = {"frame_stack": frame_stack} if frame_stack > 1 else {}  # RL Zoo's key: rl_zoo3.enjoy stacks
+    hyperparams = {**(hyperparams or {}), **stack} if stack else hyperparams
     warm = load_warm_start(algo) if warm is None else warm
     ckpt = checkpoint_dir(out)
     run_args = dict(
@@ -270,7 +280,8 @@ def train(
     timesteps = exp.n_timesteps if timesteps is None else int(timesteps)
     env_kwargs = dict(exp.env_kwargs)
     normalizer = model.get_vec_normalize_env()
-    acting = NormalizedPolicy(model, normalizer) if normalizer is not None else model
+    frame_stack = int(exp.frame_stack or 1)
+    acting = raw_policy(model, normalizer, frame_stack)
 
     eval_env = gym.make(env_id, **env_kwargs)
     eval_cfg = {**warm.get("eval", {}), **(warm.get("scratch_eval", {}) if warm_start == "none" else {})}
@@ -287,7 +298,6 @@ def train(
         bc_time = time.perf_counter() - t_start
     clock = lambda: offset + time.perf_counter() - t_start  # noqa: E731
     stem = policy_stem(out)
-    frame_stack = int(exp.frame_stack or 1)
     identity = {
         "algo": algo,
         "objective": objective,
@@ -342,6 +352,7 @@ def train(
         "env_kwargs": env_kwargs,
         "hyperparams": dict(saved_hyperparams),
         "normalize": normalizer is not None,
+        "frame_stack": frame_stack,
         "warm_start": warm_start,
         "warm_start_config": {**warm, "bc": bc} if warm_start != "none" else {"eval": eval_cfg},
         "timesteps": timesteps,
@@ -432,10 +443,17 @@ def main(argv=None) -> int:
     )
     p.add_argument("--warm-config", default=None, help="warm start (default: configs/warmstart.yml)")
     p.add_argument("--log-dir", default="runs")
+    p.add_argument(
+        "--frame-stack",
+        type=int,
+        default=1,
+        help="act on the K newest observations (default 1: the newest; K > 1: sb3 backend, from scratch)",
+    )
     args = p.parse_args(argv)
     out = args.out or f"experiments/policies/{args.objective}"
     try:
-        backend = _backend(args.backend, args.algo, args.warm_start)
+        memory = check_memory(args.algo, args.warm_start, args.frame_stack, args.backend)
+        backend = _backend(memory, args.algo, args.warm_start)
         check_env_id(args.env)
         if backend == "sb3":
             require("training", "zoo", "rl_zoo3")
@@ -456,6 +474,7 @@ def main(argv=None) -> int:
             meta = train(
                 args.algo, args.objective, args.timesteps, args.seed, out, env_id=args.env,
                 conf_file=args.conf_file, warm=warm, warm_start=args.warm_start, log_dir=args.log_dir, **ckpt,
+                frame_stack=args.frame_stack,
             )  # fmt: skip
     except ValueError as exc:  # bad arguments, or e.g. no entry for --env in the RL Zoo file
         fail(p.prog, exc)

@@ -31,3 +31,5 @@ sac:
 td3:
   bc: *offpolicy_bc
   eval: *offpolicy_eval
+recurrent_ppo:  # from scratch only (agents.memory): no bc section
+  eval: *eval

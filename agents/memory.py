@@ -1,0 +1,124 @@
+"""Memory for the partially observed variants: frame stacks and recurrent policies.
+
+A frame-stacked policy (``--frame-stack k``) acts on the newest ``k``
+observations concatenated along the last axis, oldest first::
+
+    s_t = [o_{t-k+1}, ..., o_{t-1}, o_t],   o_j = 0 for j before the episode's first step
+
+so at an episode's first step ``s_0 = [0, ..., 0, o_0]``. Training stacks with
+stable-baselines3's ``VecFrameStack`` over the native vector env (after
+``VecNormalize``, as RL Zoo orders them: the padding is the normalized
+observation 0, the running mean); evaluation, the demo, the policy graph and
+the safe format stack with :class:`FrameStack`, the same arithmetic on one
+observation or a batch, reset by ``episode_start``.
+
+A recurrent policy (``--algo recurrent_ppo``: sb3-contrib's ``RecurrentPPO``,
+an LSTM between the features and the MLP heads) carries its hidden state
+``(h, c)`` through ``predict``'s ``state`` argument; ``episode_start`` zeroes
+it. Callers pass the returned state back on the next step
+(:func:`agents.evaluate.evaluate` does); :func:`actor` does it for a vector
+evaluation's ``act(observations)``.
+
+Neither memory combines with the expert warm starts (BC and DAgger fit the
+policy on single observations) or the fast backend (plain PPO on single
+observations): :func:`check` says so in one line.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["RECURRENT_ALGOS", "FrameStack", "FrameStacked", "actor", "check", "stack_env"]
+
+RECURRENT_ALGOS = ("recurrent_ppo",)
+
+
+def check(algo: str, warm_start: str, frame_stack, backend: str) -> str:
+    """The backend for ``algo`` with ``frame_stack`` (``"sb3"`` whenever memory is
+    asked for, else ``backend``); ``ValueError`` for a stack below 1 or memory with
+    a warm start or the fast backend."""
+    if isinstance(frame_stack, bool) or not isinstance(frame_stack, (int, np.integer)) or frame_stack < 1:
+        raise ValueError(f"--frame-stack must be a whole number >= 1 (1: no stack), got {frame_stack!r}")
+    memory = [f"--frame-stack {frame_stack}"] * (frame_stack > 1) + [f"--algo {algo}"] * (
+        algo in RECURRENT_ALGOS
+    )
+    if not memory:
+        return backend
+    if warm_start != "none":
+        raise ValueError(
+            f"{' '.join(memory)} trains from scratch (--warm-start none), got --warm-start {warm_start} "
+            "(BC and DAgger clone the expert on single observations)"
+        )
+    if backend == "fast":
+        raise ValueError(f"{' '.join(memory)} trains on the sb3 backend, not fast (plain PPO)")
+    return "sb3"
+
+
+class FrameStack:
+    """The newest ``k`` observations of each row, oldest first, zeros before an
+    episode's first (module docstring): ``push(obs, episode_start)``."""
+
+    def __init__(self, k: int):
+        if k < 1:
+            raise ValueError(f"frame stack must be >= 1, got {k}")
+        self.k, self._stack = int(k), None
+
+    def push(self, obs: np.ndarray, episode_start=None) -> np.ndarray:
+        """Append ``obs`` (shape (..., d)) after zeroing the rows whose
+        ``episode_start`` is true; the stacked observation, shape (..., k d)."""
+        if self.k == 1:
+            return obs
+        d = obs.shape[-1]
+        if self._stack is None or self._stack.shape[:-1] != obs.shape[:-1]:
+            self._stack = np.zeros((*obs.shape[:-1], d * self.k), dtype=obs.dtype)
+        if episode_start is not None:
+            start = np.broadcast_to(np.asarray(episode_start, dtype=bool), obs.shape[:-1])
+            self._stack[start] = 0.0
+        self._stack = np.concatenate([self._stack[..., d:], obs], axis=-1)
+        return self._stack.copy()
+
+
+class FrameStacked:
+    """``policy`` (SB3's ``predict``, trained on ``k``-stacked observations)
+    acting on raw ones: each ``predict`` pushes the observation on a
+    :class:`FrameStack` and passes ``state`` and ``episode_start`` through."""
+
+    def __init__(self, policy, k: int):
+        import gymnasium as gym
+
+        self.policy, self.stack = policy, FrameStack(k)
+        shape = policy.observation_space.shape
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (*shape[:-1], shape[-1] // k), np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == 1
+        stacked = self.stack.push(obs.reshape(1, -1) if single else obs, episode_start)
+        action, state = self.policy.predict(stacked, state, episode_start, deterministic)
+        return (action[0] if single else action), state
+
+
+def actor(policy):
+    """``act(observations) -> actions`` for :func:`agents.evaluate.evaluate_vector`:
+    ``policy.predict`` deterministically, its recurrent state carried from call to
+    call, every row's episode starting at the first call (each sub-env of that
+    evaluation plays one episode). Make a new one per evaluation."""
+    state, first = None, True
+
+    def act(obs):
+        nonlocal state, first
+        starts = np.full(len(obs), first)
+        actions, state = policy.predict(obs, state=state, episode_start=starts, deterministic=True)
+        first = False
+        return actions
+
+    return act
+
+
+def stack_env(venv, k: int):
+    """``venv`` under ``VecFrameStack(k)`` (zero padding, newest last), or itself for ``k`` 1."""
+    if k == 1:
+        return venv
+    from stable_baselines3.common.vec_env import VecFrameStack
+
+    return VecFrameStack(venv, k, channels_order="last")
