@@ -64,18 +64,18 @@ class FrameStack:
         self.k, self._stack = int(k), None
 
     def push(self, obs: np.ndarray, episode_start=None) -> np.ndarray:
-        """Append ``obs`` (shape (..., d)) after zeroing the rows whose
-        ``episode_start`` is true; the stacked observation, shape (..., k d)."""
+        """Append ``obs`` (shape (d,) or (n, d)) after zeroing the rows whose
+        ``episode_start`` is true; the stacked observation, shape (k d,) or (n, k d)."""
         if self.k == 1:
             return obs
-        d = obs.shape[-1]
-        if self._stack is None or self._stack.shape[:-1] != obs.shape[:-1]:
-            self._stack = np.zeros((*obs.shape[:-1], d * self.k), dtype=obs.dtype)
+        rows = np.atleast_2d(obs)
+        n, d = rows.shape
+        if self._stack is None or self._stack.shape[0] != n:
+            self._stack = np.zeros((n, d * self.k), dtype=rows.dtype)
         if episode_start is not None:
-            start = np.broadcast_to(np.asarray(episode_start, dtype=bool), obs.shape[:-1])
-            self._stack[start] = 0.0
-        self._stack = np.concatenate([self._stack[..., d:], obs], axis=-1)
-        return self._stack.copy()
+            self._stack[np.broadcast_to(np.asarray(episode_start, dtype=bool).reshape(-1), (n,))] = 0.0
+        self._stack = np.concatenate([self._stack[:, d:], rows], axis=-1)
+        return self._stack[0].copy() if obs.ndim == 1 else self._stack.copy()
 
 
 class FrameStacked:
@@ -91,11 +91,8 @@ class FrameStacked:
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (*shape[:-1], shape[-1] // k), np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(observation, dtype=np.float32)
-        single = obs.ndim == 1
-        stacked = self.stack.push(obs.reshape(1, -1) if single else obs, episode_start)
-        action, state = self.policy.predict(stacked, state, episode_start, deterministic)
-        return (action[0] if single else action), state
+        stacked = self.stack.push(np.asarray(observation, dtype=np.float32), episode_start)
+        return self.policy.predict(stacked, state, episode_start, deterministic)
 
 
 def actor(policy):
