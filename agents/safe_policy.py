@@ -390,6 +390,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if not args.trust_pickle:
         fail(p.prog, "converting unpickles the SB3 zips: pass --trust-pickle if you trust their source")
+    from .memory import FrameStacked
     from .policies import NormalizedPolicy
 
     for model_path in args.models:
@@ -401,7 +402,8 @@ def main(argv=None) -> int:
         model, normalizer = (
             (loaded.model, loaded.normalizer) if isinstance(loaded, NormalizedPolicy) else (loaded, None)
         )
-        stack = int((meta.get("hyperparams") or {}).get("frame_stack") or 1)
+        model = model.policy if isinstance(model, FrameStacked) else model  # the SB3 model under the stack
+        stack = int(meta.get("frame_stack") or (meta.get("hyperparams") or {}).get("frame_stack") or 1)
         env_id = meta.get("env_id", "graspgym/ThreeFinger-v0")
         kwargs = meta.get("env_kwargs", {})
         out = from_sb3(

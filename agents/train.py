@@ -48,6 +48,12 @@ agents.train adds what RL Zoo does not have, configured per algorithm in
    (of the best model, and ``curve``: every evaluation against RL steps), training wall time and
    environment steps per second (and, for the zip, ``VecNormalize``
    statistics in ``P.vecnormalize.pkl`` when ``normalize`` is set).
+
+Memory (:mod:`agents.memory`): ``--algo recurrent_ppo`` (sb3-contrib's
+RecurrentPPO, RL Zoo's ``ppo_lstm``, ``rlzoo_recurrent_ppo.yml``) and
+``--frame-stack k`` (any algorithm: the ``k`` newest observations, SB3's
+``VecFrameStack`` over ``VecNormalize``) train from scratch on the sb3
+backend; the sidecar's ``frame_stack`` and the safe policy carry them.
 """
 
 from __future__ import annotations

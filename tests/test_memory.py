@@ -20,6 +20,7 @@ from agents.memory import FrameStack, actor, stack_env
 from agents.policies import load_policy, raw_policy, sidecar
 from agents.policy_graph import policy_overlay
 from agents.safe_policy import from_sb3, read_policy
+from agents.safe_policy import main as safe_main
 from agents.train import main as train_main
 from agents.train import train
 from agents.vec_env import make_vec_env
@@ -172,6 +173,15 @@ def test_train_is_seeded_and_its_policy_loads_everywhere(tmp_path, algo, k):
         r.pop("step_time_us")
     assert results[stem] == results[stem + ".zip"]
     assert json.loads((tmp_path / "a.json").read_text())["policy"]["algo"] == algo
+    converted = tmp_path / "conv"  # python -m agents.safe_policy rebuilds the export from the zip
+    converted.mkdir()
+    for suffix in (".zip", ".vecnormalize.pkl"):
+        (converted / f"a{suffix}").write_bytes((tmp_path / f"a{suffix}").read_bytes())
+    meta = json.loads((tmp_path / "a.json").read_text())
+    meta.pop("policy")
+    (converted / "a.json").write_text(json.dumps(meta))
+    assert safe_main(["--trust-pickle", str(converted / "a.zip")]) == 0
+    assert (converted / "a.safetensors").read_bytes() == (tmp_path / "a.safetensors").read_bytes()
 
 
 @pytest.mark.long
