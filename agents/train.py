@@ -286,7 +286,8 @@ def train(
     timesteps = exp.n_timesteps if timesteps is None else int(timesteps)
     env_kwargs = dict(exp.env_kwargs)
     normalizer = model.get_vec_normalize_env()
-    frame_stack = int(exp.frame_stack or 1)
+    frame_stack = int(exp.frame_stack or 1)  # the argument, or the RL Zoo entry's frame_stack
+    check_memory(algo, warm_start, frame_stack, "sb3")
     acting = raw_policy(model, normalizer, frame_stack)
 
     eval_env = gym.make(env_id, **env_kwargs)
