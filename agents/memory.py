@@ -6,11 +6,13 @@ observations concatenated along the last axis, oldest first::
     s_t = [o_{t-k+1}, ..., o_{t-1}, o_t],   o_j = 0 for j before the episode's first step
 
 so at an episode's first step ``s_0 = [0, ..., 0, o_0]``. Training stacks with
-stable-baselines3's ``VecFrameStack`` over the native vector env (after
-``VecNormalize``, as RL Zoo orders them: the padding is the normalized
-observation 0, the running mean); evaluation, the demo, the policy graph and
-the safe format stack with :class:`FrameStack`, the same arithmetic on one
-observation or a batch, reset by ``episode_start``.
+stable-baselines3's ``VecFrameStack`` over the native vector env, under
+``VecNormalize`` (which normalizes ``s_t`` with statistics of ``k d``
+entries; the other order, RL Zoo's, breaks SB3's off-policy algorithms,
+which store ``VecNormalize``'s original observations in the replay buffer);
+evaluation, the demo, the policy graph and the safe format stack with
+:class:`FrameStack`, the same arithmetic on one observation or a batch,
+reset by ``episode_start``, before normalizing.
 
 A recurrent policy (``--algo recurrent_ppo``: sb3-contrib's ``RecurrentPPO``,
 an LSTM between the features and the MLP heads) carries its hidden state

@@ -59,6 +59,7 @@ class NormalizedPolicy:
 
     def __init__(self, model, normalizer):
         self.model, self.normalizer = model, normalizer
+        self.observation_space = getattr(model, "observation_space", None)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = self.normalizer.normalize_obs(np.asarray(observation, dtype=np.float32))
@@ -66,10 +67,10 @@ class NormalizedPolicy:
 
 
 def raw_policy(model, normalizer=None, frame_stack: int = 1):
-    """``model`` (trained on observations ``VecNormalize``-d by ``normalizer``, or
-    None, then ``VecFrameStack``-ed, RL Zoo's order) acting on raw observations."""
-    acting = FrameStacked(model, frame_stack) if frame_stack > 1 else model
-    return NormalizedPolicy(acting, normalizer) if normalizer is not None else acting
+    """``model`` (trained on ``VecFrameStack(frame_stack)``-ed observations,
+    ``VecNormalize``-d by ``normalizer`` or None) acting on raw observations."""
+    acting = NormalizedPolicy(model, normalizer) if normalizer is not None else model
+    return FrameStacked(acting, frame_stack) if frame_stack > 1 else acting
 
 
 def sidecar(path) -> dict:

@@ -11,8 +11,8 @@ a fixed table, the layers are ``Linear`` layers read in order.
 
 The deterministic action of an observation ``o``::
 
+    o = [o_{t-k+1}, ..., o_t]                                     (frame_stack k > 1: agents.memory)
     x = clip((o - mean) / sqrt(var + eps), -clip_obs, clip_obs)   (float64, then float32; if normalized)
-    x = [x_{t-k+1}, ..., x_t]                                     (frame_stack k > 1: agents.memory)
     x, (h, c) = LSTM(x, (1 - episode_start) (h, c))                (recurrent: RecurrentPPO's actor LSTM)
     h = act(W_1 x + b_1), ..., y = W_k h + b_k
     a = clip(y, low, high)                                        (squash false: PPO's Gaussian mean)
@@ -21,12 +21,12 @@ The deterministic action of an observation ``o``::
 which is stable-baselines3's ``predict(o, deterministic=True)`` for an
 ``MlpPolicy`` (sb3-contrib's ``MlpLstmPolicy``: the state ``(h, c)`` goes in
 and out of ``predict`` as SB3's ``state``, zeros when None), with
-``VecNormalize``'s ``normalize_obs`` before it and ``VecFrameStack`` after
-that, bitwise: the same torch operations in the same order. The sidecar's
+``VecFrameStack`` and ``VecNormalize``'s ``normalize_obs`` before it,
+bitwise: the same torch operations in the same order. The sidecar's
 ``frame_stack`` is ``k``, its ``recurrent`` ``{"cell": "lstm",
 "hidden_size", "num_layers"}`` or null; the LSTM's weights are the
-``lstm.*`` tensors, named as torch's ``nn.LSTM`` names them. Stochastic actions add
-``exp(log_std) * N(0, 1)`` to ``y`` (before ``tanh`` when squashed).
+``lstm.*`` tensors, named as torch's ``nn.LSTM`` names them. Stochastic
+actions add ``exp(log_std) * N(0, 1)`` to ``y`` (before ``tanh`` when squashed).
 
 :func:`from_sb3` exports a stable-baselines3 model, :func:`write_policy`
 writes any MLP actor (the fast PPO's too), :func:`read_policy` loads one.
@@ -225,8 +225,8 @@ def from_sb3(
     path, model, normalizer=None, *, env_id: str, env_kwargs: dict, frame_stack: int = 1, meta=None
 ) -> Path:
     """Export the SB3 ``model`` (PPO, SAC or TD3 ``MlpPolicy``, RecurrentPPO
-    ``MlpLstmPolicy``) trained on ``VecNormalize`` (``normalizer``, or None) under
-    ``VecFrameStack(frame_stack)`` as the safe policy at ``path``'s stem."""
+    ``MlpLstmPolicy``) trained on ``VecFrameStack(frame_stack)`` under
+    ``VecNormalize`` (``normalizer``, or None) as the safe policy at ``path``'s stem."""
     layers, activation, squash, log_std = _sb3_layers(model)
     lstm = _sb3_lstm(model)
     norm = None
@@ -329,11 +329,10 @@ class SafePolicy:
         single = obs.shape == shape
         if not single and obs.shape[1:] != shape:
             raise ValueError(f"observation must have shape {shape} or (N, *{shape}), got {obs.shape}")
-        obs = obs.reshape(-1, *shape)
+        obs = self._stack.push(obs.reshape(-1, *shape), episode_start)
         if self._norm is not None:
             mean, var, eps, clip = self._norm
             obs = np.clip((obs - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
-        obs = self._stack.push(obs, episode_start)
         with torch.no_grad():
             x = torch.as_tensor(obs)
             if self.lstm is not None:
@@ -399,10 +398,10 @@ def main(argv=None) -> int:
             loaded = load_policy(str(model_path), None, trust_pickle=True)
         except ValueError as exc:
             fail(p.prog, exc)
+        loaded = loaded.policy if isinstance(loaded, FrameStacked) else loaded  # the stack goes in the spec
         model, normalizer = (
             (loaded.model, loaded.normalizer) if isinstance(loaded, NormalizedPolicy) else (loaded, None)
         )
-        model = model.policy if isinstance(model, FrameStacked) else model  # the SB3 model under the stack
         stack = int(meta.get("frame_stack") or (meta.get("hyperparams") or {}).get("frame_stack") or 1)
         env_id = meta.get("env_id", "graspgym/ThreeFinger-v0")
         kwargs = meta.get("env_kwargs", {})

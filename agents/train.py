@@ -52,7 +52,7 @@ agents.train adds what RL Zoo does not have, configured per algorithm in
 Memory (:mod:`agents.memory`): ``--algo recurrent_ppo`` (sb3-contrib's
 RecurrentPPO, RL Zoo's ``ppo_lstm``, ``rlzoo_recurrent_ppo.yml``) and
 ``--frame-stack k`` (any algorithm: the ``k`` newest observations, SB3's
-``VecFrameStack`` over ``VecNormalize``) train from scratch on the sb3
+``VecFrameStack`` under ``VecNormalize``) train from scratch on the sb3
 backend; the sidecar's ``frame_stack`` and the safe policy carry them.
 """
 
@@ -156,7 +156,8 @@ def _experiment(
             kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
             log_dir = None if eval_env or no_log else self.save_path
             env = training_env(self.env_name.gym_id, kwargs, n_envs, self.seed, log_dir)
-            return stack_env(self._maybe_normalize(env, eval_env), self.frame_stack or 1)  # RL Zoo's order
+            env = stack_env(env, self.frame_stack or 1)  # under VecNormalize, as SAC and TD3 need (memory)
+            return self._maybe_normalize(env, eval_env)
 
         def read_hyperparameters(self):
             params, saved = super().read_hyperparameters()
@@ -266,7 +267,7 @@ def train(
 
     _check_inputs(algo, objective, env_id, warm_start, checkpoint_freq)
     check_memory(algo, warm_start, frame_stack, "sb3")
-    stack = {"frame_stack": frame_stack} if frame_stack > 1 else {}  # RL Zoo's key: rl_zoo3.enjoy stacks
+    stack = {"frame_stack": frame_stack} if frame_stack > 1 else {}  # RL Zoo's key (config.yml records it)
     hyperparams = {**(hyperparams or {}), **stack} if stack else hyperparams
     warm = load_warm_start(algo) if warm is None else warm
     ckpt = checkpoint_dir(out)

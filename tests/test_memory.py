@@ -82,30 +82,32 @@ def test_frame_stack_is_the_last_k_observations_zero_padded():
 
 
 def _tiny_model(algo: str, k: int, seed: int = 0):
-    """A briefly trained SB3 model on Blind's normalized, k-stacked training env."""
+    """A briefly trained SB3 model on Blind's k-stacked, normalized training env."""
     from sb3_contrib import RecurrentPPO
-    from stable_baselines3 import PPO
+    from stable_baselines3 import PPO, SAC
 
-    venv = stack_env(VecNormalize(make_vec_env(BLIND, 2, seed), norm_reward=False), k)
-    kwargs = {"policy_kwargs": {"net_arch": [16, 16]}, "n_steps": 64, "batch_size": 64, "n_epochs": 1}
-    if algo == "recurrent_ppo":
-        kwargs["policy_kwargs"]["lstm_hidden_size"] = 8
-        model = RecurrentPPO("MlpLstmPolicy", venv, seed=seed, device="cpu", **kwargs)
+    venv = VecNormalize(stack_env(make_vec_env(BLIND, 2, seed), k), norm_reward=False)
+    kwargs = {"policy_kwargs": {"net_arch": [16, 16]}, "seed": seed, "device": "cpu"}
+    if algo == "sac":  # off-policy: the replay buffer stores VecNormalize's original (stacked) observations
+        model = SAC("MlpPolicy", venv, learning_starts=64, batch_size=32, buffer_size=1000, **kwargs)
     else:
-        model = PPO("MlpPolicy", venv, seed=seed, device="cpu", **kwargs)
+        kwargs.update(n_steps=64, batch_size=64, n_epochs=1)
+        if algo == "recurrent_ppo":
+            kwargs["policy_kwargs"]["lstm_hidden_size"] = 8
+        cls, name = (RecurrentPPO, "MlpLstmPolicy") if algo == "recurrent_ppo" else (PPO, "MlpPolicy")
+        model = cls(name, venv, **kwargs)
     model.learn(256)
     return model, model.get_vec_normalize_env()
 
 
-@pytest.mark.parametrize(("algo", "k"), [("recurrent_ppo", 1), ("ppo", 3), ("recurrent_ppo", 2)])
+@pytest.mark.parametrize(("algo", "k"), [("recurrent_ppo", 1), ("ppo", 3), ("recurrent_ppo", 2), ("sac", 2)])
 def test_safe_policy_acts_as_the_in_memory_model(tmp_path, algo, k):
     model, normalizer = _tiny_model(algo, k)
     from_sb3(tmp_path / "p", model, normalizer, env_id=BLIND, env_kwargs={}, frame_stack=k)
     spec = sidecar(tmp_path / "p")["policy"]
     assert spec["frame_stack"] == k and spec["obs_shape"] == [15]
-    assert spec["recurrent"] == (
-        {"cell": "lstm", "hidden_size": 8, "num_layers": 1} if algo != "ppo" else None
-    )
+    lstm = {"cell": "lstm", "hidden_size": 8, "num_layers": 1}
+    assert spec["recurrent"] == (lstm if algo == "recurrent_ppo" else None)
     safe, memory = read_policy(tmp_path / "p"), raw_policy(model, normalizer, k)
     env = gym.make(BLIND)
     obs, _ = env.reset(seed=3)
@@ -138,15 +140,18 @@ def _tiny_configs(tmp_path, algo: str) -> list[str]:
     kwargs = (
         "dict(net_arch=[16, 16], lstm_hidden_size=8)" if algo == "recurrent_ppo" else "dict(net_arch=[16])"
     )
-    entry = {"policy": policy, "n_timesteps": 2048, "n_envs": 2, "n_steps": 64, "batch_size": 64}
-    entry.update(n_epochs=2, normalize="dict(norm_obs=True, norm_reward=False)", policy_kwargs=kwargs)
+    entry = {"policy": policy, "n_timesteps": 2048, "n_envs": 2, "batch_size": 64, "policy_kwargs": kwargs}
+    entry["normalize"] = "dict(norm_obs=True, norm_reward=False)"
+    sac = {"learning_starts": 256, "buffer_size": 5000, "train_freq": 4}
+    more = sac if algo == "sac" else {"n_steps": 64, "n_epochs": 2}
+    entry.update(more)
     (tmp_path / "zoo.yml").write_text(yaml.safe_dump({BLIND: entry}))
     (tmp_path / "warm.yml").write_text(yaml.safe_dump({algo: {"eval": {"freq": 512, "episodes": 2}}}))
     return ["--conf-file", str(tmp_path / "zoo.yml"), "--warm-config", str(tmp_path / "warm.yml")]
 
 
 @pytest.mark.long
-@pytest.mark.parametrize(("algo", "k"), [("recurrent_ppo", 1), ("ppo", 2)])
+@pytest.mark.parametrize(("algo", "k"), [("recurrent_ppo", 1), ("ppo", 2), ("sac", 2)])
 def test_train_is_seeded_and_its_policy_loads_everywhere(tmp_path, algo, k):
     """Same seed, same learning curve and weights (another seed: other weights); the
     safe policy evaluates as SB3's zip, through agents.evaluate's loader."""
@@ -155,13 +160,13 @@ def test_train_is_seeded_and_its_policy_loads_everywhere(tmp_path, algo, k):
     runs = {}
     for name, seed in (("a", 0), ("b", 0), ("c", 1)):
         meta = train(
-            algo, "norm", 2048, seed, str(tmp_path / name), env_id=BLIND, conf_file=str(tmp_path / "zoo.yml"),
+            algo, "norm", 1024, seed, str(tmp_path / name), env_id=BLIND, conf_file=str(tmp_path / "zoo.yml"),
             warm=warm, warm_start="none", log_dir=str(tmp_path / "runs"), progress=False, checkpoint_freq=0,
             frame_stack=k,
         )  # fmt: skip
         curve = [{key: v for key, v in p.items() if key != "wall_time_s"} for p in meta["curve"]]
         runs[name] = curve, load_file(str(tmp_path / f"{name}.safetensors"))
-        assert meta["frame_stack"] == k and [p["step"] for p in curve] == [0, 512, 1024, 1536, 2048]
+        assert meta["frame_stack"] == k and [p["step"] for p in curve] == [0, 512, 1024]
     assert runs["a"][0] == runs["b"][0]
     assert runs["a"][1].keys() == runs["b"][1].keys() and ("lstm.weight_ih_l0" in runs["a"][1]) == (k == 1)
     for key, w in runs["a"][1].items():

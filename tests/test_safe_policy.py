@@ -69,11 +69,11 @@ def test_safe_policy_stem_and_files_name_the_same_policy():
 
 
 def test_written_policy_normalizes_and_stacks_frames(tmp_path):
-    """A hand-made MLP: action = clip(W2 tanh(W1 x + b1) + b2) of the stacked normalized observations."""
+    """A hand-made MLP: action = clip(W2 tanh(W1 x + b1) + b2) of the normalized, stacked observation."""
     rng = np.random.default_rng(1)
     W1, b1 = rng.standard_normal((4, 6)), rng.standard_normal(4)
     W2, b2 = rng.standard_normal((2, 4)), rng.standard_normal(2)
-    mean, var = rng.standard_normal(3), rng.uniform(0.5, 2.0, 3)
+    mean, var = rng.standard_normal(6), rng.uniform(0.5, 2.0, 6)
     norm = {"mean": mean, "var": var, "epsilon": 1e-8, "clip": 5.0}
     write_policy(
         tmp_path / "p",
@@ -91,16 +91,16 @@ def test_written_policy_normalizes_and_stacks_frames(tmp_path):
     )
     policy = read_policy(tmp_path / "p")
 
-    def reference(*frames):  # normalized, then stacked (VecFrameStack over VecNormalize); None: padding
-        norm = lambda o: np.clip((o - mean) / np.sqrt(var + 1e-8), -5, 5)  # noqa: E731
-        x = np.concatenate([np.zeros(3) if o is None else norm(o) for o in frames]).astype(np.float32)
+    def reference(stacked):
+        x = np.clip((stacked - mean) / np.sqrt(var + 1e-8), -5, 5).astype(np.float32)
         f = lambda M: M.astype(np.float32)  # noqa: E731
         return np.clip(f(W2) @ np.tanh(f(W1) @ x + f(b1)) + f(b2), -1, 1)
 
     o1, o2, o3 = (rng.standard_normal(3).astype(np.float32) for _ in range(3))
     steps = ((o1, True), (o2, False), (o3, True))
     got = [policy.predict(o, episode_start=np.array([s]))[0] for o, s in steps]
-    want = [reference(None, o1), reference(o1, o2), reference(None, o3)]  # a new episode forgets
+    want = [reference(np.concatenate([np.zeros(3), o1])), reference(np.concatenate([o1, o2]))]
+    want.append(reference(np.concatenate([np.zeros(3), o3])))  # a new episode forgets the old frames
     for g, w in zip(got, want):
         np.testing.assert_allclose(g, w, rtol=1e-5, atol=1e-6)
 
