@@ -2,9 +2,11 @@
 every state dict SB3 itself saves (``model._get_torch_save_params()``: the
 policy, its optimizers, SAC's entropy coefficient), the ``VecNormalize``
 statistics, the replay buffer's filled rows (SAC, TD3), the step and update
-counters and torch's and NumPy's global generator states. Not kept: the
-envs' episodes (a resumed run starts new ones) and the replay buffer's
-unfilled rows."""
+counters and torch's and NumPy's global generator states; RecurrentPPO's (its LSTMs
+are in the policy's state dict) and frame-stacked runs (the stack is in the
+env) need nothing more. Not kept: the envs' episodes (a resumed run starts
+new ones, with zero LSTM states and empty frame stacks) and the replay
+buffer's unfilled rows."""
 
 from __future__ import annotations
 
