@@ -24,7 +24,7 @@ import yaml
 
 from .cli import Parser, check_counts, check_env_id, fail, require
 from .policies import ALGOS
-from .train import zoo_conf_file
+from .train import ZOO_ALGOS, zoo_conf_file
 
 __all__ = ["tune", "best_entry", "main"]
 
@@ -42,7 +42,7 @@ def best_entry(algo: str, base: dict, params: dict) -> dict:
     """The rlzoo.yml entry of Optuna trial ``params`` over the entry ``base``."""
     from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER
 
-    entry = {**base, **HYPERPARAMS_CONVERTER[algo](params)}
+    entry = {**base, **HYPERPARAMS_CONVERTER[ZOO_ALGOS.get(algo, algo)](params)}
     if isinstance(entry.get("policy_kwargs"), dict):  # RL Zoo evaluates this string, with torch.nn as nn
         entry["policy_kwargs"] = _python(entry["policy_kwargs"])
     return {k: _yaml_value(v) for k, v in sorted(entry.items())}
@@ -101,8 +101,8 @@ def tune(
             return params, self.saved
 
     exp = Experiment(
-        argparse.Namespace(env=env_id, algo=algo),
-        algo,
+        argparse.Namespace(env=env_id, algo=ZOO_ALGOS.get(algo, algo)),
+        ZOO_ALGOS.get(algo, algo),
         env_id,
         log_dir,
         n_timesteps=timesteps,
