@@ -31,11 +31,14 @@ the middle; from -0.6, seeds 0, 1 and 2 reached it at 141k, 180k, 180k).
 Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
 (:func:`agents.evaluate.evaluate_vector`: the paper's measures; its first
-``screen_episodes`` alone when they are far from the target); the best
-evaluation (one reaching the target first, then by success rate and
-objective ratio) is written in the safe format at ``--out``'s stem
-(:mod:`agents.safe_policy`), and the run stops once an evaluation of all
-``eval_episodes`` reaches ``target_success`` and ``target_ratio``. The sidecar holds
+``screen_episodes`` alone when they are far from the target, and
+``confirm_episodes`` from the same seed when the ``eval_episodes`` reach
+it); the best evaluation (one reaching the target first, then by success
+rate and objective ratio) is written in the safe format at ``--out``'s stem
+(:mod:`agents.safe_policy`), and the run stops once a confirmation reaches
+``target_success`` and ``target_ratio``, by default a margin stricter
+(``STOP_SUCCESS``, ``STOP_RATIO``) than the quality the run is for
+(``TARGET_SUCCESS``, ``TARGET_RATIO`` on 100 other episodes). The sidecar holds
 the arguments, the learning curve (every evaluation: env steps, wall time,
 metrics), the best evaluation, ``train_wall_time_s`` (everything from the
 first env made to the last file written), ``rl_env_steps_per_s`` (env steps
@@ -65,10 +68,24 @@ import numpy as np
 
 from . import checkpoint
 
-__all__ = ["Args", "train", "check_args", "main", "TARGET_SUCCESS", "TARGET_RATIO"]
+__all__ = [
+    "Args",
+    "train",
+    "check_args",
+    "main",
+    "TARGET_SUCCESS",
+    "TARGET_RATIO",
+    "STOP_SUCCESS",
+    "STOP_RATIO",
+]
 
 TARGET_SUCCESS, TARGET_RATIO = 0.99, 1.10
-"""The quality a run from scratch stops at (issue 19): success >= 0.99 and objective ratio <= 1.10."""
+"""The quality a run from scratch is for: success >= 0.99, objective ratio <= 1.10 on 100 unseen episodes."""
+STOP_SUCCESS, STOP_RATIO = 0.995, 1.08
+"""The stricter quality a run stops at by default (on ``confirm_episodes`` of its own evaluation
+episodes): at most 1 drop in 300 and a margin of 0.02 on the ratio, so that 100 other episodes
+reach ``TARGET_SUCCESS`` and ``TARGET_RATIO`` too (stopped at 0.99 and 1.10 on the 100 evaluation
+episodes themselves, 2 of 3 seeds miss them on 100 unseen ones)."""
 
 
 @dataclass
@@ -109,11 +126,14 @@ class Args:
     eval_episodes: int = 100
     screen_episodes: int = 20
     """under a target, run these first episodes first and the rest only if they come close (0: off)"""
+    confirm_episodes: int = 300
+    """under a target, an evaluation reaching it is confirmed on this many episodes from eval_seed before
+    the run stops (0 or at most eval_episodes: no confirmation)"""
     eval_seed: int = 1000
     """first evaluation episode seed (the final check uses others)"""
-    target_success: float = TARGET_SUCCESS
-    target_ratio: float = TARGET_RATIO
-    """stop at an evaluation with success >= target_success and objective ratio <= target_ratio"""
+    target_success: float = STOP_SUCCESS
+    target_ratio: float = STOP_RATIO
+    """stop at a confirmed evaluation with success >= target_success and objective ratio <= target_ratio"""
     early_stop: bool = True
     checkpoint_freq: int = 100_000
     """env steps between checkpoints (0: none)"""
@@ -148,6 +168,7 @@ def check_args(args: Args) -> Args:
         eval_freq=(args.eval_freq, 1),
         eval_episodes=(args.eval_episodes, 1),
         screen_episodes=(args.screen_episodes, 0),
+        confirm_episodes=(args.confirm_episodes, 0),
         eval_seed=(args.eval_seed, 0),
         checkpoint_freq=(args.checkpoint_freq, 0),
         torch_threads=(args.torch_threads, 1),
@@ -341,31 +362,41 @@ class Rollout:
 
 
 def _update(agent, optimizer, rollout: Rollout, args: Args, generator, ent_coef: float) -> dict:
-    """``update_epochs`` passes of minibatch Adam on the PPO loss; the last loss and the clip fraction."""
+    """``update_epochs`` passes of minibatch Adam on the PPO loss; the last loss and the clip fraction.
+
+    Each epoch gathers the shuffled batch once and normalizes the advantages
+    of all its minibatches at once (rows of a ``(num_minibatches, size)`` view)."""
     import torch
     import torch.nn as nn
 
-    n = args.num_envs * args.num_steps
+    n, M = args.num_envs * args.num_steps, args.num_minibatches
+    size, eps = n // M, args.clip_coef
     obs, act = rollout.obs.reshape(n, -1), rollout.actions.reshape(n, -1)
     logp_old, adv, ret = rollout.logp.reshape(n), rollout.advantages.reshape(n), rollout.returns.reshape(n)
-    size, clipped = n // args.num_minibatches, []
+    entropy_const = 0.5 * math.log(2 * math.pi * math.e)
+    params = list(agent.parameters())
+    clipped = torch.zeros(())
     for _ in range(args.update_epochs):
         order = torch.randperm(n, generator=generator)
+        a_all = adv[order].reshape(M, size)
+        a_all = ((a_all - a_all.mean(1, keepdim=True)) / (a_all.std(1, keepdim=True) + 1e-8)).reshape(n)
+        x_all, act_all, logp_all, ret_all = obs[order], act[order], logp_old[order], ret[order]
         for start in range(0, n, size):
-            idx = order[start : start + size]
-            mu, value = agent.actor(obs[idx]), agent.critic(obs[idx])[:, 0]
-            ratio = torch.exp(_log_prob(act[idx], mu, agent.log_std) - logp_old[idx])
-            a = (adv[idx] - adv[idx].mean()) / (adv[idx].std() + 1e-8)
-            eps = args.clip_coef
+            mb = slice(start, start + size)
+            x, a = x_all[mb], a_all[mb]
+            mu, value = agent.actor(x), agent.critic(x)[:, 0]
+            ratio = torch.exp(_log_prob(act_all[mb], mu, agent.log_std) - logp_all[mb])
             surrogate = -torch.min(ratio * a, torch.clamp(ratio, 1 - eps, 1 + eps) * a).mean()
-            entropy = (agent.log_std + 0.5 * math.log(2 * math.pi * math.e)).sum()
-            loss = surrogate + args.vf_coef * ((value - ret[idx]) ** 2).mean() - ent_coef * entropy
-            optimizer.zero_grad()
+            entropy = (agent.log_std + entropy_const).sum()
+            loss = surrogate + args.vf_coef * ((value - ret_all[mb]) ** 2).mean() - ent_coef * entropy
+            optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+            nn.utils.clip_grad_norm_(params, args.max_grad_norm, foreach=True)
             optimizer.step()
-            clipped.append(float(((ratio - 1).abs() > eps).float().mean()))
-    return {"loss": float(loss.detach()), "clip_fraction": float(np.mean(clipped))}
+            with torch.no_grad():
+                clipped += ((ratio - 1).abs() > eps).float().mean()
+    clip_fraction = float(clipped) / (args.update_epochs * M)
+    return {"loss": float(loss.detach()), "clip_fraction": clip_fraction}
 
 
 class _Scalars:
@@ -388,28 +419,51 @@ class _Scalars:
 
 
 def _evaluator(args: Args, act, eval_env, target):
-    """``evaluation() -> metrics`` of ``act`` on ``eval_env``, and the screening env (or None).
+    """``evaluation() -> metrics`` of ``act``, and ``close()`` for the envs it made.
 
-    Under a target, the first ``screen_episodes`` episodes run first and the
-    evaluation goes on only if they come close: at most one of them drops
-    (more and the success rate of all ``eval_episodes`` stays below 0.99 at
-    100) and their objective ratio is at most 1.1 x the target's; otherwise
-    their metrics stand for the evaluation (a screen, ``episodes`` says so)."""
+    Without a target: ``eval_episodes`` episodes from ``eval_seed`` (on
+    ``eval_env``). Under one, up to three stages of episodes from
+    ``eval_seed``, each only if the one before comes close, the last one run
+    standing for the evaluation (``episodes`` says which): the first
+    ``screen_episodes`` (close: at most one of them drops, more and the
+    success rate of 100 stays below 0.99, and their objective ratio is at
+    most 1.1 x the target's); the ``eval_episodes`` (close: they reach the
+    target); all ``confirm_episodes`` (a run stops only on these)."""
     from gymnasium.vector import AutoresetMode
 
+    from .best import reached
     from .evaluate import evaluate_vector
 
-    n = args.screen_episodes
-    if not n or target is None or n >= args.eval_episodes:
-        return (lambda: evaluate_vector(act, eval_env, args.eval_seed)), None
-    screen_env = _make_env(args, n, True, AutoresetMode.NEXT_STEP)
+    def stage(n):
+        env = eval_env if n == args.eval_episodes else _make_env(args, n, True, AutoresetMode.NEXT_STEP)
+        made.append(env) if env is not eval_env else None
+        return env
+
+    made, seed = [], args.eval_seed
+    if target is None:
+        return (lambda: evaluate_vector(act, eval_env, seed)), lambda: None
+    n_screen, n_confirm = args.screen_episodes, args.confirm_episodes
+    screen_env = stage(n_screen) if 0 < n_screen < args.eval_episodes else None
+    confirm_env = None  # made at the first confirmation
 
     def evaluation() -> dict:
-        m = evaluate_vector(act, screen_env, args.eval_seed)
-        close = round((1.0 - m["success_rate"]) * n) <= 1 and m["mean_objective_ratio"] <= 1.1 * target[1]
-        return evaluate_vector(act, eval_env, args.eval_seed) if close else m
+        nonlocal confirm_env
+        if screen_env is not None:
+            m = evaluate_vector(act, screen_env, seed)
+            drops = round((1.0 - m["success_rate"]) * n_screen)
+            if drops > 1 or m["mean_objective_ratio"] > 1.1 * target[1]:
+                return m
+        m = evaluate_vector(act, eval_env, seed)
+        if n_confirm > args.eval_episodes and reached(m, target):
+            confirm_env = confirm_env or stage(n_confirm)
+            m = evaluate_vector(act, confirm_env, seed)
+        return m
 
-    return evaluation, screen_env
+    def close() -> None:
+        for env in made:
+            env.close()
+
+    return evaluation, close
 
 
 def _next(mark: int, every: int, step: int) -> int:
@@ -436,7 +490,7 @@ def train(args: Args) -> dict:
     (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
     low, high = envs.single_action_space.low, envs.single_action_space.high
     agent = _agent(n_obs, n_act, args)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5, fused=True)
     norm = RunningNorm(n_obs)
     rollout = Rollout(envs, agent, norm, args, generator)
     batch = args.num_envs * args.num_steps
@@ -464,7 +518,7 @@ def train(args: Args) -> dict:
         )  # fmt: skip
 
     target = (args.target_success, args.target_ratio) if args.early_stop else None
-    evaluation, screen_env = _evaluator(args, act_deterministic, eval_env, target)
+    evaluation, close_evaluator = _evaluator(args, act_deterministic, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
     run = {"step": 0, "iteration": 0, "next_eval": args.eval_freq, "next_ckpt": args.checkpoint_freq}
     run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None)
@@ -499,7 +553,7 @@ def train(args: Args) -> dict:
             run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
             state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
             _save_checkpoint(ckpt, agent, optimizer, generator, {**state, "wall_time_s": wall()})
-    envs.close(), eval_env.close(), log.close(), screen_env.close() if screen_env else None
+    envs.close(), eval_env.close(), log.close(), close_evaluator()
     meta = _sidecar(args, run, keeper, wall(), env_kwargs)
     write_sidecar(stem, meta)
     return meta

@@ -185,32 +185,42 @@ def _final_check(stem: str, env_id: str, episodes: int = 100, seed: int = 0) -> 
     return {k: m[k] for k in ("success_rate", "mean_objective_ratio", "mean_force_norm")}
 
 
-def _run_summary(meta: dict, target: tuple) -> dict:
+def _run_summary(meta: dict, check: dict, target: tuple) -> dict:
+    """A training's figures: it reached the quality when it stopped at its own target and the check
+    on 100 other episodes reaches ``target``; its time to quality is then its whole wall time."""
     from agents.best import reached
 
-    hit = next((p for p in meta["curve"] if reached(p, target)), None)
+    ok = bool(meta.get("stopped_at_target")) and reached(check, target)
     return {
         "seed": meta["seed"],
-        "reached": hit is not None,
-        "time_to_target_s": hit["wall_time_s"] if hit else None,
-        "steps_to_target": hit["step"] if hit else None,
+        "reached": ok,
+        "stopped_at_target": bool(meta.get("stopped_at_target")),
+        "time_to_target_s": meta["train_wall_time_s"] if ok else None,
+        "steps_to_target": meta["timesteps"] if ok else None,
         "train_wall_time_s": meta["train_wall_time_s"],
         "env_steps": meta["timesteps"],
         "rl_env_steps_per_s": meta["rl_env_steps_per_s"],
-        "best": {k: meta["eval"][k] for k in ("success_rate", "mean_objective_ratio")},
+        "best": {
+            k: meta["eval"][k]
+            for k in ("success_rate", "mean_objective_ratio", "episodes")
+            if k in meta["eval"]
+        },
+        "check": check,
     }
 
 
-def fast_quality(env_id: str, seeds: int, budget: int, workers: int, out: Path, target: tuple) -> list[dict]:
-    """The default command's training (agents.train.train_fast) per seed, then the final check."""
+def fast_quality(
+    env_id: str, seeds: int, budget: int, workers: int, out: Path, target: tuple, stop: dict | None = None
+) -> list[dict]:
+    """The default command's training (agents.train.train_fast) per seed, stopped at ``stop``
+    (``target_success`` / ``target_ratio``; default: the fast path's), then the check of ``target``."""
     from agents.train import train_fast
 
     runs = []
     for seed in range(seeds):
         stem = out / "quality" / env_id.split("/")[-1] / f"fast_seed{seed}"
-        more = {"target_success": target[0], "target_ratio": target[1]}
-        meta = train_fast("norm", budget, seed, stem, env_id=env_id, workers=workers, **more)
-        runs.append({**_run_summary(meta, target), "check": _final_check(str(stem), env_id)})
+        meta = train_fast("norm", budget, seed, stem, env_id=env_id, workers=workers, **(stop or {}))
+        runs.append(_run_summary(meta, _final_check(str(stem), env_id), target))
         print(f"  fast {env_id} seed {seed}: {runs[-1]}", flush=True)
     return runs
 
@@ -251,7 +261,8 @@ def sb3_quality(seeds: int, budget: int, out: Path, target: tuple) -> list[dict]
         meta = {"seed": seed, "curve": keeper.curve, "eval": keeper.best, "train_wall_time_s": wall}
         meta.update(timesteps=model.num_timesteps, rl_env_steps_per_s=model.num_timesteps / wall)
         write_sidecar(stem, {**meta, **kw, "backend": "sb3", "algo": "ppo"})
-        runs.append({**_run_summary(meta, target), "check": _final_check(str(stem), ENV_ID)})
+        meta["stopped_at_target"] = keeper.done()
+        runs.append(_run_summary(meta, _final_check(str(stem), ENV_ID), target))
         print(f"  sb3 seed {seed}: {runs[-1]}", flush=True)
         venv.close()
         model.get_env().close()
@@ -443,7 +454,8 @@ def main(argv=None) -> int:
         results["variants"] = {}
         for env_id in VARIANTS:
             goal = (expert_success(env_id), float("inf"))
-            runs = fast_quality(env_id, 1, budget, args.workers, work, goal)
+            stop = {"target_success": goal[0], "target_ratio": goal[1]}
+            runs = fast_quality(env_id, 1, budget, args.workers, work, goal, stop)
             results["variants"][env_id] = {"target": goal, "runs": runs}
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "bench_learning.json").write_text(json.dumps(results, indent=2, default=float))

@@ -84,3 +84,20 @@ def test_check_args_names_the_argument():
     ):
         with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
             check_args(Args(**kwargs))
+
+
+def test_a_run_stops_only_on_a_confirmed_evaluation(tmp_path):
+    """An evaluation reaching the target is rerun on ``confirm_episodes`` from the same seed, and
+    that one stands for it: a target every policy reaches stops the run at its first evaluation,
+    with the confirmation's metrics; one the confirmation misses does not stop it."""
+    easy = dict(TINY, screen_episodes=0, confirm_episodes=6, target_success=0.0, target_ratio=float("inf"))
+    meta = train(Args(total_timesteps=1024, out=str(tmp_path / "a"), **easy))
+    assert meta["stopped_at_target"] and meta["timesteps"] == 0 and meta["eval"]["episodes"] == 6
+    policy = load_policy(str(tmp_path / "a"), None)
+    venv = gym.make_vec("graspgym/ThreeFinger-v0", 6, objective="norm")
+    again = evaluate_vector(lambda o: policy.predict(o)[0], venv, seed=1000)
+    assert again["success_rate"] == meta["eval"]["success_rate"]
+    # the untrained policy's objective ratio is about 2.05 on the first 3 episodes, 2.47 on 6
+    meta = train(Args(total_timesteps=512, out=str(tmp_path / "b"), **dict(easy, target_ratio=2.2)))
+    assert not meta["stopped_at_target"] and meta["timesteps"] == 512
+    assert meta["eval"]["episodes"] == 6 and meta["eval"]["mean_objective_ratio"] > 2.2
