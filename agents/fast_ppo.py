@@ -104,6 +104,9 @@ class Args:
     """sub-envs of the vector env"""
     workers: int = 1
     """processes stepping the envs: 1 this one (the one-process vector env), W >= 2 W worker processes"""
+    overlap: bool = False
+    """the workers (W of them, one for W = 1) collect the next rollout under the current policy while
+    this process updates on the last one (a policy one update behind: PPO's ratio corrects for it)"""
     num_steps: int = 32
     """steps per sub-env per rollout"""
     learning_rate: float = 1e-3
@@ -246,9 +249,11 @@ class RunningNorm:
         self.count = total
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return np.clip((x - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip).astype(
-            np.float32
-        )
+        return _normalize(x, self.stats())
+
+    def stats(self) -> tuple:
+        """``(mean, var, epsilon, clip)``: what :func:`_normalize` takes."""
+        return self.mean, self.var, self.epsilon, self.clip
 
     def state(self) -> dict:
         return {"mean": self.mean.tolist(), "var": self.var.tolist(), "count": self.count}
@@ -295,56 +300,132 @@ def _make_env(args: Args, n: int, full_info: bool, mode):
     import graspgym  # noqa: F401 - registers the ids
 
     kwargs = {"objective": args.objective, **args.env_kwargs}
-    workers = {"workers": args.workers} if args.workers > 1 and not full_info else {}
+    sharded = (args.workers > 1 or args.overlap) and not full_info
+    workers = {"workers": args.workers} if sharded else {}
     return gym.make_vec(args.env_id, n, autoreset_mode=mode, full_info=full_info, **workers, **kwargs)
 
 
+def _normalize(x: np.ndarray, stats: tuple) -> np.ndarray:
+    """``clip((x - m) / sqrt(v + eps), -clip, clip)`` in float32, ``stats = (m, v, eps, clip)``."""
+    mean, var, epsilon, clip = stats
+    return np.clip((x - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)
+
+
+def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
+    """The ``tanh`` MLP of ``layers = [(W, b), ...]`` on the rows of ``x`` (``x W^T + b``: ``nn.Linear``)."""
+    for i, (w, b) in enumerate(layers):
+        x = x @ w.T + b
+        x = np.tanh(x) if i < len(layers) - 1 else x
+    return x
+
+
+def _numpy_policy(agent) -> tuple:
+    """``(actor layers, critic layers, log_std)`` of ``agent``: float32 arrays for :func:`_collect_shard`."""
+    import torch.nn as nn
+
+    def layers(net):
+        return [
+            (m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy())
+            for m in net
+            if isinstance(m, nn.Linear)
+        ]
+
+    return layers(agent.actor), layers(agent.critic), agent.log_std.detach().numpy().copy()
+
+
+def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gamma: float, raw):
+    """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them; ``raw``
+    and ``noise`` rows are all sub-envs') under the Gaussian policy ``policy`` on observations
+    normalized by ``stats``: ``a_t = mu(x_t) + exp(log_std) noise_t``, its log-probability,
+    the critic's ``V(x_t)``, rewards (a truncated episode's with ``gamma V(x_final)`` added),
+    ends, the raw observations stepped to, and the last ones with their values."""
+    actor, critic, log_std = policy
+    low, high = env.single_action_space.low, env.single_action_space.high
+    raw, noise = raw[start:stop], noise[:, start:stop]
+    T, n = noise.shape[:2]
+    out = {k: np.zeros((T, n), np.float32) for k in ("logp", "values", "rewards", "dones")}
+    out.update(obs=np.zeros((T, n, raw.shape[1]), np.float32), actions=np.zeros(noise.shape, np.float32))
+    out["raw"] = np.zeros((T, *raw.shape), raw.dtype)
+    inv_std, const = np.exp(-log_std), (log_std + 0.5 * math.log(2 * math.pi)).sum()
+    for t in range(T):
+        x = _normalize(raw, stats)
+        mu = _mlp_numpy(actor, x)
+        a = mu + noise[t] / inv_std
+        raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
+        reward = reward.astype(np.float32)
+        cut = trunc & ~term
+        if cut.any():  # bootstrap the time limit from the final observation
+            reward[cut] += gamma * _mlp_numpy(critic, _normalize(info["final_obs"][cut], stats))[:, 0]
+        out["obs"][t], out["actions"][t], out["values"][t] = x, a, _mlp_numpy(critic, x)[:, 0]
+        out["logp"][t] = -0.5 * (((a - mu) * inv_std) ** 2).sum(-1) - const
+        out["rewards"][t], out["dones"][t], out["raw"][t] = reward, term | trunc, raw
+    out["last_raw"], out["last_value"] = raw, _mlp_numpy(critic, _normalize(raw, stats))[:, 0]
+    return out
+
+
 class Rollout:
-    """``num_steps`` steps of ``num_envs`` sub-envs under the Gaussian policy, with
-    GAE advantages and returns (module docstring); the observations come
-    normalized by ``norm``, which every observation collected updates."""
+    """``num_steps`` steps of ``num_envs`` sub-envs under the Gaussian policy
+    (:func:`_collect_shard` on every shard: in this process, or in each worker of a
+    :class:`~graspgym.envs.shards.ShardedVectorEnv`, one message each way per rollout),
+    with GAE advantages and returns (module docstring). A rollout acts on observations
+    normalized by ``norm`` as it stood at :meth:`launch`; :meth:`finish` updates ``norm``
+    with every observation collected. Between the two, this process is free
+    (``overlap``: it updates on the rollout before while the workers collect)."""
 
     def __init__(self, envs, agent, norm: RunningNorm, args: Args, generator):
-        import torch
-
         self.envs, self.agent, self.norm, self.args, self.generator = envs, agent, norm, args, generator
-        T, N = args.num_steps, args.num_envs
-        (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
-        self.low, self.high = envs.single_action_space.low, envs.single_action_space.high
-        self.obs = torch.zeros((T, N, n_obs))
-        self.actions = torch.zeros((T, N, n_act))
-        self.logp, self.rewards, self.dones, self.values = (torch.zeros((T, N)) for _ in range(4))
-        self.last = None  # the normalized observation to act on next (None: reset first)
+        self.sharded = hasattr(envs, "call_async")
+        self.raw, self.pending = None, None  # the raw observations to act on next (None: reset first)
 
     def start(self, seed: int) -> None:
         raw, _ = self.envs.reset(seed=seed)
         self.norm.update(raw)
-        self.last = self.norm(raw)
+        self.raw = raw
 
-    def collect(self) -> None:
+    def launch(self) -> None:
+        """Start the next rollout under the agent's policy now (it runs here at once without workers)."""
         import torch
 
-        agent, norm, gamma = self.agent, self.norm, self.args.gamma
-        with torch.no_grad():
-            std = torch.exp(agent.log_std)
-            for t in range(self.args.num_steps):
-                x = torch.as_tensor(self.last)
-                mu, value = agent.actor(x), agent.critic(x)[:, 0]
-                a = mu + std * torch.randn(mu.shape, generator=self.generator)
-                raw, reward, term, trunc, info = self.envs.step(np.clip(a.numpy(), self.low, self.high))
-                reward = reward.astype(np.float32)
-                cut = trunc & ~term
-                if cut.any():  # bootstrap the time limit from the final observation
-                    final = torch.as_tensor(norm(info["final_obs"][cut]))
-                    reward[cut] += gamma * agent.critic(final)[:, 0].numpy()
-                self.obs[t], self.actions[t], self.values[t] = x, a, value
-                self.logp[t] = _log_prob(a, mu, agent.log_std)
-                self.rewards[t] = torch.as_tensor(reward)
-                self.dones[t] = torch.as_tensor(term | trunc, dtype=torch.float32)
-                norm.update(raw)
-                self.last = norm(raw)
-            self.advantages = self._gae(agent.critic(torch.as_tensor(self.last))[:, 0])
-            self.returns = self.advantages + self.values
+        T, N = self.args.num_steps, self.args.num_envs
+        (n_act,) = self.envs.single_action_space.shape
+        noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
+        call = (_numpy_policy(self.agent), self.norm.stats(), noise, self.args.gamma, self.raw)
+        if self.sharded:
+            self.envs.call_async(_collect_shard, *call)
+            self.pending = True
+        else:
+            self.pending = [_collect_shard(self.envs, 0, N, *call)]
+
+    def next(self, overlap: bool = False) -> None:
+        """The next rollout (launched now unless it was); with ``overlap`` the one after it is
+        launched before this returns: the workers collect it while this process updates."""
+        if not self.pending:
+            self.launch()
+        self.finish()
+        if overlap:
+            self.launch()
+
+    def drain(self) -> None:
+        """Wait for a launched rollout nobody needs (the workers' answers out of the pipes)."""
+        if self.pending is True:
+            self.envs.call_wait()
+        self.pending = None
+
+    def finish(self) -> None:
+        """Wait for the rollout :meth:`launch` started; its tensors, advantages and returns."""
+        import torch
+
+        parts = self.envs.call_wait() if self.pending is True else self.pending
+        self.pending = None
+        cat = {
+            k: np.concatenate([p[k] for p in parts], axis=0 if k.startswith("last") else 1) for k in parts[0]
+        }
+        self.raw = cat["last_raw"]
+        self.norm.update(cat["raw"].reshape(-1, self.raw.shape[1]))
+        for key in ("obs", "actions", "logp", "values", "rewards", "dones"):
+            setattr(self, key, torch.from_numpy(cat[key]))
+        self.advantages = self._gae(torch.from_numpy(cat["last_value"]))
+        self.returns = self.advantages + self.values
 
     def _gae(self, next_value):
         """``A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}`` with
@@ -528,14 +609,14 @@ def train(args: Args) -> dict:
         keeper.evaluate(0)  # the untrained policy
         run["stopped"] = keeper.done()
     while not run["stopped"] and run["step"] < args.total_timesteps:
-        if rollout.last is None:  # new episodes: the run's first, or after a resume
+        if rollout.raw is None:  # new episodes: the run's first, or after a resume
             rollout.start(args.seed + 7919 * run["iteration"])
         remaining = 1.0 - run["iteration"] / iterations
         lr = args.learning_rate * remaining
         for group in optimizer.param_groups:
             group["lr"] = lr
         t0 = time.perf_counter()
-        rollout.collect()
+        rollout.next(overlap=args.overlap and run["step"] + batch < args.total_timesteps)
         t1 = time.perf_counter()
         stats = _update(agent, optimizer, rollout, args, generator, args.ent_coef * remaining)
         run["elapsed"]["collect"] += t1 - t0
@@ -553,6 +634,7 @@ def train(args: Args) -> dict:
             run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
             state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
             _save_checkpoint(ckpt, agent, optimizer, generator, {**state, "wall_time_s": wall()})
+    rollout.drain()
     envs.close(), eval_env.close(), log.close(), close_evaluator()
     meta = _sidecar(args, run, keeper, wall(), env_kwargs)
     write_sidecar(stem, meta)

@@ -51,6 +51,19 @@ def test_same_seed_gives_the_same_curve_twice_and_on_two_workers(tmp_path):
     assert _curve(other) != _curve(metas[0])  # the seed matters
 
 
+def test_overlapped_collection_gives_the_same_curve_twice_and_lags_one_update(tmp_path):
+    """With ``overlap`` the workers collect under the policy one update behind: the same
+    curve twice, on one worker or two, and not the synchronous run's."""
+    runs = [(1, "a"), (1, "b")] + ([(2, "c")] if max_workers() >= 2 else [])
+    metas = [
+        train(Args(total_timesteps=1536, seed=3, workers=w, overlap=True, out=str(tmp_path / n), **TINY))
+        for w, n in runs
+    ]
+    assert all(_curve(m) == _curve(metas[0]) for m in metas)
+    sync = train(Args(total_timesteps=1536, seed=3, out=str(tmp_path / "s"), **TINY))
+    assert _curve(sync)[0] == _curve(metas[0])[0] and _curve(sync) != _curve(metas[0])
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [

@@ -129,3 +129,27 @@ def test_bad_actions_and_worker_errors_come_back_as_value_errors():
         assert obs.shape == (3, 18)
     finally:
         env.close()
+
+
+def _shard_rows(env, start, stop, offset):
+    if offset < 0:
+        raise ValueError(f"offset must be >= 0, got {offset}")
+    obs, *_ = env.step(np.zeros((env.num_envs, 3)))
+    return start + offset, stop + offset, obs
+
+
+def test_call_runs_a_function_on_every_shard_and_returns_in_order():
+    workers = min(2, max_workers())
+    env, one = ShardedVectorEnv(5, workers=workers), gym.make_vec(ENV_ID, 5)
+    try:
+        env.reset(seed=7), one.reset(seed=7)
+        env.call_async(_shard_rows, 10)
+        answers = env.call_wait()
+        assert [(a, b) for a, b, _ in answers] == [(s + 10, t + 10) for s, t in env.bounds]
+        obs, *_ = one.step(np.zeros((5, 3)))
+        np.testing.assert_array_equal(np.concatenate([o for *_, o in answers]), obs)
+        env.call_async(_shard_rows, -1)
+        with pytest.raises(ValueError, match="offset must be >= 0, got -1"):
+            env.call_wait()
+    finally:
+        env.close(), one.close()

@@ -12,6 +12,8 @@ is seeded as sub-env ``i`` of the one-process env (``seed + i``, or the
 ``i``-th seed of a list), and every sub-env of the vector env is an
 independent MDP, so observations, rewards, terminations, truncations and
 infos equal the one-process env's for the same seeds and actions.
+:meth:`ShardedVectorEnv.call_async` runs a function on every shard's env
+(a learner's whole rollout in one message each way; :mod:`agents.fast_ppo`).
 
 The parent checks actions (shape, finiteness) as the vector env does and
 waits for every shard; a worker that dies (killed, crashed) ends the env with
@@ -68,42 +70,60 @@ def _views(buffers, shapes, dtypes, start: int, stop: int) -> list[np.ndarray]:
     return [np.frombuffer(b, dtype=d).reshape(s)[start:stop] for b, s, d in zip(buffers, shapes, dtypes)]
 
 
+def _commands(env, views, start: int, stop: int) -> dict:
+    """A worker's commands: ``name -> f(data) -> answer`` on its shard ``env`` and the shared ``views``."""
+    actions, obs, reward, terminated, truncated = views
+
+    def step(_):
+        o, r, te, tr, info = env.step(actions)
+        obs[:], reward[:], terminated[:], truncated[:] = o, r, te, tr
+        return info
+
+    def reset(data):
+        o, info = env.reset(**data)
+        obs[:] = o
+        return info
+
+    def call(data):
+        fn, args = data
+        return fn(env, start, stop, *args)
+
+    return {
+        "step": step,
+        "reset": reset,
+        "call": call,
+        "render": lambda _: env.render(),
+        "close": lambda _: env.close(),
+    }
+
+
 def _worker(conn, parent_conn, start, stop, env_kwargs, buffers, shapes, dtypes) -> None:
     """One shard: a GraspVectorEnv of ``stop - start`` sub-envs, driven by ``conn``."""
     if parent_conn is not None:
         parent_conn.close()
     try:
         env = GraspVectorEnv(stop - start, **env_kwargs)
-        actions, obs, reward, terminated, truncated = _views(buffers, shapes, dtypes, start, stop)
+        views = _views(buffers, shapes, dtypes, start, stop)
         conn.send(("ok", None))
     except Exception as exc:  # noqa: BLE001 - sent to the parent, which raises it
         conn.send(("error", (type(exc), str(exc), traceback.format_exc())))
         conn.close()
         return
+
+    commands = _commands(env, views, start, stop)
     while True:
         try:
             command, data = conn.recv()
         except (EOFError, KeyboardInterrupt):  # the parent is gone
             break
         try:
-            if command == "step":
-                o, r, te, tr, info = env.step(actions)
-                obs[:], reward[:], terminated[:], truncated[:] = o, r, te, tr
-                conn.send(("ok", info))
-            elif command == "reset":
-                o, info = env.reset(**data)
-                obs[:] = o
-                conn.send(("ok", info))
-            elif command == "render":
-                conn.send(("ok", env.render()))
-            elif command == "close":
-                env.close()
-                conn.send(("ok", None))
-                break
-            else:
+            if command not in commands:
                 raise ValueError(f"unknown command {command!r}")
+            conn.send(("ok", commands[command](data)))
         except Exception as exc:  # noqa: BLE001 - sent to the parent, which raises it
             conn.send(("error", (type(exc), str(exc), traceback.format_exc())))
+        if command == "close":
+            break
     conn.close()
 
 
@@ -301,6 +321,20 @@ class ShardedVectorEnv(VectorEnv):
         if key == "episode_params":
             return {name: v[start:stop].copy() for name, v in self._params.items()}
         raise RuntimeError(f"shard {start}..{stop - 1} gives no info {key!r} where others do")
+
+    def call_async(self, fn, *args) -> None:
+        """Start ``fn(shard_env, start, stop, *args)`` in every worker (``fn`` and
+        ``args`` picklable; ``shard_env`` the worker's GraspVectorEnv of sub-envs
+        ``start..stop-1``): many steps for one message each way, where :meth:`step`
+        takes one for each step. :meth:`call_wait` collects the results."""
+        self._check_open()
+        self._send("call", (fn, args))
+
+    def call_wait(self) -> list:
+        """The results of :meth:`call_async`'s calls, in shard order (a worker's
+        exception raised here, as :meth:`step` raises it)."""
+        self._check_open()
+        return self._gather()
 
     def render(self):
         """The first sub-env's frame (``render_mode="rgb_array"``)."""
