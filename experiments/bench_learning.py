@@ -70,8 +70,11 @@ SCRATCH = dict(  # rlzoo_scratch.yml, as SB3 keywords
 FAST_BATCH = dict(n_envs=64, n_steps=32, batch_size=256, n_epochs=5)  # agents.fast_ppo.Args' defaults
 
 
-def env_speed(num_envs: int, workers: int | None, seconds: float) -> float:
-    """Env steps/s under uniform random actions (same-step autoreset, learner infos)."""
+def env_speed(num_envs: int, workers: int | None, seconds: float, per_call: int = 1) -> float:
+    """Env steps/s under uniform random actions (same-step autoreset, learner infos): one
+    :meth:`step` per message, or (``per_call`` > 1) ``per_call`` steps per call on every shard."""
+    from graspgym.envs.shards import random_steps
+
     kwargs = {} if workers is None else {"workers": workers}
     env = gym.make_vec(ENV_ID, num_envs, autoreset_mode=AutoresetMode.SAME_STEP, full_info=False, **kwargs)
     try:
@@ -82,9 +85,15 @@ def env_speed(num_envs: int, workers: int | None, seconds: float) -> float:
             env.step(a)
         steps, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            env.step(actions[steps % 16])
-            steps += 1
-        return steps * num_envs / (time.perf_counter() - t0)
+            if per_call == 1:
+                env.step(actions[steps % 16])
+                steps += num_envs
+            elif workers is None:
+                steps += random_steps(env, 0, num_envs, per_call, steps)
+            else:
+                env.call_async(random_steps, per_call, steps)
+                steps += sum(env.call_wait())
+        return steps / (time.perf_counter() - t0)
     finally:
         env.close()
 
@@ -161,11 +170,12 @@ def _sbx_worker(steps: int) -> None:
     )
 
 
-def fast_throughput(steps: int, workers: int, out: Path) -> dict:
+def fast_throughput(steps: int, workers: int, out: Path, overlap: bool = False) -> dict:
     from agents.fast_ppo import Args, train
 
     args = Args(total_timesteps=steps, eval_freq=steps, eval_episodes=1, early_stop=False, workers=workers)
-    args.out = str(out / f"throughput_w{workers}" / "policy")
+    args.overlap = overlap
+    args.out = str(out / f"throughput_w{workers}{'_overlap' if overlap else ''}" / "policy")
     args.checkpoint_freq = 0  # a fresh run each time
     meta = train(args)
     t = meta["time_breakdown_s"]
@@ -296,11 +306,19 @@ def markdown(results: dict) -> str:
     lines = ["# Learning benchmark (graspgym/ThreeFinger-v0 unless named)", ""]
     lines += [f"{results['machine']}; `{results['command']}`", ""]
     if results.get("env"):
-        lines += ["## Env alone (random actions)", "", _row("vector env", "sub-envs", "env steps/s")]
-        lines += ["|---|---|---|"]
-        lines += [_row(r["name"], r["num_envs"], f"{r['env_steps_per_s']:.0f}") for r in results["env"]]
-        speedup = results["workers_speedup"]
-        lines += ["", f"{results['workers']} workers / 1 worker (256 sub-envs): **{speedup:.2f}x**", ""]
+        lines += ["## Env alone (random actions)", ""]
+        lines += [_row("vector env", "sub-envs", "round", "load average", "env steps/s"), "|---" * 5 + "|"]
+        for r in results["env"]:
+            cells = (r["name"], r["num_envs"], r.get("round", 0), f"{r.get('load', 0):.1f}")
+            lines.append(_row(*cells, f"{r['env_steps_per_s']:.0f}"))
+        w, speedup = results["workers"], results["workers_speedup"]
+        lines += [
+            "",
+            f"{w} workers / 1 worker (256 sub-envs, median of the rounds): **{speedup:.2f}x** a message",
+        ]
+        if "workers_speedup_rollouts" in results:
+            lines[-1] += f" per step, **{results['workers_speedup_rollouts']:.2f}x** in rollouts of 32 steps"
+        lines.append("")
     if results.get("throughput"):
         thr = results["throughput"]
         base = thr[0]["env_steps_per_s"]
@@ -369,14 +387,32 @@ def _bad_input(args, budget: int, eval_freq: int) -> str | None:
     return next((message for bad, message in checks if bad), None)
 
 
-def run_env(workers: int, seconds: float) -> dict:
-    rows = [("one process", 64, None), ("one process", 256, None), ("1 worker", 256, 1)]
-    rows.append((f"{workers} workers", 256, workers))
-    env = [
-        {"name": n, "num_envs": k, "workers": w, "env_steps_per_s": env_speed(k, w, seconds)}
-        for n, k, w in rows
-    ]
-    return {"env": env, "workers_speedup": env[3]["env_steps_per_s"] / env[2]["env_steps_per_s"]}
+def run_env(workers: int, seconds: float, rounds: int = 3) -> dict:
+    """The env alone; 1 and ``workers`` worker processes (256 sub-envs) alternately, ``rounds``
+    times, per step and in whole rollouts of 32 steps per call: the speed-up is the median of
+    the rounds' ratios (a shared machine's load drifts between measurements)."""
+    rows = [("one process", 64, None, 1), ("one process", 256, None, 1)]
+    for per_call, how in ((1, "a message per step"), (32, "32 steps per call")):
+        rows += [
+            (f"1 worker, {how}", 256, 1, per_call),
+            (f"{workers} workers, {how}", 256, workers, per_call),
+        ]
+    env, speedups = [], {}
+    for r in range(rounds):
+        for name, k, w, per_call in rows if r == 0 else rows[2:]:
+            load = os.getloadavg()[0]
+            sps = env_speed(k, w, seconds, per_call)
+            env.append(
+                {"name": name, "num_envs": k, "workers": w, "round": r, "load": load, "env_steps_per_s": sps}
+            )
+        for per_call in (1, 32):
+            one, many = (e for e in env[-4:] if (per_call == 1) == ("message" in e["name"]))
+            speedups.setdefault(per_call, []).append(many["env_steps_per_s"] / one["env_steps_per_s"])
+    return {
+        "env": env,
+        "workers_speedup": statistics.median(speedups[1]),
+        "workers_speedup_rollouts": statistics.median(speedups[32]),
+    }
 
 
 def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path) -> list[dict]:
@@ -394,6 +430,9 @@ def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path
         thr.append({"name": f"sbx PPO, SB3VecEnv ({big})", **sbx_throughput(sbx_python, 2 * sb3_steps)})
     thr.append({"name": f"fast PPO ({big}), one process", **fast_throughput(fast_steps, 1, out)})
     thr.append({"name": f"fast PPO ({big}), {workers} workers", **fast_throughput(fast_steps, workers, out)})
+    for w in sorted({1, workers}):
+        name = f"fast PPO ({big}), {w} worker{'s' * (w > 1)} collecting during the update (--overlap)"
+        thr.append({"name": name, **fast_throughput(fast_steps, w, out, overlap=True)})
     return thr
 
 

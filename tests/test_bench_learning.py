@@ -45,7 +45,9 @@ def test_env_part_writes_the_results_and_the_table(tmp_path):
     argv += ["--work", str(tmp_path)]
     assert bench.main(argv) == 0
     results = json.loads((tmp_path / "bench_learning.json").read_text())
-    assert [r["num_envs"] for r in results["env"]] == [64, 256, 256, 256]
+    assert [r["num_envs"] for r in results["env"]] == [64] + [256] * (1 + 4 * 3)  # 3 alternating rounds
+    assert [r["workers"] for r in results["env"][2:6]] == [1, workers, 1, workers]
     assert all(r["env_steps_per_s"] > 0 for r in results["env"]) and results["workers_speedup"] > 0
+    assert results["workers_speedup_rollouts"] > 0
     table = (tmp_path / "bench_learning.md").read_text()
     assert "Env alone" in table and f"{workers} workers / 1 worker" in table

@@ -35,7 +35,7 @@ from gymnasium.vector.utils import batch_space
 
 from .vector_env import GraspVectorEnv
 
-__all__ = ["ShardedVectorEnv", "make_vector_env", "shard_bounds", "max_workers"]
+__all__ = ["ShardedVectorEnv", "make_vector_env", "shard_bounds", "max_workers", "random_steps"]
 
 
 def make_vector_env(num_envs: int = 1, workers: int | None = None, **kwargs) -> VectorEnv:
@@ -64,6 +64,17 @@ def shard_bounds(num_envs: int, workers: int) -> list[tuple[int, int]]:
         bounds.append((start, stop))
         start = stop
     return bounds
+
+
+def random_steps(env, start: int, stop: int, steps: int, seed: int) -> int:
+    """Step ``env`` (sub-envs ``start..stop-1``) ``steps`` times under uniform random actions
+    (from ``seed + start``); its env steps. A function for :meth:`ShardedVectorEnv.call_async`
+    (the env alone, in whole rollouts) or to call on a one-process env (``start = 0``)."""
+    rng = np.random.default_rng(seed + start)
+    low, high = env.single_action_space.low, env.single_action_space.high
+    for _ in range(steps):
+        env.step(rng.uniform(low, high, (env.num_envs, *low.shape)))
+    return steps * env.num_envs
 
 
 def _views(buffers, shapes, dtypes, start: int, stop: int) -> list[np.ndarray]:
