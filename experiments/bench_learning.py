@@ -1,14 +1,17 @@
 """Learning at the environment's speed: ``python experiments/bench_learning.py``.
 
-    python experiments/bench_learning.py                   # the full run (about 15 minutes here)
+    python experiments/bench_learning.py                   # the full run (about 20 minutes here)
     python experiments/bench_learning.py --quick           # a smoke run (about 2 minutes)
     python experiments/bench_learning.py --sbx-python /path/to/venv/bin/python   # sbx too
 
 In one run, so that ratios within it count:
 
 1. **env alone**: env steps/s of the native vector env under random actions,
-   in this process (64 and 256 sub-envs) and in 1 and ``--workers`` worker
-   processes (:mod:`graspgym.envs.shards`, 256 sub-envs);
+   in this process (64 and 256 sub-envs), and in 1 and ``--workers`` worker
+   processes (:mod:`graspgym.envs.shards`, 256 sub-envs) alternately for 3
+   rounds, one message per step and 32 steps per call (the learner's way);
+   the speed-up is the median of the rounds' ratios, the load average is
+   next to each figure;
 2. **learner throughput**: env steps/s end to end (collection and updates,
    no evaluation) of SB3 PPO on SB3's ``make_vec_env`` (``DummyVecEnv``) and
    on :class:`agents.vec_env.SB3VecEnv` with the shipped scratch
@@ -16,25 +19,30 @@ In one run, so that ratios within it count:
    10 epochs, ``VecNormalize``), SB3 PPO on ``SB3VecEnv`` with the fast
    path's batch (64 envs x 32 steps, 8 minibatches, 5 epochs), sbx's PPO on
    the same (``--sbx-python``: a venv with ``sbx-rl`` and graspgym), and the
-   fast path (:mod:`agents.fast_ppo`) in one process and on ``--workers``;
+   fast path (:mod:`agents.fast_ppo`) in one process, on ``--workers``, and
+   collecting during the update (``--overlap``) on 1 and ``--workers``;
 3. **time to quality**: the default from-scratch command
    (``agents.train --algo ppo --warm-start none``, the fast path) for
-   ``--seeds`` training seeds, each stopped at success >= 0.99 and objective
-   ratio <= 1.10 on its evaluation (100 episodes from seed 1000) and checked by
-   :func:`agents.evaluate.evaluate` on 100 episodes from seed 0; median wall
-   time, everything included. SB3 PPO on ``SB3VecEnv`` with the same batch,
-   initial mean action, evaluation and early stop runs ``--sb3-seeds`` seeds
-   for comparison (``--sb3-budget`` env steps at most);
-4. **variants**: the fast path on Blind, Delay and Uncertain, stopped at the
-   expert's success rate (the expert evaluated the same way).
+   ``--seeds`` training seeds, each stopped by its own rule (300 episodes
+   from seed 1000 at success >= 0.995 and objective ratio <= 1.08) and
+   counted when :func:`agents.evaluate.evaluate` on 100 other episodes (from
+   seed 0) gives success >= 0.99 and ratio <= 1.10; its time is the run's
+   whole wall time. SB3 PPO on ``SB3VecEnv`` with the same batch, initial
+   mean action and evaluation, stopped at 0.99 and 1.10 on 100 episodes
+   from seed 1000, runs ``--sb3-seeds`` seeds for comparison
+   (``--sb3-budget`` env steps at most);
+4. **variants**: the fast path on Blind, Delay and Uncertain
+   (``--variant-budget`` env steps, 500k: Uncertain needs more than 250k),
+   stopped at the expert's success rate on the stopping rule's 300 episodes
+   and counted when it matches the expert's on the check's 100.
 
 Writes ``bench_learning.json`` and ``bench_learning.md`` under ``--out``
 (``experiments/results/learning``), the trained policies under ``--work``
 (``runs/bench_learning``): a rerun with the same ``--work`` resumes an
 unfinished training from its checkpoint and reuses a finished one (its
 sidecar's figures), so use a fresh one for fresh timings. Bad input (an unknown ``--only``
-part, ``--workers`` below 1 or above the cores, a ``--budget`` that cannot
-reach an evaluation) is one line and exit status 2.
+part, ``--workers`` below 1 or above the cores, a ``--budget`` or
+``--variant-budget`` that cannot reach an evaluation) is one line and exit status 2.
 """
 
 from __future__ import annotations
@@ -279,8 +287,8 @@ def sb3_quality(seeds: int, budget: int, out: Path, target: tuple) -> list[dict]
     return runs
 
 
-def expert_success(env_id: str, episodes: int = 100, seed: int = 1000) -> float:
-    """The expert's success rate on the training evaluation's episodes."""
+def expert_success(env_id: str, episodes: int, seed: int) -> float:
+    """The expert's success rate on ``episodes`` episodes from ``seed``."""
     from agents.evaluate import evaluate
 
     env = gym.make(env_id, objective="norm")
@@ -338,8 +346,9 @@ def markdown(results: dict) -> str:
         lines.append("")
     titles = {"quality": "Time to quality", "variants": "Variants: time to the expert's success rate"}
     header = _row(
-        "task / learner", "target", "seeds reached", "median time to target [s]", "median env steps",
-        "median env steps/s", "check on 100 episodes from seed 0 (success, ratio)",
+        "task / learner", "target (100 episodes from seed 0)", "seeds stopped and reaching it",
+        "median wall time of those [s]", "median env steps", "median env steps/s",
+        "check (success, ratio)",
     )  # fmt: skip
     for key, title in titles.items():
         if not results.get(key):
@@ -376,6 +385,10 @@ def _bad_input(args, budget: int, eval_freq: int) -> str | None:
             f"--workers must be from 1 to the {cores} cores, got {args.workers}",
         ),
         (budget < eval_freq, f"--budget must reach an evaluation (>= {eval_freq} env steps), got {budget}"),
+        (
+            args.variant_budget < eval_freq,
+            f"--variant-budget must reach an evaluation (>= {eval_freq}), got {args.variant_budget}",
+        ),
         (
             args.sb3_budget < 20_000,
             f"--sb3-budget must reach an evaluation (>= 20000), got {args.sb3_budget}",
@@ -450,6 +463,7 @@ def main(argv=None) -> int:
         "--budget", type=int, default=None, help="env steps per training (default: the fast path's)"
     )
     p.add_argument("--sb3-budget", type=int, default=300_000)
+    p.add_argument("--variant-budget", type=int, default=500_000, help="env steps per variant training")
     p.add_argument("--quick", action="store_true", help="short measurements (a smoke run)")
     p.add_argument("--sbx-python", default=None, help="python of a venv with sbx-rl and graspgym")
     p.add_argument("--sbx-worker", type=int, default=None, help=argparse.SUPPRESS)
@@ -483,7 +497,7 @@ def main(argv=None) -> int:
     if "throughput" in parts:
         results["throughput"] = run_throughput(args.workers, scale, args.sbx_python, work)
     if "quality" in parts:
-        runs = fast_quality(ENV_ID, args.seeds, budget, args.workers, work, target)
+        runs = fast_quality(ENV_ID, args.seeds, budget, 1, work, target)
         results["quality"] = {"fast PPO (agents.train default)": {"target": target, "runs": runs}}
         if args.sb3_seeds:
             runs = sb3_quality(args.sb3_seeds, args.sb3_budget, work, target)
@@ -492,9 +506,11 @@ def main(argv=None) -> int:
     if "variants" in parts:
         results["variants"] = {}
         for env_id in VARIANTS:
-            goal = (expert_success(env_id), float("inf"))
-            stop = {"target_success": goal[0], "target_ratio": goal[1]}
-            runs = fast_quality(env_id, 1, budget, args.workers, work, goal, stop)
+            # the expert's success rate on the stopping rule's 300 episodes and on the check's 100
+            stop = {"target_success": expert_success(env_id, 300, 1000), "target_ratio": float("inf")}
+            goal = (expert_success(env_id, 100, 0), float("inf"))
+            runs = fast_quality(env_id, 1, args.variant_budget, 1, work, goal, stop)
+            runs[0]["stop_target"] = stop
             results["variants"][env_id] = {"target": goal, "runs": runs}
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "bench_learning.json").write_text(json.dumps(results, indent=2, default=float))

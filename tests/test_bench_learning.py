@@ -28,6 +28,7 @@ def _bench():
         (["--workers", "0"], "--workers must be from 1 to the"),
         (["--workers", str(max_workers() + 1)], "--workers must be from 1 to the"),
         (["--budget", "1000"], "--budget must reach an evaluation"),
+        (["--variant-budget", "1000"], "--variant-budget must reach an evaluation"),
         (["--sbx-python", "/no/such/python"], "--sbx-python: no file"),
     ],
 )
