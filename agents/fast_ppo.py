@@ -8,11 +8,14 @@ CleanRL's ``ppo_continuous_action.py`` in spirit (one file, a tyro
 stepping :class:`graspgym.envs.vector_env.GraspVectorEnv` directly
 (``--workers W`` from 2: :class:`graspgym.envs.shards.ShardedVectorEnv`,
 ``W`` worker processes) with same-step autoreset, so nothing sits between the learner and
-the batched world. Per iteration, ``num_envs x num_steps`` transitions under
+the batched world: a rollout is one call per shard (:func:`_collect_shard`, the
+policy in numpy where the envs are; ``--overlap``: the workers collect the next
+one while this process updates). Per iteration, ``num_envs x num_steps`` transitions under
 the Gaussian policy ``a ~ N(mu(x), exp(log_std)^2)`` (clipped to the action
-box before the env sees it) on normalized observations
+box before the env sees it; the noise drawn here, so the shards' layout
+changes nothing) on normalized observations
 ``x = clip((o - m) / sqrt(v + 1e-8), -10, 10)`` (running mean ``m`` and
-variance ``v`` over every observation collected, as SB3's ``VecNormalize``);
+variance ``v`` over every observation collected before the rollout, as SB3's ``VecNormalize``);
 truncated episodes bootstrap ``r += gamma V(x_final)``; advantages by GAE
 ``A_t = sum_k (gamma lambda)^k delta_{t+k}``; then ``update_epochs`` passes
 of minibatch Adam on the clipped surrogate

@@ -114,3 +114,24 @@ def test_a_run_stops_only_on_a_confirmed_evaluation(tmp_path):
     meta = train(Args(total_timesteps=512, out=str(tmp_path / "b"), **dict(easy, target_ratio=2.2)))
     assert not meta["stopped_at_target"] and meta["timesteps"] == 512
     assert meta["eval"]["episodes"] == 6 and meta["eval"]["mean_objective_ratio"] > 2.2
+
+
+def test_the_shipped_scratch_policy_is_the_default_commands_and_safe():
+    """experiments/policies/scratch/ppo_norm: the default from-scratch command's policy, in
+    the safe format only (no pickle beside it), stopped by its rule and holding on unseen episodes."""
+    from agents.assets import shipped_policy
+    from agents.fast_ppo import STOP_RATIO, STOP_SUCCESS, TARGET_RATIO, TARGET_SUCCESS
+
+    stem = shipped_policy("scratch/ppo_norm")
+    meta = json.loads(stem.with_suffix(".json").read_text())
+    assert meta["backend"] == "fast" and meta["warm_start"] == "none" and meta["stopped_at_target"]
+    assert meta["command"].startswith("python -m agents.train --algo ppo --warm-start none --seed 0 --out")
+    assert meta["train_wall_time_s"] > 0 and meta["rl_env_steps_per_s"] > 0 and meta["curve"][0]["step"] == 0
+    best = meta["eval"]
+    assert best["episodes"] == 300 and best["success_rate"] >= STOP_SUCCESS
+    assert best["mean_objective_ratio"] <= STOP_RATIO
+    assert not list(stem.parent.glob("ppo_norm*.zip")) and not list(stem.parent.glob("ppo_norm*.pkl"))
+    policy = load_policy(str(stem), None)
+    venv = gym.make_vec("graspgym/ThreeFinger-v0", 20, objective="norm")
+    m = evaluate_vector(lambda o: policy.predict(o)[0], venv, seed=0)
+    assert m["success_rate"] >= TARGET_SUCCESS and m["mean_objective_ratio"] <= TARGET_RATIO

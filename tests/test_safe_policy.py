@@ -22,7 +22,7 @@ from agents.safe_policy import FORMAT, read_policy, write_policy
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ("norm", "minimax", "entropy", "blind", "delay", "uncertain")
-SHIPPED += ("scratch/ppo_norm", "scratch/sac_norm")
+SHIPPED += ("scratch/sac_norm",)  # scratch/ppo_norm is the fast backend's: no SB3 zip (test_fast_ppo.py)
 
 
 def _observations(env, policy, episodes: int = 1) -> np.ndarray:

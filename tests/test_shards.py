@@ -4,6 +4,7 @@ bad input; close() reaps every worker."""
 
 import os
 import signal
+import time
 
 import gymnasium as gym
 import numpy as np
@@ -131,6 +132,10 @@ def test_bad_actions_and_worker_errors_come_back_as_value_errors():
         env.close()
 
 
+def _sleep(env, start, stop, seconds):
+    time.sleep(seconds)
+
+
 def _shard_rows(env, start, stop, offset):
     if offset < 0:
         raise ValueError(f"offset must be >= 0, got {offset}")
@@ -153,3 +158,17 @@ def test_call_runs_a_function_on_every_shard_and_returns_in_order():
             env.call_wait()
     finally:
         env.close(), one.close()
+
+
+def test_a_worker_killed_during_a_call_ends_the_wait_with_a_clear_error():
+    env = ShardedVectorEnv(4, workers=min(2, max_workers()))
+    env.call_async(_sleep, 2.0)
+    victim = env._processes[0]
+    os.kill(victim.pid, signal.SIGKILL)
+    t0 = time.perf_counter()
+    with pytest.raises(
+        RuntimeError, match=r"worker 0 of \d \(pid \d+, sub-envs 0\.\..*\) died \(exit code -9\)"
+    ):
+        env.call_wait()
+    assert time.perf_counter() - t0 < 10  # the others are stopped: no hang
+    assert all(not p.is_alive() for p in env._processes)
