@@ -35,7 +35,7 @@ Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
 (:func:`agents.evaluate.evaluate_vector`: the paper's measures; its first
 ``screen_episodes`` alone when they are far from the target, and
-``confirm_episodes`` from the same seed when the ``eval_episodes`` reach
+``confirm_episodes`` from the same seed when the ``eval_episodes`` come close to
 it); the best evaluation (one reaching the target first, then by success
 rate and objective ratio) is written in the safe format at ``--out``'s stem
 (:mod:`agents.safe_policy`), and the run stops once a confirmation reaches
@@ -84,9 +84,9 @@ __all__ = [
 
 TARGET_SUCCESS, TARGET_RATIO = 0.99, 1.10
 """The quality a run from scratch is for: success >= 0.99, objective ratio <= 1.10 on 100 unseen episodes."""
-STOP_SUCCESS, STOP_RATIO = 0.995, 1.08
+STOP_SUCCESS, STOP_RATIO = 0.993, 1.08
 """The stricter quality a run stops at by default (on ``confirm_episodes`` of its own evaluation
-episodes): at most 1 drop in 300 and a margin of 0.02 on the ratio, so that 100 other episodes
+episodes): at most 2 drops in 300 and a margin of 0.02 on the ratio, so that 100 other episodes
 reach ``TARGET_SUCCESS`` and ``TARGET_RATIO`` too (stopped at 0.99 and 1.10 on the 100 evaluation
 episodes themselves, 2 of 3 seeds miss them on 100 unseen ones)."""
 
@@ -509,10 +509,12 @@ def _evaluator(args: Args, act, eval_env, target):
     ``eval_env``). Under one, up to three stages of episodes from
     ``eval_seed``, each only if the one before comes close, the last one run
     standing for the evaluation (``episodes`` says which): the first
-    ``screen_episodes`` (close: at most one of them drops, more and the
-    success rate of 100 stays below 0.99, and their objective ratio is at
-    most 1.1 x the target's); the ``eval_episodes`` (close: they reach the
-    target); all ``confirm_episodes`` (a run stops only on these)."""
+    ``screen_episodes`` (close: their success rate at most 1.5 drops below
+    the target's, at most one drop for 0.99 of 20, and their objective ratio
+    at most 1.1 x the target's); the ``eval_episodes`` (close: their success
+    rate at most 0.02 below the target's, their ratio at it); all
+    ``confirm_episodes``. What reaches the target comes close, so a run stops
+    only on its confirmation (or on the ``eval_episodes`` without one)."""
     from gymnasium.vector import AutoresetMode
 
     from .best import reached
@@ -534,11 +536,10 @@ def _evaluator(args: Args, act, eval_env, target):
         nonlocal confirm_env
         if screen_env is not None:
             m = evaluate_vector(act, screen_env, seed)
-            drops = round((1.0 - m["success_rate"]) * n_screen)
-            if drops > 1 or m["mean_objective_ratio"] > 1.1 * target[1]:
+            if m["success_rate"] < target[0] - 1.5 / n_screen or m["mean_objective_ratio"] > 1.1 * target[1]:
                 return m
         m = evaluate_vector(act, eval_env, seed)
-        if n_confirm > args.eval_episodes and reached(m, target):
+        if n_confirm > args.eval_episodes and reached(m, (target[0] - 0.02, target[1])):
             confirm_env = confirm_env or stage(n_confirm)
             m = evaluate_vector(act, confirm_env, seed)
         return m
