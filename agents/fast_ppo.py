@@ -84,9 +84,9 @@ __all__ = [
 
 TARGET_SUCCESS, TARGET_RATIO = 0.99, 1.10
 """The quality a run from scratch is for: success >= 0.99, objective ratio <= 1.10 on 100 unseen episodes."""
-STOP_SUCCESS, STOP_RATIO = 0.993, 1.08
+STOP_SUCCESS, STOP_RATIO = 0.995, 1.08
 """The stricter quality a run stops at by default (on ``confirm_episodes`` of its own evaluation
-episodes): at most 2 drops in 300 and a margin of 0.02 on the ratio, so that 100 other episodes
+episodes): at most 1 drop in 300 and a margin of 0.02 on the ratio, so that 100 other episodes
 reach ``TARGET_SUCCESS`` and ``TARGET_RATIO`` too (stopped at 0.99 and 1.10 on the 100 evaluation
 episodes themselves, 2 of 3 seeds miss them on 100 unseen ones)."""
 

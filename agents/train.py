@@ -7,7 +7,7 @@
 Two backends (``--backend``, default ``auto``): PPO from scratch (``--algo
 ppo --warm-start none``) trains on the fast backend, :mod:`agents.fast_ppo`
 (PPO on the native vector env, ``--workers`` processes stepping it; it stops
-once 300 evaluation episodes reach success >= 0.993 and objective ratio <= 1.08,
+once 300 evaluation episodes reach success >= 0.995 and objective ratio <= 1.08,
 a margin above the target of 0.99 and 1.10 on unseen episodes, or at its
 budget, 250k env steps unless ``--timesteps``); everything else, and
 ``--backend sb3``, on stable-baselines3 through RL Zoo, below. Both write the

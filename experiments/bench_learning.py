@@ -24,7 +24,7 @@ In one run, so that ratios within it count:
 3. **time to quality**: the default from-scratch command
    (``agents.train --algo ppo --warm-start none``, the fast path) for
    ``--seeds`` training seeds, each stopped by its own rule (300 episodes
-   from seed 1000 at success >= 0.993 and objective ratio <= 1.08) and
+   from seed 1000 at success >= 0.995 and objective ratio <= 1.08) and
    counted when :func:`agents.evaluate.evaluate` on 100 other episodes (from
    seed 0) gives success >= 0.99 and ratio <= 1.10; its time is the run's
    whole wall time. SB3 PPO on ``SB3VecEnv`` with the same batch, initial
