@@ -310,11 +310,17 @@ def _fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _provenance(results: dict, part: str) -> list[str]:
+    """The run that measured ``part`` (partial runs update some parts of the results)."""
+    run = results.get("runs", {}).get(part)
+    return [f"Measured at {run}", ""] if run else []
+
+
 def markdown(results: dict) -> str:
     lines = ["# Learning benchmark (graspgym/ThreeFinger-v0 unless named)", ""]
     lines += [f"{results['machine']}; `{results['command']}`", ""]
     if results.get("env"):
-        lines += ["## Env alone (random actions)", ""]
+        lines += ["## Env alone (random actions)", "", *_provenance(results, "env")]
         lines += [_row("vector env", "sub-envs", "round", "load average", "env steps/s"), "|---" * 5 + "|"]
         for r in results["env"]:
             cells = (r["name"], r["num_envs"], r.get("round", 0), f"{r.get('load', 0):.1f}")
@@ -330,7 +336,11 @@ def markdown(results: dict) -> str:
     if results.get("throughput"):
         thr = results["throughput"]
         base = thr[0]["env_steps_per_s"]
-        lines += ["## Learner throughput (collection + updates, no evaluation)", ""]
+        lines += [
+            "## Learner throughput (collection + updates, no evaluation)",
+            "",
+            *_provenance(results, "throughput"),
+        ]
         lines += [
             _row("learner", "env steps", "wall [s]", "env steps/s", "vs SB3 DummyVecEnv"),
             "|---" * 5 + "|",
@@ -344,6 +354,7 @@ def markdown(results: dict) -> str:
                 _row(r["name"], r["env_steps"], f"{r['wall_time_s']:.1f}", f"{sps:.0f}", f"{sps / base:.1f}x")
             )
         lines.append("")
+
     titles = {"quality": "Time to quality", "variants": "Variants: time to the expert's success rate"}
     header = _row(
         "task / learner", "target (100 episodes from seed 0)", "seeds stopped and reaching it",
@@ -353,7 +364,7 @@ def markdown(results: dict) -> str:
     for key, title in titles.items():
         if not results.get(key):
             continue
-        lines += [f"## {title}", "", header, "|---" * 7 + "|"]
+        lines += [f"## {title}", "", *_provenance(results, key), header, "|---" * 7 + "|"]
         for name, b in results[key].items():
             runs, (success, ratio) = b["runs"], b["target"]
             checks = "; ".join(
@@ -492,6 +503,8 @@ def main(argv=None) -> int:
     if args.only and previous.is_file():  # a partial run updates the parts it runs
         results = {**json.loads(previous.read_text()), **results}
     t0, target = time.perf_counter(), (0.99, 1.10)
+    run = f"load average {os.getloadavg()[0]:.1f} at the start; `{results['command']}`"
+    results["runs"] = {**results.get("runs", {}), **{part: run for part in parts}}
     if "env" in parts:
         results.update(run_env(args.workers, 5.0 * scale))
     if "throughput" in parts:
