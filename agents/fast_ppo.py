@@ -29,7 +29,7 @@ finger pushes 20% of ``max_force``) instead of the middle of the box: there
 the forces are about 4.5 times the optimum, where the quality cost
 ``d / (1 + d)`` is nearly flat, and PPO spends 100-200k env steps on that
 plateau (seeds 1 and 2 had not reached the target after 200k steps from
-the middle; from -0.6, seeds 0, 1 and 2 reached it at 141k, 180k, 180k).
+the middle; from -0.6, seeds 0, 1 and 2 stop at 141k, 162k, 141k).
 
 Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
@@ -114,7 +114,9 @@ class Args:
     """steps per sub-env per rollout"""
     learning_rate: float = 1e-3
     """Adam's learning rate at the start (decays linearly to 0)"""
-    gamma: float = 0.8
+    gamma: float = 0.9
+    """a drop ends the episode: with 0.8 (a 5-step horizon) holding is worth too little against lighter
+    forces, and one seed in three settles at about 1.5% drops; 0.9 holds (3 of 3 seeds on unseen episodes)"""
     gae_lambda: float = 0.8
     num_minibatches: int = 8
     update_epochs: int = 5
