@@ -8,11 +8,14 @@ CleanRL's ``ppo_continuous_action.py`` in spirit (one file, a tyro
 stepping :class:`graspgym.envs.vector_env.GraspVectorEnv` directly
 (``--workers W`` from 2: :class:`graspgym.envs.shards.ShardedVectorEnv`,
 ``W`` worker processes) with same-step autoreset, so nothing sits between the learner and
-the batched world. Per iteration, ``num_envs x num_steps`` transitions under
+the batched world: a rollout is one call per shard (:func:`_collect_shard`, the
+policy in numpy where the envs are; ``--overlap``: the workers collect the next
+one while this process updates). Per iteration, ``num_envs x num_steps`` transitions under
 the Gaussian policy ``a ~ N(mu(x), exp(log_std)^2)`` (clipped to the action
-box before the env sees it) on normalized observations
+box before the env sees it; the noise drawn here, so the shards' layout
+changes nothing) on normalized observations
 ``x = clip((o - m) / sqrt(v + 1e-8), -10, 10)`` (running mean ``m`` and
-variance ``v`` over every observation collected, as SB3's ``VecNormalize``);
+variance ``v`` over every observation collected before the rollout, as SB3's ``VecNormalize``);
 truncated episodes bootstrap ``r += gamma V(x_final)``; advantages by GAE
 ``A_t = sum_k (gamma lambda)^k delta_{t+k}``; then ``update_epochs`` passes
 of minibatch Adam on the clipped surrogate
@@ -26,16 +29,19 @@ finger pushes 20% of ``max_force``) instead of the middle of the box: there
 the forces are about 4.5 times the optimum, where the quality cost
 ``d / (1 + d)`` is nearly flat, and PPO spends 100-200k env steps on that
 plateau (seeds 1 and 2 had not reached the target after 200k steps from
-the middle; from -0.6, seeds 0, 1 and 2 reached it at 141k, 180k, 180k).
+the middle; from -0.6, seeds 0, 1 and 2 stop at 141k, 162k, 141k).
 
 Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
 (:func:`agents.evaluate.evaluate_vector`: the paper's measures; its first
-``screen_episodes`` alone when they are far from the target); the best
-evaluation (one reaching the target first, then by success rate and
-objective ratio) is written in the safe format at ``--out``'s stem
-(:mod:`agents.safe_policy`), and the run stops once an evaluation of all
-``eval_episodes`` reaches ``target_success`` and ``target_ratio``. The sidecar holds
+``screen_episodes`` alone when they are far from the target, and
+``confirm_episodes`` from the same seed when the ``eval_episodes`` come close to
+it); the best evaluation (one reaching the target first, then by success
+rate and objective ratio) is written in the safe format at ``--out``'s stem
+(:mod:`agents.safe_policy`), and the run stops once a confirmation reaches
+``target_success`` and ``target_ratio``, by default a margin stricter
+(``STOP_SUCCESS``, ``STOP_RATIO``) than the quality the run is for
+(``TARGET_SUCCESS``, ``TARGET_RATIO`` on 100 other episodes). The sidecar holds
 the arguments, the learning curve (every evaluation: env steps, wall time,
 metrics), the best evaluation, ``train_wall_time_s`` (everything from the
 first env made to the last file written), ``rl_env_steps_per_s`` (env steps
@@ -65,10 +71,24 @@ import numpy as np
 
 from . import checkpoint
 
-__all__ = ["Args", "train", "check_args", "main", "TARGET_SUCCESS", "TARGET_RATIO"]
+__all__ = [
+    "Args",
+    "train",
+    "check_args",
+    "main",
+    "TARGET_SUCCESS",
+    "TARGET_RATIO",
+    "STOP_SUCCESS",
+    "STOP_RATIO",
+]
 
 TARGET_SUCCESS, TARGET_RATIO = 0.99, 1.10
-"""The quality a run from scratch stops at (issue 19): success >= 0.99 and objective ratio <= 1.10."""
+"""The quality a run from scratch is for: success >= 0.99, objective ratio <= 1.10 on 100 unseen episodes."""
+STOP_SUCCESS, STOP_RATIO = 0.995, 1.08
+"""The stricter quality a run stops at by default (on ``confirm_episodes`` of its own evaluation
+episodes): at most 1 drop in 300 and a margin of 0.02 on the ratio, so that 100 other episodes
+reach ``TARGET_SUCCESS`` and ``TARGET_RATIO`` too (stopped at 0.99 and 1.10 on the 100 evaluation
+episodes themselves, 2 of 3 seeds miss them on 100 unseen ones)."""
 
 
 @dataclass
@@ -87,11 +107,16 @@ class Args:
     """sub-envs of the vector env"""
     workers: int = 1
     """processes stepping the envs: 1 this one (the one-process vector env), W >= 2 W worker processes"""
+    overlap: bool = False
+    """the workers (W of them, one for W = 1) collect the next rollout under the current policy while
+    this process updates on the last one (a policy one update behind: PPO's ratio corrects for it)"""
     num_steps: int = 32
     """steps per sub-env per rollout"""
     learning_rate: float = 1e-3
     """Adam's learning rate at the start (decays linearly to 0)"""
-    gamma: float = 0.8
+    gamma: float = 0.9
+    """a drop ends the episode: with 0.8 (a 5-step horizon) holding is worth too little against lighter
+    forces, and one seed in three settles at about 1.5% drops; 0.9 holds (3 of 3 seeds on unseen episodes)"""
     gae_lambda: float = 0.8
     num_minibatches: int = 8
     update_epochs: int = 5
@@ -109,11 +134,14 @@ class Args:
     eval_episodes: int = 100
     screen_episodes: int = 20
     """under a target, run these first episodes first and the rest only if they come close (0: off)"""
+    confirm_episodes: int = 300
+    """under a target, an evaluation reaching it is confirmed on this many episodes from eval_seed before
+    the run stops (0 or at most eval_episodes: no confirmation)"""
     eval_seed: int = 1000
     """first evaluation episode seed (the final check uses others)"""
-    target_success: float = TARGET_SUCCESS
-    target_ratio: float = TARGET_RATIO
-    """stop at an evaluation with success >= target_success and objective ratio <= target_ratio"""
+    target_success: float = STOP_SUCCESS
+    target_ratio: float = STOP_RATIO
+    """stop at a confirmed evaluation with success >= target_success and objective ratio <= target_ratio"""
     early_stop: bool = True
     checkpoint_freq: int = 100_000
     """env steps between checkpoints (0: none)"""
@@ -148,6 +176,7 @@ def check_args(args: Args) -> Args:
         eval_freq=(args.eval_freq, 1),
         eval_episodes=(args.eval_episodes, 1),
         screen_episodes=(args.screen_episodes, 0),
+        confirm_episodes=(args.confirm_episodes, 0),
         eval_seed=(args.eval_seed, 0),
         checkpoint_freq=(args.checkpoint_freq, 0),
         torch_threads=(args.torch_threads, 1),
@@ -225,9 +254,11 @@ class RunningNorm:
         self.count = total
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return np.clip((x - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip).astype(
-            np.float32
-        )
+        return _normalize(x, self.stats())
+
+    def stats(self) -> tuple:
+        """``(mean, var, epsilon, clip)``: what :func:`_normalize` takes."""
+        return self.mean, self.var, self.epsilon, self.clip
 
     def state(self) -> dict:
         return {"mean": self.mean.tolist(), "var": self.var.tolist(), "count": self.count}
@@ -274,56 +305,132 @@ def _make_env(args: Args, n: int, full_info: bool, mode):
     import graspgym  # noqa: F401 - registers the ids
 
     kwargs = {"objective": args.objective, **args.env_kwargs}
-    workers = {"workers": args.workers} if args.workers > 1 and not full_info else {}
+    sharded = (args.workers > 1 or args.overlap) and not full_info
+    workers = {"workers": args.workers} if sharded else {}
     return gym.make_vec(args.env_id, n, autoreset_mode=mode, full_info=full_info, **workers, **kwargs)
 
 
+def _normalize(x: np.ndarray, stats: tuple) -> np.ndarray:
+    """``clip((x - m) / sqrt(v + eps), -clip, clip)`` in float32, ``stats = (m, v, eps, clip)``."""
+    mean, var, epsilon, clip = stats
+    return np.clip((x - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)
+
+
+def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
+    """The ``tanh`` MLP of ``layers = [(W, b), ...]`` on the rows of ``x`` (``x W^T + b``: ``nn.Linear``)."""
+    for i, (w, b) in enumerate(layers):
+        x = x @ w.T + b
+        x = np.tanh(x) if i < len(layers) - 1 else x
+    return x
+
+
+def _numpy_policy(agent) -> tuple:
+    """``(actor layers, critic layers, log_std)`` of ``agent``: float32 arrays for :func:`_collect_shard`."""
+    import torch.nn as nn
+
+    def layers(net):
+        return [
+            (m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy())
+            for m in net
+            if isinstance(m, nn.Linear)
+        ]
+
+    return layers(agent.actor), layers(agent.critic), agent.log_std.detach().numpy().copy()
+
+
+def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gamma: float, raw):
+    """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them; ``raw``
+    and ``noise`` rows are all sub-envs') under the Gaussian policy ``policy`` on observations
+    normalized by ``stats``: ``a_t = mu(x_t) + exp(log_std) noise_t``, its log-probability,
+    the critic's ``V(x_t)``, rewards (a truncated episode's with ``gamma V(x_final)`` added),
+    ends, the raw observations stepped to, and the last ones with their values."""
+    actor, critic, log_std = policy
+    low, high = env.single_action_space.low, env.single_action_space.high
+    raw, noise = raw[start:stop], noise[:, start:stop]
+    T, n = noise.shape[:2]
+    out = {k: np.zeros((T, n), np.float32) for k in ("logp", "values", "rewards", "dones")}
+    out.update(obs=np.zeros((T, n, raw.shape[1]), np.float32), actions=np.zeros(noise.shape, np.float32))
+    out["raw"] = np.zeros((T, *raw.shape), raw.dtype)
+    inv_std, const = np.exp(-log_std), (log_std + 0.5 * math.log(2 * math.pi)).sum()
+    for t in range(T):
+        x = _normalize(raw, stats)
+        mu = _mlp_numpy(actor, x)
+        a = mu + noise[t] / inv_std
+        raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
+        reward = reward.astype(np.float32)
+        cut = trunc & ~term
+        if cut.any():  # bootstrap the time limit from the final observation
+            reward[cut] += gamma * _mlp_numpy(critic, _normalize(info["final_obs"][cut], stats))[:, 0]
+        out["obs"][t], out["actions"][t], out["values"][t] = x, a, _mlp_numpy(critic, x)[:, 0]
+        out["logp"][t] = -0.5 * (((a - mu) * inv_std) ** 2).sum(-1) - const
+        out["rewards"][t], out["dones"][t], out["raw"][t] = reward, term | trunc, raw
+    out["last_raw"], out["last_value"] = raw, _mlp_numpy(critic, _normalize(raw, stats))[:, 0]
+    return out
+
+
 class Rollout:
-    """``num_steps`` steps of ``num_envs`` sub-envs under the Gaussian policy, with
-    GAE advantages and returns (module docstring); the observations come
-    normalized by ``norm``, which every observation collected updates."""
+    """``num_steps`` steps of ``num_envs`` sub-envs under the Gaussian policy
+    (:func:`_collect_shard` on every shard: in this process, or in each worker of a
+    :class:`~graspgym.envs.shards.ShardedVectorEnv`, one message each way per rollout),
+    with GAE advantages and returns (module docstring). A rollout acts on observations
+    normalized by ``norm`` as it stood at :meth:`launch`; :meth:`finish` updates ``norm``
+    with every observation collected. Between the two, this process is free
+    (``overlap``: it updates on the rollout before while the workers collect)."""
 
     def __init__(self, envs, agent, norm: RunningNorm, args: Args, generator):
-        import torch
-
         self.envs, self.agent, self.norm, self.args, self.generator = envs, agent, norm, args, generator
-        T, N = args.num_steps, args.num_envs
-        (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
-        self.low, self.high = envs.single_action_space.low, envs.single_action_space.high
-        self.obs = torch.zeros((T, N, n_obs))
-        self.actions = torch.zeros((T, N, n_act))
-        self.logp, self.rewards, self.dones, self.values = (torch.zeros((T, N)) for _ in range(4))
-        self.last = None  # the normalized observation to act on next (None: reset first)
+        self.sharded = hasattr(envs, "call_async")
+        self.raw, self.pending = None, None  # the raw observations to act on next (None: reset first)
 
     def start(self, seed: int) -> None:
         raw, _ = self.envs.reset(seed=seed)
         self.norm.update(raw)
-        self.last = self.norm(raw)
+        self.raw = raw
 
-    def collect(self) -> None:
+    def launch(self) -> None:
+        """Start the next rollout under the agent's policy now (it runs here at once without workers)."""
         import torch
 
-        agent, norm, gamma = self.agent, self.norm, self.args.gamma
-        with torch.no_grad():
-            std = torch.exp(agent.log_std)
-            for t in range(self.args.num_steps):
-                x = torch.as_tensor(self.last)
-                mu, value = agent.actor(x), agent.critic(x)[:, 0]
-                a = mu + std * torch.randn(mu.shape, generator=self.generator)
-                raw, reward, term, trunc, info = self.envs.step(np.clip(a.numpy(), self.low, self.high))
-                reward = reward.astype(np.float32)
-                cut = trunc & ~term
-                if cut.any():  # bootstrap the time limit from the final observation
-                    final = torch.as_tensor(norm(info["final_obs"][cut]))
-                    reward[cut] += gamma * agent.critic(final)[:, 0].numpy()
-                self.obs[t], self.actions[t], self.values[t] = x, a, value
-                self.logp[t] = _log_prob(a, mu, agent.log_std)
-                self.rewards[t] = torch.as_tensor(reward)
-                self.dones[t] = torch.as_tensor(term | trunc, dtype=torch.float32)
-                norm.update(raw)
-                self.last = norm(raw)
-            self.advantages = self._gae(agent.critic(torch.as_tensor(self.last))[:, 0])
-            self.returns = self.advantages + self.values
+        T, N = self.args.num_steps, self.args.num_envs
+        (n_act,) = self.envs.single_action_space.shape
+        noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
+        call = (_numpy_policy(self.agent), self.norm.stats(), noise, self.args.gamma, self.raw)
+        if self.sharded:
+            self.envs.call_async(_collect_shard, *call)
+            self.pending = True
+        else:
+            self.pending = [_collect_shard(self.envs, 0, N, *call)]
+
+    def next(self, overlap: bool = False) -> None:
+        """The next rollout (launched now unless it was); with ``overlap`` the one after it is
+        launched before this returns: the workers collect it while this process updates."""
+        if not self.pending:
+            self.launch()
+        self.finish()
+        if overlap:
+            self.launch()
+
+    def drain(self) -> None:
+        """Wait for a launched rollout nobody needs (the workers' answers out of the pipes)."""
+        if self.pending is True:
+            self.envs.call_wait()
+        self.pending = None
+
+    def finish(self) -> None:
+        """Wait for the rollout :meth:`launch` started; its tensors, advantages and returns."""
+        import torch
+
+        parts = self.envs.call_wait() if self.pending is True else self.pending
+        self.pending = None
+        cat = {
+            k: np.concatenate([p[k] for p in parts], axis=0 if k.startswith("last") else 1) for k in parts[0]
+        }
+        self.raw = cat["last_raw"]
+        self.norm.update(cat["raw"].reshape(-1, self.raw.shape[1]))
+        for key in ("obs", "actions", "logp", "values", "rewards", "dones"):
+            setattr(self, key, torch.from_numpy(cat[key]))
+        self.advantages = self._gae(torch.from_numpy(cat["last_value"]))
+        self.returns = self.advantages + self.values
 
     def _gae(self, next_value):
         """``A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}`` with
@@ -341,31 +448,41 @@ class Rollout:
 
 
 def _update(agent, optimizer, rollout: Rollout, args: Args, generator, ent_coef: float) -> dict:
-    """``update_epochs`` passes of minibatch Adam on the PPO loss; the last loss and the clip fraction."""
+    """``update_epochs`` passes of minibatch Adam on the PPO loss; the last loss and the clip fraction.
+
+    Each epoch gathers the shuffled batch once and normalizes the advantages
+    of all its minibatches at once (rows of a ``(num_minibatches, size)`` view)."""
     import torch
     import torch.nn as nn
 
-    n = args.num_envs * args.num_steps
+    n, M = args.num_envs * args.num_steps, args.num_minibatches
+    size, eps = n // M, args.clip_coef
     obs, act = rollout.obs.reshape(n, -1), rollout.actions.reshape(n, -1)
     logp_old, adv, ret = rollout.logp.reshape(n), rollout.advantages.reshape(n), rollout.returns.reshape(n)
-    size, clipped = n // args.num_minibatches, []
+    entropy_const = 0.5 * math.log(2 * math.pi * math.e)
+    params = list(agent.parameters())
+    clipped = torch.zeros(())
     for _ in range(args.update_epochs):
         order = torch.randperm(n, generator=generator)
+        a_all = adv[order].reshape(M, size)
+        a_all = ((a_all - a_all.mean(1, keepdim=True)) / (a_all.std(1, keepdim=True) + 1e-8)).reshape(n)
+        x_all, act_all, logp_all, ret_all = obs[order], act[order], logp_old[order], ret[order]
         for start in range(0, n, size):
-            idx = order[start : start + size]
-            mu, value = agent.actor(obs[idx]), agent.critic(obs[idx])[:, 0]
-            ratio = torch.exp(_log_prob(act[idx], mu, agent.log_std) - logp_old[idx])
-            a = (adv[idx] - adv[idx].mean()) / (adv[idx].std() + 1e-8)
-            eps = args.clip_coef
+            mb = slice(start, start + size)
+            x, a = x_all[mb], a_all[mb]
+            mu, value = agent.actor(x), agent.critic(x)[:, 0]
+            ratio = torch.exp(_log_prob(act_all[mb], mu, agent.log_std) - logp_all[mb])
             surrogate = -torch.min(ratio * a, torch.clamp(ratio, 1 - eps, 1 + eps) * a).mean()
-            entropy = (agent.log_std + 0.5 * math.log(2 * math.pi * math.e)).sum()
-            loss = surrogate + args.vf_coef * ((value - ret[idx]) ** 2).mean() - ent_coef * entropy
-            optimizer.zero_grad()
+            entropy = (agent.log_std + entropy_const).sum()
+            loss = surrogate + args.vf_coef * ((value - ret_all[mb]) ** 2).mean() - ent_coef * entropy
+            optimizer.zero_grad(set_to_none=True)
             loss.backward()
-            nn.utils.clip_grad_norm_(agent.parameters(), args.max_grad_norm)
+            nn.utils.clip_grad_norm_(params, args.max_grad_norm, foreach=True)
             optimizer.step()
-            clipped.append(float(((ratio - 1).abs() > eps).float().mean()))
-    return {"loss": float(loss.detach()), "clip_fraction": float(np.mean(clipped))}
+            with torch.no_grad():
+                clipped += ((ratio - 1).abs() > eps).float().mean()
+    clip_fraction = float(clipped) / (args.update_epochs * M)
+    return {"loss": float(loss.detach()), "clip_fraction": clip_fraction}
 
 
 class _Scalars:
@@ -388,28 +505,52 @@ class _Scalars:
 
 
 def _evaluator(args: Args, act, eval_env, target):
-    """``evaluation() -> metrics`` of ``act`` on ``eval_env``, and the screening env (or None).
+    """``evaluation() -> metrics`` of ``act``, and ``close()`` for the envs it made.
 
-    Under a target, the first ``screen_episodes`` episodes run first and the
-    evaluation goes on only if they come close: at most one of them drops
-    (more and the success rate of all ``eval_episodes`` stays below 0.99 at
-    100) and their objective ratio is at most 1.1 x the target's; otherwise
-    their metrics stand for the evaluation (a screen, ``episodes`` says so)."""
+    Without a target: ``eval_episodes`` episodes from ``eval_seed`` (on
+    ``eval_env``). Under one, up to three stages of episodes from
+    ``eval_seed``, each only if the one before comes close, the last one run
+    standing for the evaluation (``episodes`` says which): the first
+    ``screen_episodes`` (close: their success rate at most 1.5 drops below
+    the target's, at most one drop for 0.99 of 20, and their objective ratio
+    at most 1.1 x the target's); the ``eval_episodes`` (close: their success
+    rate at most 0.02 below the target's, their ratio at it); all
+    ``confirm_episodes``. What reaches the target comes close, so a run stops
+    only on its confirmation (or on the ``eval_episodes`` without one)."""
     from gymnasium.vector import AutoresetMode
 
+    from .best import reached
     from .evaluate import evaluate_vector
 
-    n = args.screen_episodes
-    if not n or target is None or n >= args.eval_episodes:
-        return (lambda: evaluate_vector(act, eval_env, args.eval_seed)), None
-    screen_env = _make_env(args, n, True, AutoresetMode.NEXT_STEP)
+    def stage(n):
+        env = eval_env if n == args.eval_episodes else _make_env(args, n, True, AutoresetMode.NEXT_STEP)
+        made.append(env) if env is not eval_env else None
+        return env
+
+    made, seed = [], args.eval_seed
+    if target is None:
+        return (lambda: evaluate_vector(act, eval_env, seed)), lambda: None
+    n_screen, n_confirm = args.screen_episodes, args.confirm_episodes
+    screen_env = stage(n_screen) if 0 < n_screen < args.eval_episodes else None
+    confirm_env = None  # made at the first confirmation
 
     def evaluation() -> dict:
-        m = evaluate_vector(act, screen_env, args.eval_seed)
-        close = round((1.0 - m["success_rate"]) * n) <= 1 and m["mean_objective_ratio"] <= 1.1 * target[1]
-        return evaluate_vector(act, eval_env, args.eval_seed) if close else m
+        nonlocal confirm_env
+        if screen_env is not None:
+            m = evaluate_vector(act, screen_env, seed)
+            if m["success_rate"] < target[0] - 1.5 / n_screen or m["mean_objective_ratio"] > 1.1 * target[1]:
+                return m
+        m = evaluate_vector(act, eval_env, seed)
+        if n_confirm > args.eval_episodes and reached(m, (target[0] - 0.02, target[1])):
+            confirm_env = confirm_env or stage(n_confirm)
+            m = evaluate_vector(act, confirm_env, seed)
+        return m
 
-    return evaluation, screen_env
+    def close() -> None:
+        for env in made:
+            env.close()
+
+    return evaluation, close
 
 
 def _next(mark: int, every: int, step: int) -> int:
@@ -436,7 +577,7 @@ def train(args: Args) -> dict:
     (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
     low, high = envs.single_action_space.low, envs.single_action_space.high
     agent = _agent(n_obs, n_act, args)
-    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5)
+    optimizer = torch.optim.Adam(agent.parameters(), lr=args.learning_rate, eps=1e-5, fused=True)
     norm = RunningNorm(n_obs)
     rollout = Rollout(envs, agent, norm, args, generator)
     batch = args.num_envs * args.num_steps
@@ -464,7 +605,7 @@ def train(args: Args) -> dict:
         )  # fmt: skip
 
     target = (args.target_success, args.target_ratio) if args.early_stop else None
-    evaluation, screen_env = _evaluator(args, act_deterministic, eval_env, target)
+    evaluation, close_evaluator = _evaluator(args, act_deterministic, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
     run = {"step": 0, "iteration": 0, "next_eval": args.eval_freq, "next_ckpt": args.checkpoint_freq}
     run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None)
@@ -474,14 +615,14 @@ def train(args: Args) -> dict:
         keeper.evaluate(0)  # the untrained policy
         run["stopped"] = keeper.done()
     while not run["stopped"] and run["step"] < args.total_timesteps:
-        if rollout.last is None:  # new episodes: the run's first, or after a resume
+        if rollout.raw is None:  # new episodes: the run's first, or after a resume
             rollout.start(args.seed + 7919 * run["iteration"])
         remaining = 1.0 - run["iteration"] / iterations
         lr = args.learning_rate * remaining
         for group in optimizer.param_groups:
             group["lr"] = lr
         t0 = time.perf_counter()
-        rollout.collect()
+        rollout.next(overlap=args.overlap and run["step"] + batch < args.total_timesteps)
         t1 = time.perf_counter()
         stats = _update(agent, optimizer, rollout, args, generator, args.ent_coef * remaining)
         run["elapsed"]["collect"] += t1 - t0
@@ -499,7 +640,8 @@ def train(args: Args) -> dict:
             run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
             state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
             _save_checkpoint(ckpt, agent, optimizer, generator, {**state, "wall_time_s": wall()})
-    envs.close(), eval_env.close(), log.close(), screen_env.close() if screen_env else None
+    rollout.drain()
+    envs.close(), eval_env.close(), log.close(), close_evaluator()
     meta = _sidecar(args, run, keeper, wall(), env_kwargs)
     write_sidecar(stem, meta)
     return meta

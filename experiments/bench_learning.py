@@ -1,14 +1,17 @@
 """Learning at the environment's speed: ``python experiments/bench_learning.py``.
 
-    python experiments/bench_learning.py                   # the full run (about 15 minutes here)
+    python experiments/bench_learning.py                   # the full run (about 20 minutes here)
     python experiments/bench_learning.py --quick           # a smoke run (about 2 minutes)
     python experiments/bench_learning.py --sbx-python /path/to/venv/bin/python   # sbx too
 
 In one run, so that ratios within it count:
 
 1. **env alone**: env steps/s of the native vector env under random actions,
-   in this process (64 and 256 sub-envs) and in 1 and ``--workers`` worker
-   processes (:mod:`graspgym.envs.shards`, 256 sub-envs);
+   in this process (64 and 256 sub-envs), and in 1 and ``--workers`` worker
+   processes (:mod:`graspgym.envs.shards`, 256 sub-envs) alternately for 3
+   rounds, one message per step and 32 steps per call (the learner's way);
+   the speed-up is the median of the rounds' ratios, the load average is
+   next to each figure;
 2. **learner throughput**: env steps/s end to end (collection and updates,
    no evaluation) of SB3 PPO on SB3's ``make_vec_env`` (``DummyVecEnv``) and
    on :class:`agents.vec_env.SB3VecEnv` with the shipped scratch
@@ -16,25 +19,30 @@ In one run, so that ratios within it count:
    10 epochs, ``VecNormalize``), SB3 PPO on ``SB3VecEnv`` with the fast
    path's batch (64 envs x 32 steps, 8 minibatches, 5 epochs), sbx's PPO on
    the same (``--sbx-python``: a venv with ``sbx-rl`` and graspgym), and the
-   fast path (:mod:`agents.fast_ppo`) in one process and on ``--workers``;
+   fast path (:mod:`agents.fast_ppo`) in one process, on ``--workers``, and
+   collecting during the update (``--overlap``) on 1 and ``--workers``;
 3. **time to quality**: the default from-scratch command
    (``agents.train --algo ppo --warm-start none``, the fast path) for
-   ``--seeds`` training seeds, each stopped at success >= 0.99 and objective
-   ratio <= 1.10 on its evaluation (100 episodes from seed 1000) and checked by
-   :func:`agents.evaluate.evaluate` on 100 episodes from seed 0; median wall
-   time, everything included. SB3 PPO on ``SB3VecEnv`` with the same batch,
-   initial mean action, evaluation and early stop runs ``--sb3-seeds`` seeds
-   for comparison (``--sb3-budget`` env steps at most);
-4. **variants**: the fast path on Blind, Delay and Uncertain, stopped at the
-   expert's success rate (the expert evaluated the same way).
+   ``--seeds`` training seeds, each stopped by its own rule (300 episodes
+   from seed 1000 at success >= 0.995 and objective ratio <= 1.08) and
+   counted when :func:`agents.evaluate.evaluate` on 100 other episodes (from
+   seed 0) gives success >= 0.99 and ratio <= 1.10; its time is the run's
+   whole wall time. SB3 PPO on ``SB3VecEnv`` with the same batch, initial
+   mean action and evaluation, stopped at 0.99 and 1.10 on 100 episodes
+   from seed 1000, runs ``--sb3-seeds`` seeds for comparison
+   (``--sb3-budget`` env steps at most);
+4. **variants**: the fast path on Blind, Delay and Uncertain
+   (``--variant-budget`` env steps, 500k: Uncertain needs more than 250k),
+   stopped at the expert's success rate on the stopping rule's 300 episodes
+   and counted when it matches the expert's on the check's 100.
 
 Writes ``bench_learning.json`` and ``bench_learning.md`` under ``--out``
 (``experiments/results/learning``), the trained policies under ``--work``
 (``runs/bench_learning``): a rerun with the same ``--work`` resumes an
 unfinished training from its checkpoint and reuses a finished one (its
 sidecar's figures), so use a fresh one for fresh timings. Bad input (an unknown ``--only``
-part, ``--workers`` below 1 or above the cores, a ``--budget`` that cannot
-reach an evaluation) is one line and exit status 2.
+part, ``--workers`` below 1 or above the cores, a ``--budget`` or
+``--variant-budget`` that cannot reach an evaluation) is one line and exit status 2.
 """
 
 from __future__ import annotations
@@ -70,8 +78,11 @@ SCRATCH = dict(  # rlzoo_scratch.yml, as SB3 keywords
 FAST_BATCH = dict(n_envs=64, n_steps=32, batch_size=256, n_epochs=5)  # agents.fast_ppo.Args' defaults
 
 
-def env_speed(num_envs: int, workers: int | None, seconds: float) -> float:
-    """Env steps/s under uniform random actions (same-step autoreset, learner infos)."""
+def env_speed(num_envs: int, workers: int | None, seconds: float, per_call: int = 1) -> float:
+    """Env steps/s under uniform random actions (same-step autoreset, learner infos): one
+    :meth:`step` per message, or (``per_call`` > 1) ``per_call`` steps per call on every shard."""
+    from graspgym.envs.shards import random_steps
+
     kwargs = {} if workers is None else {"workers": workers}
     env = gym.make_vec(ENV_ID, num_envs, autoreset_mode=AutoresetMode.SAME_STEP, full_info=False, **kwargs)
     try:
@@ -82,9 +93,15 @@ def env_speed(num_envs: int, workers: int | None, seconds: float) -> float:
             env.step(a)
         steps, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            env.step(actions[steps % 16])
-            steps += 1
-        return steps * num_envs / (time.perf_counter() - t0)
+            if per_call == 1:
+                env.step(actions[steps % 16])
+                steps += num_envs
+            elif workers is None:
+                steps += random_steps(env, 0, num_envs, per_call, steps)
+            else:
+                env.call_async(random_steps, per_call, steps)
+                steps += sum(env.call_wait())
+        return steps / (time.perf_counter() - t0)
     finally:
         env.close()
 
@@ -161,11 +178,12 @@ def _sbx_worker(steps: int) -> None:
     )
 
 
-def fast_throughput(steps: int, workers: int, out: Path) -> dict:
+def fast_throughput(steps: int, workers: int, out: Path, overlap: bool = False) -> dict:
     from agents.fast_ppo import Args, train
 
     args = Args(total_timesteps=steps, eval_freq=steps, eval_episodes=1, early_stop=False, workers=workers)
-    args.out = str(out / f"throughput_w{workers}" / "policy")
+    args.overlap = overlap
+    args.out = str(out / f"throughput_w{workers}{'_overlap' if overlap else ''}" / "policy")
     args.checkpoint_freq = 0  # a fresh run each time
     meta = train(args)
     t = meta["time_breakdown_s"]
@@ -185,32 +203,42 @@ def _final_check(stem: str, env_id: str, episodes: int = 100, seed: int = 0) -> 
     return {k: m[k] for k in ("success_rate", "mean_objective_ratio", "mean_force_norm")}
 
 
-def _run_summary(meta: dict, target: tuple) -> dict:
+def _run_summary(meta: dict, check: dict, target: tuple) -> dict:
+    """A training's figures: it reached the quality when it stopped at its own target and the check
+    on 100 other episodes reaches ``target``; its time to quality is then its whole wall time."""
     from agents.best import reached
 
-    hit = next((p for p in meta["curve"] if reached(p, target)), None)
+    ok = bool(meta.get("stopped_at_target")) and reached(check, target)
     return {
         "seed": meta["seed"],
-        "reached": hit is not None,
-        "time_to_target_s": hit["wall_time_s"] if hit else None,
-        "steps_to_target": hit["step"] if hit else None,
+        "reached": ok,
+        "stopped_at_target": bool(meta.get("stopped_at_target")),
+        "time_to_target_s": meta["train_wall_time_s"] if ok else None,
+        "steps_to_target": meta["timesteps"] if ok else None,
         "train_wall_time_s": meta["train_wall_time_s"],
         "env_steps": meta["timesteps"],
         "rl_env_steps_per_s": meta["rl_env_steps_per_s"],
-        "best": {k: meta["eval"][k] for k in ("success_rate", "mean_objective_ratio")},
+        "best": {
+            k: meta["eval"][k]
+            for k in ("success_rate", "mean_objective_ratio", "episodes")
+            if k in meta["eval"]
+        },
+        "check": check,
     }
 
 
-def fast_quality(env_id: str, seeds: int, budget: int, workers: int, out: Path, target: tuple) -> list[dict]:
-    """The default command's training (agents.train.train_fast) per seed, then the final check."""
+def fast_quality(
+    env_id: str, seeds: int, budget: int, workers: int, out: Path, target: tuple, stop: dict | None = None
+) -> list[dict]:
+    """The default command's training (agents.train.train_fast) per seed, stopped at ``stop``
+    (``target_success`` / ``target_ratio``; default: the fast path's), then the check of ``target``."""
     from agents.train import train_fast
 
     runs = []
     for seed in range(seeds):
         stem = out / "quality" / env_id.split("/")[-1] / f"fast_seed{seed}"
-        more = {"target_success": target[0], "target_ratio": target[1]}
-        meta = train_fast("norm", budget, seed, stem, env_id=env_id, workers=workers, **more)
-        runs.append({**_run_summary(meta, target), "check": _final_check(str(stem), env_id)})
+        meta = train_fast("norm", budget, seed, stem, env_id=env_id, workers=workers, **(stop or {}))
+        runs.append(_run_summary(meta, _final_check(str(stem), env_id), target))
         print(f"  fast {env_id} seed {seed}: {runs[-1]}", flush=True)
     return runs
 
@@ -251,15 +279,16 @@ def sb3_quality(seeds: int, budget: int, out: Path, target: tuple) -> list[dict]
         meta = {"seed": seed, "curve": keeper.curve, "eval": keeper.best, "train_wall_time_s": wall}
         meta.update(timesteps=model.num_timesteps, rl_env_steps_per_s=model.num_timesteps / wall)
         write_sidecar(stem, {**meta, **kw, "backend": "sb3", "algo": "ppo"})
-        runs.append({**_run_summary(meta, target), "check": _final_check(str(stem), ENV_ID)})
+        meta["stopped_at_target"] = keeper.done()
+        runs.append(_run_summary(meta, _final_check(str(stem), ENV_ID), target))
         print(f"  sb3 seed {seed}: {runs[-1]}", flush=True)
         venv.close()
         model.get_env().close()
     return runs
 
 
-def expert_success(env_id: str, episodes: int = 100, seed: int = 1000) -> float:
-    """The expert's success rate on the training evaluation's episodes."""
+def expert_success(env_id: str, episodes: int, seed: int) -> float:
+    """The expert's success rate on ``episodes`` episodes from ``seed``."""
     from agents.evaluate import evaluate
 
     env = gym.make(env_id, objective="norm")
@@ -281,19 +310,37 @@ def _fmt(value, spec: str) -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _provenance(results: dict, part: str) -> list[str]:
+    """The run that measured ``part`` (partial runs update some parts of the results)."""
+    run = results.get("runs", {}).get(part)
+    return [f"Measured at {run}", ""] if run else []
+
+
 def markdown(results: dict) -> str:
     lines = ["# Learning benchmark (graspgym/ThreeFinger-v0 unless named)", ""]
     lines += [f"{results['machine']}; `{results['command']}`", ""]
     if results.get("env"):
-        lines += ["## Env alone (random actions)", "", _row("vector env", "sub-envs", "env steps/s")]
-        lines += ["|---|---|---|"]
-        lines += [_row(r["name"], r["num_envs"], f"{r['env_steps_per_s']:.0f}") for r in results["env"]]
-        speedup = results["workers_speedup"]
-        lines += ["", f"{results['workers']} workers / 1 worker (256 sub-envs): **{speedup:.2f}x**", ""]
+        lines += ["## Env alone (random actions)", "", *_provenance(results, "env")]
+        lines += [_row("vector env", "sub-envs", "round", "load average", "env steps/s"), "|---" * 5 + "|"]
+        for r in results["env"]:
+            cells = (r["name"], r["num_envs"], r.get("round", 0), f"{r.get('load', 0):.1f}")
+            lines.append(_row(*cells, f"{r['env_steps_per_s']:.0f}"))
+        w, speedup = results["workers"], results["workers_speedup"]
+        lines += [
+            "",
+            f"{w} workers / 1 worker (256 sub-envs, median of the rounds): **{speedup:.2f}x** a message",
+        ]
+        if "workers_speedup_rollouts" in results:
+            lines[-1] += f" per step, **{results['workers_speedup_rollouts']:.2f}x** in rollouts of 32 steps"
+        lines.append("")
     if results.get("throughput"):
         thr = results["throughput"]
         base = thr[0]["env_steps_per_s"]
-        lines += ["## Learner throughput (collection + updates, no evaluation)", ""]
+        lines += [
+            "## Learner throughput (collection + updates, no evaluation)",
+            "",
+            *_provenance(results, "throughput"),
+        ]
         lines += [
             _row("learner", "env steps", "wall [s]", "env steps/s", "vs SB3 DummyVecEnv"),
             "|---" * 5 + "|",
@@ -307,15 +354,17 @@ def markdown(results: dict) -> str:
                 _row(r["name"], r["env_steps"], f"{r['wall_time_s']:.1f}", f"{sps:.0f}", f"{sps / base:.1f}x")
             )
         lines.append("")
+
     titles = {"quality": "Time to quality", "variants": "Variants: time to the expert's success rate"}
     header = _row(
-        "task / learner", "target", "seeds reached", "median time to target [s]", "median env steps",
-        "median env steps/s", "check on 100 episodes from seed 0 (success, ratio)",
+        "task / learner", "target (100 episodes from seed 0)", "seeds stopped and reaching it",
+        "median wall time of those [s]", "median env steps", "median env steps/s",
+        "check (success, ratio)",
     )  # fmt: skip
     for key, title in titles.items():
         if not results.get(key):
             continue
-        lines += [f"## {title}", "", header, "|---" * 7 + "|"]
+        lines += [f"## {title}", "", *_provenance(results, key), header, "|---" * 7 + "|"]
         for name, b in results[key].items():
             runs, (success, ratio) = b["runs"], b["target"]
             checks = "; ".join(
@@ -348,6 +397,10 @@ def _bad_input(args, budget: int, eval_freq: int) -> str | None:
         ),
         (budget < eval_freq, f"--budget must reach an evaluation (>= {eval_freq} env steps), got {budget}"),
         (
+            args.variant_budget < eval_freq,
+            f"--variant-budget must reach an evaluation (>= {eval_freq}), got {args.variant_budget}",
+        ),
+        (
             args.sb3_budget < 20_000,
             f"--sb3-budget must reach an evaluation (>= 20000), got {args.sb3_budget}",
         ),
@@ -358,14 +411,32 @@ def _bad_input(args, budget: int, eval_freq: int) -> str | None:
     return next((message for bad, message in checks if bad), None)
 
 
-def run_env(workers: int, seconds: float) -> dict:
-    rows = [("one process", 64, None), ("one process", 256, None), ("1 worker", 256, 1)]
-    rows.append((f"{workers} workers", 256, workers))
-    env = [
-        {"name": n, "num_envs": k, "workers": w, "env_steps_per_s": env_speed(k, w, seconds)}
-        for n, k, w in rows
-    ]
-    return {"env": env, "workers_speedup": env[3]["env_steps_per_s"] / env[2]["env_steps_per_s"]}
+def run_env(workers: int, seconds: float, rounds: int = 3) -> dict:
+    """The env alone; 1 and ``workers`` worker processes (256 sub-envs) alternately, ``rounds``
+    times, per step and in whole rollouts of 32 steps per call: the speed-up is the median of
+    the rounds' ratios (a shared machine's load drifts between measurements)."""
+    rows = [("one process", 64, None, 1), ("one process", 256, None, 1)]
+    for per_call, how in ((1, "a message per step"), (32, "32 steps per call")):
+        rows += [
+            (f"1 worker, {how}", 256, 1, per_call),
+            (f"{workers} workers, {how}", 256, workers, per_call),
+        ]
+    env, speedups = [], {}
+    for r in range(rounds):
+        for name, k, w, per_call in rows if r == 0 else rows[2:]:
+            load = os.getloadavg()[0]
+            sps = env_speed(k, w, seconds, per_call)
+            env.append(
+                {"name": name, "num_envs": k, "workers": w, "round": r, "load": load, "env_steps_per_s": sps}
+            )
+        for per_call in (1, 32):
+            one, many = (e for e in env[-4:] if (per_call == 1) == ("message" in e["name"]))
+            speedups.setdefault(per_call, []).append(many["env_steps_per_s"] / one["env_steps_per_s"])
+    return {
+        "env": env,
+        "workers_speedup": statistics.median(speedups[1]),
+        "workers_speedup_rollouts": statistics.median(speedups[32]),
+    }
 
 
 def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path) -> list[dict]:
@@ -383,6 +454,9 @@ def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path
         thr.append({"name": f"sbx PPO, SB3VecEnv ({big})", **sbx_throughput(sbx_python, 2 * sb3_steps)})
     thr.append({"name": f"fast PPO ({big}), one process", **fast_throughput(fast_steps, 1, out)})
     thr.append({"name": f"fast PPO ({big}), {workers} workers", **fast_throughput(fast_steps, workers, out)})
+    for w in sorted({1, workers}):
+        name = f"fast PPO ({big}), {w} worker{'s' * (w > 1)} collecting during the update (--overlap)"
+        thr.append({"name": name, **fast_throughput(fast_steps, w, out, overlap=True)})
     return thr
 
 
@@ -400,6 +474,7 @@ def main(argv=None) -> int:
         "--budget", type=int, default=None, help="env steps per training (default: the fast path's)"
     )
     p.add_argument("--sb3-budget", type=int, default=300_000)
+    p.add_argument("--variant-budget", type=int, default=500_000, help="env steps per variant training")
     p.add_argument("--quick", action="store_true", help="short measurements (a smoke run)")
     p.add_argument("--sbx-python", default=None, help="python of a venv with sbx-rl and graspgym")
     p.add_argument("--sbx-worker", type=int, default=None, help=argparse.SUPPRESS)
@@ -428,12 +503,14 @@ def main(argv=None) -> int:
     if args.only and previous.is_file():  # a partial run updates the parts it runs
         results = {**json.loads(previous.read_text()), **results}
     t0, target = time.perf_counter(), (0.99, 1.10)
+    run = f"load average {os.getloadavg()[0]:.1f} at the start; `{results['command']}`"
+    results["runs"] = {**results.get("runs", {}), **{part: run for part in parts}}
     if "env" in parts:
         results.update(run_env(args.workers, 5.0 * scale))
     if "throughput" in parts:
         results["throughput"] = run_throughput(args.workers, scale, args.sbx_python, work)
     if "quality" in parts:
-        runs = fast_quality(ENV_ID, args.seeds, budget, args.workers, work, target)
+        runs = fast_quality(ENV_ID, args.seeds, budget, 1, work, target)
         results["quality"] = {"fast PPO (agents.train default)": {"target": target, "runs": runs}}
         if args.sb3_seeds:
             runs = sb3_quality(args.sb3_seeds, args.sb3_budget, work, target)
@@ -442,8 +519,11 @@ def main(argv=None) -> int:
     if "variants" in parts:
         results["variants"] = {}
         for env_id in VARIANTS:
-            goal = (expert_success(env_id), float("inf"))
-            runs = fast_quality(env_id, 1, budget, args.workers, work, goal)
+            # the expert's success rate on the stopping rule's 300 episodes and on the check's 100
+            stop = {"target_success": expert_success(env_id, 300, 1000), "target_ratio": float("inf")}
+            goal = (expert_success(env_id, 100, 0), float("inf"))
+            runs = fast_quality(env_id, 1, args.variant_budget, 1, work, goal, stop)
+            runs[0]["stop_target"] = stop
             results["variants"][env_id] = {"target": goal, "runs": runs}
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "bench_learning.json").write_text(json.dumps(results, indent=2, default=float))

@@ -51,6 +51,19 @@ def test_same_seed_gives_the_same_curve_twice_and_on_two_workers(tmp_path):
     assert _curve(other) != _curve(metas[0])  # the seed matters
 
 
+def test_overlapped_collection_gives_the_same_curve_twice_and_lags_one_update(tmp_path):
+    """With ``overlap`` the workers collect under the policy one update behind: the same
+    curve twice, on one worker or two, and not the synchronous run's."""
+    runs = [(1, "a"), (1, "b")] + ([(2, "c")] if max_workers() >= 2 else [])
+    metas = [
+        train(Args(total_timesteps=1536, seed=3, workers=w, overlap=True, out=str(tmp_path / n), **TINY))
+        for w, n in runs
+    ]
+    assert all(_curve(m) == _curve(metas[0]) for m in metas)
+    sync = train(Args(total_timesteps=1536, seed=3, out=str(tmp_path / "s"), **TINY))
+    assert _curve(sync)[0] == _curve(metas[0])[0] and _curve(sync) != _curve(metas[0])
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -84,3 +97,41 @@ def test_check_args_names_the_argument():
     ):
         with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
             check_args(Args(**kwargs))
+
+
+def test_a_run_stops_only_on_a_confirmed_evaluation(tmp_path):
+    """An evaluation reaching the target is rerun on ``confirm_episodes`` from the same seed, and
+    that one stands for it: a target every policy reaches stops the run at its first evaluation,
+    with the confirmation's metrics; one the confirmation misses does not stop it."""
+    easy = dict(TINY, screen_episodes=0, confirm_episodes=6, target_success=0.0, target_ratio=float("inf"))
+    meta = train(Args(total_timesteps=1024, out=str(tmp_path / "a"), **easy))
+    assert meta["stopped_at_target"] and meta["timesteps"] == 0 and meta["eval"]["episodes"] == 6
+    policy = load_policy(str(tmp_path / "a"), None)
+    venv = gym.make_vec("graspgym/ThreeFinger-v0", 6, objective="norm")
+    again = evaluate_vector(lambda o: policy.predict(o)[0], venv, seed=1000)
+    assert again["success_rate"] == meta["eval"]["success_rate"]
+    # the untrained policy's objective ratio is about 2.05 on the first 3 episodes, 2.47 on 6
+    meta = train(Args(total_timesteps=512, out=str(tmp_path / "b"), **dict(easy, target_ratio=2.2)))
+    assert not meta["stopped_at_target"] and meta["timesteps"] == 512
+    assert meta["eval"]["episodes"] == 6 and meta["eval"]["mean_objective_ratio"] > 2.2
+
+
+def test_the_shipped_scratch_policy_is_the_default_commands_and_safe():
+    """experiments/policies/scratch/ppo_norm: the default from-scratch command's policy, in
+    the safe format only (no pickle beside it), stopped by its rule and holding on unseen episodes."""
+    from agents.assets import shipped_policy
+    from agents.fast_ppo import STOP_RATIO, STOP_SUCCESS, TARGET_RATIO, TARGET_SUCCESS
+
+    stem = shipped_policy("scratch/ppo_norm")
+    meta = json.loads(stem.with_suffix(".json").read_text())
+    assert meta["backend"] == "fast" and meta["warm_start"] == "none" and meta["stopped_at_target"]
+    assert meta["command"].startswith("python -m agents.train --algo ppo --warm-start none --seed 0 --out")
+    assert meta["train_wall_time_s"] > 0 and meta["rl_env_steps_per_s"] > 0 and meta["curve"][0]["step"] == 0
+    best = meta["eval"]
+    assert best["episodes"] == 300 and best["success_rate"] >= STOP_SUCCESS
+    assert best["mean_objective_ratio"] <= STOP_RATIO
+    assert not list(stem.parent.glob("ppo_norm*.zip")) and not list(stem.parent.glob("ppo_norm*.pkl"))
+    policy = load_policy(str(stem), None)
+    venv = gym.make_vec("graspgym/ThreeFinger-v0", 20, objective="norm")
+    m = evaluate_vector(lambda o: policy.predict(o)[0], venv, seed=0)
+    assert m["success_rate"] >= TARGET_SUCCESS and m["mean_objective_ratio"] <= TARGET_RATIO
