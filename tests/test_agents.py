@@ -265,7 +265,7 @@ def test_unloadable_policies_are_one_line_errors(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_ppo_from_scratch_reaches_the_targets(tmp_path):
-    """About 11 minutes: the shipped scratch/ppo_norm.zip's run (rlzoo_scratch.yml)."""
+    """The shipped scratch/ppo_norm's command (the fast backend, under a minute here)."""
     from agents.train import train
 
     out = tmp_path / "ppo_norm"
