@@ -9,6 +9,14 @@ the learner), labels every visited observation with the expert's action,
 aggregates and refits, so the learner also sees the states its own mistakes
 lead to. For PPO the value head is fitted to the discounted returns of the
 rollouts as well, so RL fine-tuning starts with a sensible critic.
+
+The same recipe at scale, on a native vector env and a plain torch MLP
+(:func:`collect_vector`, :class:`MLP`, :func:`fit_mlp`): every sub-env has
+its own expert (levels of ``RandomGrasp-v0`` differ per sub-env), the
+learner acts on all sub-envs in one batch, and the MLP regresses the
+expert's action on observations normalized as the safe format does,
+``x = clip((o - mean) / sqrt(var + eps), -clip, clip)``, so it is written
+with :func:`agents.safe_policy.write_policy` as it was trained.
 """
 
 from __future__ import annotations
@@ -18,7 +26,17 @@ from dataclasses import dataclass
 import numpy as np
 import torch as th
 
-__all__ = ["BCConfig", "collect", "fit", "dagger", "action_error"]
+__all__ = [
+    "BCConfig",
+    "collect",
+    "fit",
+    "dagger",
+    "action_error",
+    "collect_vector",
+    "ObsNorm",
+    "MLP",
+    "fit_mlp",
+]
 
 
 @dataclass
@@ -169,3 +187,125 @@ def dagger(
         errors.append(fit(model, norm(obs), act, ret, cfg, seed + k + 1))
     bar.close()
     return errors
+
+
+def collect_vector(venv, experts, steps: int, act=None, beta: float = 1.0, noise: float = 0.0, seed: int = 0):
+    """Roll out the native vector env ``venv`` (``NEXT_STEP`` autoreset) for
+    at least ``steps`` states over its sub-envs; ``experts[i]`` labels
+    sub-env ``i``'s observations. Each sub-env's step is driven by its
+    expert with probability ``beta``, else by ``act(observations) ->
+    actions`` (batched), plus Gaussian ``noise`` (action units) clipped to
+    the box. Returns observations (float32) and expert actions (float32),
+    sub-env after sub-env within each step."""
+    rng = np.random.default_rng(seed)
+    N = venv.num_envs
+    obs, _ = venv.reset(seed=seed)
+    obs_out, act_out = [], []
+    for _ in range(-(-steps // N)):
+        labels = np.stack([experts[i].predict(obs[i])[0] for i in range(N)]).astype(np.float32)
+        obs_out.append(obs.astype(np.float32, copy=True))
+        act_out.append(labels)
+        action = labels
+        if act is not None and beta < 1.0:
+            own = rng.random(N) >= beta
+            action = np.where(own[:, None], act(obs), labels)
+        if noise > 0.0:
+            action = np.clip(action + noise * rng.standard_normal(action.shape), -1.0, 1.0)
+        obs, _, _, _, _ = venv.step(action.astype(np.float32))
+    return np.concatenate(obs_out), np.concatenate(act_out)
+
+
+class ObsNorm:
+    """Observation normalization of the safe format: ``mean``, ``var`` of a
+    data set, ``clip((o - mean) / sqrt(var + eps), -clip, clip)`` in float64,
+    then float32 (as :class:`agents.safe_policy.SafePolicy` computes it)."""
+
+    def __init__(self, obs: np.ndarray, epsilon: float = 1e-8, clip: float = 10.0):
+        obs = np.asarray(obs, dtype=np.float64)
+        self.mean, self.var = obs.mean(axis=0), obs.var(axis=0)
+        self.epsilon, self.clip = float(epsilon), float(clip)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = (np.asarray(obs, dtype=np.float32) - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(x, -self.clip, self.clip).astype(np.float32)
+
+    def spec(self) -> dict:
+        """The ``obs_norm`` entry of :func:`agents.safe_policy.write_policy`."""
+        return {"mean": self.mean, "var": self.var, "epsilon": self.epsilon, "clip": self.clip}
+
+
+class MLP(th.nn.Module):
+    """``y = s * (W_k act(... act(W_1 x + b_1) ...) + b_k) + m``: the safe
+    format's actor (the output scale ``s`` and shift ``m``, the spread and
+    mean of the targets, folded into the last layer by :meth:`layers`); the
+    action is ``clip(y, -1, 1)``."""
+
+    def __init__(self, n_in: int, n_out: int, hidden=(256, 256, 256), activation: str = "relu"):
+        super().__init__()
+        act = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[activation]
+        sizes, modules = [n_in, *hidden, n_out], []
+        for k in range(len(sizes) - 1):
+            modules.append(th.nn.Linear(sizes[k], sizes[k + 1]))
+            if k < len(sizes) - 2:
+                modules.append(act())
+        self.net, self.activation = th.nn.Sequential(*modules), activation
+        self.register_buffer("scale", th.ones(n_out))
+        self.register_buffer("shift", th.zeros(n_out))
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return self.net(x) * self.scale + self.shift
+
+    def layers(self) -> list:
+        """``(W, b)`` of every linear layer, in order (the output scale and shift in the last)."""
+        linear = [m for m in self.net if isinstance(m, th.nn.Linear)]
+        out = [(m.weight.detach(), m.bias.detach()) for m in linear]
+        W, b = out[-1]
+        out[-1] = (W * self.scale[:, None], b * self.scale + self.shift)
+        return out
+
+    def act(self, x: np.ndarray) -> np.ndarray:
+        """``clip(y, -1, 1)`` for normalized observations ``x`` (numpy)."""
+        with th.no_grad():
+            return np.clip(self(th.as_tensor(x, dtype=th.float32)).numpy(), -1.0, 1.0)
+
+
+def fit_mlp(
+    net: MLP,
+    x: np.ndarray,
+    y: np.ndarray,
+    epochs: int,
+    batch_size: int = 1024,
+    learning_rate: float = 1e-3,
+    final_learning_rate: float = 1e-5,
+    weight_decay: float = 0.0,
+    seed: int = 0,
+) -> float:
+    """Minimize the mean squared error of ``net(x)`` against ``y`` in units
+    of the targets' spread (``net``'s output scale, set from ``y`` on the
+    first fit) with AdamW, the learning rate decaying from ``learning_rate``
+    to ``final_learning_rate`` on a cosine over all ``epochs``; returns the
+    last epoch's mean squared error in ``y``'s units."""
+    gen = th.Generator().manual_seed(seed)
+    X, Y = th.as_tensor(x), th.as_tensor(y)
+    if bool(th.all(net.scale == 1.0)) and bool(th.all(net.shift == 0.0)):
+        net.shift.copy_(Y.mean(0))
+        net.scale.copy_(Y.std(0).clamp_min(1e-3))
+    n = len(X)
+    optimizer = th.optim.AdamW(net.parameters(), lr=learning_rate, weight_decay=weight_decay)
+    total = epochs * -(-n // batch_size)
+    schedule = th.optim.lr_scheduler.CosineAnnealingLR(optimizer, total, eta_min=final_learning_rate)
+    net.train()
+    loss_sum = 0.0
+    for _ in range(epochs):
+        perm, loss_sum = th.randperm(n, generator=gen), 0.0
+        for start in range(0, n, batch_size):
+            idx = perm[start : start + batch_size]
+            error = net(X[idx]) - Y[idx]
+            loss = th.mean((error / net.scale) ** 2)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            schedule.step()
+            loss_sum += float(th.mean(error.detach() ** 2)) * len(idx)
+    net.eval()
+    return loss_sum / n
