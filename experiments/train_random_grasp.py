@@ -183,6 +183,12 @@ def train(cfg: Config) -> dict:
     return {"net": net, "norm": norm, "history": history, "train_wall_time_s": wall}
 
 
+def shown(path: str) -> str:
+    """``path`` relative to the repository when inside it (the sidecar ships)."""
+    p = Path(path).resolve()
+    return p.relative_to(ROOT.parent).as_posix() if p.is_relative_to(ROOT.parent) else str(p)
+
+
 def markdown(meta: dict) -> str:
     """The held-out figures of the policy and the expert, and how the policy was trained."""
     h, cfg = meta["held_out"], meta["config"]
@@ -247,7 +253,7 @@ def main(cfg: Config) -> int:
         "env_kwargs": {},
         "method": "dagger",
         "command": " ".join(["python", "experiments/train_random_grasp.py", *sys.argv[1:]]),
-        "config": asdict(cfg),
+        "config": {**asdict(cfg), **{k: shown(getattr(cfg, k)) for k in ("out", "work", "table")}},
         "rounds": result["history"],
         "train_wall_time_s": result["train_wall_time_s"],
     }
