@@ -1,21 +1,23 @@
 """Train the shipped ``graspgym/RandomGrasp-v0`` policy: DAgger from the expert on unlimited levels.
 
     python experiments/train_random_grasp.py            # writes experiments/policies/random_grasp.*
-    python experiments/train_random_grasp.py --quick    # a smoke run (a minute), into the work folder
+    python experiments/train_random_grasp.py --quick    # a smoke run (under a minute), into the work folder
 
 The learner is an MLP (``hidden`` layers, ReLU) on normalized observations
-(the safe format's normalization, statistics of the first data set), acting
-``clip(y, -1, 1)``. Training (:mod:`agents.imitation`) on a 64-env
-``RandomGrasp-v0`` (``num_levels = 0``: a new level every episode, drawn
-from ``[0, 2^31 - 1)``), every sub-env labelled by its own
-:class:`agents.expert.OptimalForceExpert`:
+(the safe format's normalization, statistics of the first data set),
+regressing the expert's action in units of its spread (:class:`agents.imitation.MLP`)
+and acting ``clip(y, -1, 1)``. Training (:mod:`agents.imitation`) runs on a
+64-env ``RandomGrasp-v0`` (``num_levels = 0``: a new level every episode,
+drawn from ``[0, 2^31 - 1)``), every sub-env labelled by its own
+:class:`agents.expert.OptimalForceExpert`, Gaussian noise ``noise`` (action
+units) on every executed action:
 
-1. ``expert_states`` states of expert rollouts (with action noise
-   ``noise``), a first fit;
-2. ``rounds`` DAgger rounds of ``round_states`` states each: sub-env steps
-   driven by the learner with probability ``1 - 0.5^(k+1)`` (else the
-   expert), labelled by the expert, aggregated, refitted (``epochs`` per
-   fit, cosine learning-rate decay, warm-started from the previous fit).
+1. ``expert_states`` states of expert rollouts, a first fit;
+2. DAgger rounds ``k = 1 .. rounds`` of ``round_states`` states each: each
+   sub-env step driven by the learner with probability ``1 - 0.5^k`` (else
+   by the expert), every state labelled by the expert; the data aggregated
+   and refitted (``epochs`` per fit, ``final_epochs`` for the last, cosine
+   learning-rate decay, warm-started from the previous fit).
 
 After every fit the learner plays ``val_levels`` validation levels (from
 level 2,000,000; one episode each), so the rounds can be compared without

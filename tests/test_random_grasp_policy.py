@@ -92,3 +92,15 @@ def test_quick_training_run_writes_a_loadable_policy(tmp_path):
     assert len(meta["rounds"]) == 2 and meta["rounds"][-1]["states"] > meta["rounds"][0]["states"]
     policy = load_policy(str(tmp_path / "quick" / "random_grasp"), None)
     assert policy.predict(np.zeros(31, np.float32))[0].shape == (3,)
+
+
+@pytest.mark.parametrize(
+    "change, name", [({"rounds": -1}, "rounds"), ({"noise": -0.1}, "noise"), ({"hidden": ()}, "hidden")]
+)
+def test_training_refuses_bad_arguments_before_any_work(tmp_path, capsys, change, name):
+    from train_random_grasp import Config, main
+
+    assert main(Config(work=str(tmp_path / "work"), **change)) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("train_random_grasp: error: ") and name in err and "\n" not in err
+    assert not (tmp_path / "work").exists()
