@@ -3,6 +3,7 @@
     python experiments/benchmark.py                        # the full run (hours)
     python experiments/benchmark.py --quick                # the smoke run (<= 10 min; benchmark_quick/)
     python experiments/benchmark.py --task graspgym/ThreeFingerBlind-v0 --algo ppo --seeds 5
+    python experiments/benchmark.py --cell ppo-none        # one cell (--cell, --algo repeatable)
     python experiments/benchmark.py --ray-address auto     # the training cells as Ray tasks
 
 On the nominal task and each variant (:data:`TASKS`), norm criterion:
@@ -446,7 +447,7 @@ def robustness_table(task, out, cells, seeds, settings) -> dict | None:
     rows, behind = {}, []
     for name, points in expert.items():
         default = next(p for p in points if p.get("default"))
-        best = max(points, key=lambda p: (p["success"], -p["force_norm"]))
+        best = best_point(points)
         row = {
             "expert_default": _brief(default),
             "expert_best": {**_brief(best), **frontier.setting_of(best)},
@@ -520,6 +521,7 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None) ->
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))
     (out / "benchmark.md").write_text(render_page(summary, out, images_from=out))
+    (out / "headline.md").write_text(headline(summary))
     if docs:
         Path(docs).parent.mkdir(parents=True, exist_ok=True)
         Path(docs).write_text(render_page(summary, out, images_from=Path(docs).parent, title=True))
@@ -632,6 +634,31 @@ def _fmt_setting(s: dict | None) -> str:
     return f"mu_d {s['design_friction']:.3g}" + (f" ({', '.join(knobs)})" if knobs else "")
 
 
+def best_point(points: list[dict]) -> dict:
+    """The expert point of the highest success, then the least force."""
+    return max(points, key=lambda p: (p["success"], -p["force_norm"]))
+
+
+def headline(summary: dict) -> str:
+    """README's table: per task, success / force norm [N] of the expert at its default, of its best
+    setting, and of every cell (IQM over its seeds), with the setting that dominates the cell."""
+    cells = list(dict.fromkeys(c for e in summary["tasks"].values() for c in e["cells"]))
+    tasks = summary["tasks"].values()
+    seeds = {c: max(e["cells"][c]["seeds"] for e in tasks if c in e["cells"]) for c in cells}
+    head = ["task", "expert default", "expert best setting"] + [f"{c} (IQM, {seeds[c]} seeds)" for c in cells]
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for task, e in summary["tasks"].items():
+        d, b = e["expert_default"], best_point(e["expert_frontier"])
+        row = [task.split("/")[-1], f"{d['success']:.2f} / {d['force_norm']:.2f}"]
+        row.append(f"{b['success']:.2f} / {b['force_norm']:.2f} ({_fmt_setting(frontier.setting_of(b))})")
+        for c in cells:
+            x = e["cells"].get(c)
+            won = "" if x is None or x["dominated_by"] else ", not dominated"
+            row.append("-" if x is None else f"{x['success_iqm']:.2f} / {x['force_norm_iqm']:.2f}{won}")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def render_page(summary: dict, out: Path, images_from: Path, title: bool = False) -> str:
     """The benchmark page (Markdown) from ``summary.json``'s content; images
     are linked relative to ``images_from``."""
@@ -740,25 +767,12 @@ def _robustness_section(rob: dict, cells: list[str]) -> list[str]:
 # -- the command line ----------------------------------------------------------------------
 
 
-def available_algorithms() -> set[str]:
-    """The cells' training algorithms that this checkout's ``agents.train`` offers."""
-    from agents.policies import ALGOS
-
-    done = subprocess.run(
-        [sys.executable, "-m", "agents.train", "--help"], cwd=ROOT, capture_output=True, text=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-    )  # fmt: skip
-    have = {c.split("-")[0] for c, (algo, extra, _) in CELLS.items() if algo in ALGOS or algo in done.stdout}
-    if "--frame-stack" not in done.stdout:
-        have.discard("ppo_fs4")
-    return have
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python experiments/benchmark.py", description=__doc__.split("\n")[0])
     p.add_argument("--out", default=None, help="results (default experiments/results/benchmark[_quick])")
     p.add_argument("--task", action="append", help=f"Gymnasium id (repeatable; default: {', '.join(TASKS)})")
     p.add_argument("--algo", action="append", help=f"algorithm (repeatable): {', '.join(ALGORITHMS)}")
+    p.add_argument("--cell", action="append", help=f"cell (repeatable): {', '.join(CELLS)}")
     p.add_argument("--seeds", type=int, default=None, help=f"training seeds per cell (default {SEEDS})")
     p.add_argument("--episodes", type=int, default=None, help="evaluation episodes (default 200)")
     p.add_argument("--robust-episodes", type=int, default=None, help="episodes per condition (default 200)")
@@ -784,21 +798,13 @@ def main(argv=None) -> int:
         for a in args.algo or []
         if a not in ALGORITHMS
     ]
-    problems = [x for x in problems if x]
-    if not problems and args.algo:
-        cells = [c for c in CELLS if c.split("-")[0] in args.algo]
-        missing = sorted(set(args.algo) - available_algorithms())
-        if missing:
-            problems.append(f"agents.train here does not offer {', '.join(missing)} yet")
-    elif not problems:
-        have = available_algorithms()
-        dropped = [c for c in cells if c.split("-")[0] not in have]
-        cells = [c for c in cells if c not in dropped]
-        if dropped:
-            print(
-                f"benchmark.py: agents.train here does not offer {', '.join(dropped)}: skipped",
-                file=sys.stderr,
-            )
+    problems += [
+        f"unknown cell {c!r}; choose from {', '.join(CELLS)}" for c in args.cell or [] if c not in CELLS
+    ]
+    if args.algo:
+        cells = [c for c in cells if c.split("-")[0] in args.algo]
+    if args.cell:
+        cells = [c for c in cells if c in args.cell]
     if problems:
         print(f"{p.prog}: error: {problems[0]}", file=sys.stderr)
         return 2

@@ -58,6 +58,7 @@ def test_the_training_command_is_agents_train_with_the_cells_arguments(bench, tm
         (["--task", "graspgym/Nope-v0"], "unknown task 'graspgym/Nope-v0'"),
         (["--algo", "dqn"], "unknown algorithm 'dqn'"),
         (["--episodes", "0"], "--episodes must be"),
+        (["--cell", "ppo-bc"], "unknown cell 'ppo-bc'"),
     ],
 )
 def test_bad_arguments_are_one_line_and_status_2(bench, capsys, tmp_path, argv, message):
@@ -65,6 +66,19 @@ def test_bad_arguments_are_one_line_and_status_2(bench, capsys, tmp_path, argv, 
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err
     assert not any(tmp_path.iterdir())  # nothing ran
+
+
+def test_the_headline_names_the_best_setting_and_the_undominated_cells(bench):
+    summary = json.loads((ROOT / "experiments/results/benchmark_quick/summary.json").read_text())
+    table = bench.headline(summary).splitlines()
+    assert len(table) == 2 + len(summary["tasks"])
+    for row, entry in zip(table[2:], summary["tasks"].values()):
+        best = max(entry["expert_frontier"], key=lambda p: (p["success"], -p["force_norm"]))
+        cols = [c.strip() for c in row.strip("|").split("|")]
+        assert cols[2].startswith(f"{best['success']:.2f} / {best['force_norm']:.2f} (mu_d ")
+        for col, cell in zip(cols[3:], entry["cells"].values()):
+            assert col.startswith(f"{cell['success_iqm']:.2f} / {cell['force_norm_iqm']:.2f}")
+            assert col.endswith("not dominated") == (cell["dominated_by"] is None)
 
 
 TINY = dict(quick=True, episodes=8, robust_episodes=4, budgets={"ppo": 20_000, "sac": 300})

@@ -13,14 +13,15 @@ page can never drift from what it describes:
   where it is defined;
 * every docstring autodoc reads passes :func:`clean_docstring`, so a
   docstring the strict build cannot parse is shown verbatim instead of failing it;
-* ``_generated/``: the benchmark headline table from
-  ``experiments/results/benchmark/summary.json``, the RLlib throughput table
+* ``_generated/``: the benchmark headline table
+  (``experiments/results/benchmark/headline.md``, which ``experiments/benchmark.py``
+  writes from its ``summary.json``), the RLlib throughput table
   from ``bench_rllib.json``, the gallery of every figure under
   ``experiments/results/``, and the list of tests read from ``tests/``.
 
 ``python docs/_ext/gendocs.py --readme`` writes the headline table into
 README.md between its markers; the docs build warns (an error under ``-W``)
-when README's table is not the one ``summary.json`` gives.
+when README's table is not ``headline.md``.
 """
 
 from __future__ import annotations
@@ -37,10 +38,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "experiments" / "results"
-SUMMARY = RESULTS / "benchmark" / "summary.json"
+HEADLINE = RESULTS / "benchmark" / "headline.md"  # experiments/benchmark.py writes it from summary.json
 README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
 FRAME_STEPS = 25  # control steps at the solver's optimal forces before the frame is drawn
-HEADLINE = ("expert", "ppo-none", "ppo-dagger", "sac-none", "sac-dagger")
 # docstring paragraphs that open with one of these words start a section of an env page
 ENV_SECTIONS = {
     "action": "Action space",
@@ -490,42 +490,6 @@ def write_api_pages(src: Path) -> None:
 # -- results, figures, tests -------------------------------------------------------------
 
 
-def headline_table(summary: dict) -> str:
-    """Success rate / force norm per task and policy (learned cells: over their seeds)."""
-    if "tasks" in summary:  # experiments/benchmark.py's protocol: the expert at its default, cells' IQMs
-        summary = {task: protocol_rows(entry) for task, entry in summary["tasks"].items()}
-    names = [n for n in HEADLINE if any(n in rows for rows in summary.values())]
-
-    def steps(name: str) -> str:
-        values = {rows[name]["env_steps"][0] for rows in summary.values() if name in rows}
-        return f" ({int(values.pop()) // 1000}k steps)" if len(values) == 1 and 0 not in values else ""
-
-    head = "| task | " + " | ".join(n + steps(n) for n in names) + " |"
-    lines = [head, "|---" * (len(names) + 1) + "|"]
-    for task, rows in summary.items():
-        cells = [
-            f"{rows[n]['success_rate'][0]:.2f} / {rows[n]['mean_force_norm'][0]:.2f}" if n in rows else "-"
-            for n in names
-        ]
-        lines.append(f"| {slug(task)} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def protocol_rows(entry: dict) -> dict:
-    """One task of the protocol's ``summary.json`` as the headline's rows."""
-    d = entry["expert_default"]
-    rows = {
-        "expert": {"success_rate": [d["success"]], "mean_force_norm": [d["force_norm"]], "env_steps": [0]}
-    }
-    for name, c in entry["cells"].items():
-        rows[name] = {
-            "success_rate": [c["success_iqm"]],
-            "mean_force_norm": [c["force_norm_iqm"]],
-            "env_steps": [c["env_steps"]],
-        }
-    return rows
-
-
 def rllib_table(path: Path) -> str:
     data = json.loads(path.read_text())
     lines = [
@@ -652,12 +616,12 @@ def test_list() -> str:
 
 def write_results(src: Path, warn) -> None:
     gen = src / "_generated"
-    if SUMMARY.exists():
-        table = headline_table(json.loads(SUMMARY.read_text()))
+    if HEADLINE.exists():
+        table = HEADLINE.read_text()
         write(gen / "benchmark_headline.md", table)
         readme = (ROOT / "README.md").read_text()
         if README_BEGIN in readme and table.strip() not in readme:
-            warn("README.md's results table is not summary.json's: run python docs/_ext/gendocs.py --readme")
+            warn("README.md's results table is not headline.md: run python docs/_ext/gendocs.py --readme")
     rllib = RESULTS / "bench_rllib.json"
     if rllib.exists():
         write(gen / "rllib.md", rllib_table(rllib))
@@ -721,7 +685,7 @@ def update_readme() -> int:
     if begin < 0 or end < begin:
         print(f"README.md has no {README_BEGIN} ... {README_END} markers", file=sys.stderr)
         return 2
-    table = headline_table(json.loads(SUMMARY.read_text()))
+    table = HEADLINE.read_text()
     path.write_text(text[: begin + len(README_BEGIN)] + "\n" + table + text[end:])
     return 0
 
