@@ -543,13 +543,17 @@ def policy_table(folder: Path) -> str:
     commands = []
     for path in sorted(folder.rglob("*.json")):
         d = json.loads(path.read_text())
-        if "algo" not in d:
+        if "algo" not in d and "method" not in d:
             continue
-        name = path.relative_to(folder).with_suffix(".zip").as_posix()
-        ev = d.get("eval", {})
-        steps = f"{d.get('bc_env_steps', 0) // 1000}k + {d.get('timesteps', 0) // 1000}k"
+        name = path.relative_to(folder).with_suffix("").as_posix()  # --policy experiments/policies/<name>
+        ev = d.get("eval") or d.get("held_out", {}).get("policy", {})
+        c = d.get("config", {})  # experiments/train_random_grasp.py's: DAgger's labelled states
+        dagger = c.get("expert_states", 0) + c.get("rounds", 0) * c.get("round_states", 0)
+        cloned = d.get("bc_env_steps", dagger)
+        steps = f"{cloned // 1000}k + {d.get('timesteps', 0) // 1000}k"
         lines.append(
-            f"| `{name}` | {slug(d.get('env_id', '?'))} | {d['algo']} | {d.get('warm_start', '?')} | "
+            f"| `{name}` | {slug(d.get('env_id', '?'))} | {d.get('algo', 'mlp')} | "
+            f"{d.get('warm_start', d.get('method', '?'))} | "
             f"{steps} | {d.get('best_step', 0) // 1000}k | {d.get('train_wall_time_s', 0):.0f} | "
             f"{ev.get('success_rate', float('nan')):.2f} / {ev.get('mean_force_norm', float('nan')):.2f} "
             f"({ev.get('episodes', '?')}) |"
@@ -622,6 +626,8 @@ def write_results(src: Path, warn) -> None:
         readme = (ROOT / "README.md").read_text()
         if README_BEGIN in readme and table.strip() not in readme:
             warn("README.md's results table is not headline.md: run python docs/_ext/gendocs.py --readme")
+    else:
+        write(gen / "benchmark_headline.md", "No benchmark run in `experiments/results/benchmark/` yet.\n")
     rllib = RESULTS / "bench_rllib.json"
     if rllib.exists():
         write(gen / "rllib.md", rllib_table(rllib))
