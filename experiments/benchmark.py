@@ -650,10 +650,10 @@ def headline(summary: dict) -> str:
     for task, e in summary["tasks"].items():
         d, b = e["expert_default"], best_point(e["expert_frontier"])
         row = [task.split("/")[-1], f"{d['success']:.2f} / {d['force_norm']:.2f}"]
-        row.append(f"{b['success']:.2f} / {b['force_norm']:.2f} ({_fmt_setting(frontier.setting_of(b))})")
+        row.append(f"{b['success']:.2f} / {b['force_norm']:.2f} at {_fmt_setting(frontier.setting_of(b))}")
         for c in cells:
             x = e["cells"].get(c)
-            won = "" if x is None or x["dominated_by"] else ", not dominated"
+            won = "" if x is None else ", dominated" if x["dominated_by"] else ", not dominated"
             row.append("-" if x is None else f"{x['success_iqm']:.2f} / {x['force_norm_iqm']:.2f}{won}")
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"

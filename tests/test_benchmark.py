@@ -75,10 +75,10 @@ def test_the_headline_names_the_best_setting_and_the_undominated_cells(bench):
     for row, entry in zip(table[2:], summary["tasks"].values()):
         best = max(entry["expert_frontier"], key=lambda p: (p["success"], -p["force_norm"]))
         cols = [c.strip() for c in row.strip("|").split("|")]
-        assert cols[2].startswith(f"{best['success']:.2f} / {best['force_norm']:.2f} (mu_d ")
+        assert cols[2].startswith(f"{best['success']:.2f} / {best['force_norm']:.2f} at mu_d ")
         for col, cell in zip(cols[3:], entry["cells"].values()):
             assert col.startswith(f"{cell['success_iqm']:.2f} / {cell['force_norm_iqm']:.2f}")
-            assert col.endswith("not dominated") == (cell["dominated_by"] is None)
+            assert col.endswith(", dominated" if cell["dominated_by"] else ", not dominated")
 
 
 TINY = dict(quick=True, episodes=8, robust_episodes=4, budgets={"ppo": 20_000, "sac": 300})
