@@ -345,6 +345,7 @@ def run_benchmark(
     docs: str | None = None,
     trust_pickle: bool = False,
     log=print,
+    command: str | None = None,
 ) -> dict:
     """Run every unfinished unit of :func:`plan`, then :func:`aggregate`;
     returns ``{"ran": [...], "skipped": [...], "summary": path}``."""
@@ -363,7 +364,7 @@ def run_benchmark(
             path = unit_path(out, unit)
             _write_atomic(path, result)
             ran.append(str(path))
-    summary = aggregate(out, tasks, cells, settings, docs)
+    summary = aggregate(out, tasks, cells, settings, docs, command)
     return {"ran": ran, "skipped": skipped, "summary": str(summary)}
 
 
@@ -471,11 +472,13 @@ def _brief(p: dict) -> dict:
     return {"success": p["success"], "force_norm": p["force_norm"], "objective_ratio": p["objective_ratio"]}
 
 
-def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None) -> Path:
-    """``summary.json``, ``benchmark.md``, the figures and the docs page from the unit files."""
+def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, command=None) -> Path:
+    """``summary.json``, ``benchmark.md``, the figures and the docs page from the unit files
+    (``command``: the command line that wrote them, named on the pages)."""
     out = Path(out)
     settings = settings or Settings.make()
     summary = {"settings": dict(settings), "objective": OBJECTIVE, "tasks": {}, "across_tasks": {}}
+    summary["command"] = command or "python experiments/benchmark.py"
     curves = {}
     seeds_of = {}
     for task in tasks:
@@ -687,7 +690,8 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
         "budget (higher success, lower force; 0.5 is a tie). Expert settings: design friction `mu_d` "
         "(the friction the solver assumes) and the knobs that differ from the default (PD natural "
         "frequency and damping, the wrench estimator's smoothing, the estimate in place of the sensor). "
-        "Written by `experiments/benchmark.py` from `summary.json`.",
+        f"Measured by `{summary.get('command', 'python experiments/benchmark.py')}`; this page is "
+        "written from its `summary.json`.",
         "",
     ]
     for task, e in summary["tasks"].items():
@@ -820,6 +824,7 @@ def main(argv=None) -> int:
             args.ray_address,
             args.docs or None,
             args.trust_pickle,
+            command=" ".join(["python experiments/benchmark.py", *(sys.argv[1:] if argv is None else argv)]),
         )
     except (SettingsMismatch, RuntimeError) as e:
         print(f"benchmark.py: error: {e}", file=sys.stderr)
