@@ -73,9 +73,23 @@ def raw_policy(model, normalizer=None, frame_stack: int = 1):
     return FrameStacked(acting, frame_stack) if frame_stack > 1 else acting
 
 
+def resolve(spec: str) -> str:
+    """``spec`` itself, or the installed shipped policy of that bare name
+    (``norm``, ``random_grasp``, ``scratch/ppo_norm``) when no file of it is here."""
+    local = Path(spec).exists() or safe_file(spec).is_file() or Path(spec + ".zip").is_file()
+    if spec in BASELINES or Path(spec).suffix or local:
+        return spec
+    from .assets import shipped_policy
+
+    try:
+        return str(shipped_policy(spec))
+    except FileNotFoundError:
+        return spec
+
+
 def sidecar(path) -> dict:
     """The JSON metadata beside a saved policy (empty if none)."""
-    meta = _sidecar_file(path)
+    meta = _sidecar_file(resolve(str(path)))
     return json.loads(meta.read_text()) if meta.is_file() else {}
 
 
@@ -109,7 +123,7 @@ def load_policy(spec: str, env, seed: int = 0, trust_pickle: bool = False):
     """A policy with SB3's ``predict`` for ``spec`` (a baseline name or a policy path)."""
     if spec in BASELINES:
         return make_baseline(spec, env, seed)
-    path = Path(spec)
+    path = Path(resolve(spec))
     if path.suffix != ".zip" and safe_file(path).is_file():
         return read_policy(path, seed)
     if path.is_dir():
@@ -125,8 +139,8 @@ def load_policy(spec: str, env, seed: int = 0, trust_pickle: bool = False):
     pickled = path if path.suffix == ".zip" else policy_stem(path).parent / (policy_stem(path).name + ".zip")
     if not pickled.is_file():
         raise ValueError(
-            f"policy {spec!r} is neither one of {', '.join(BASELINES)} nor an existing policy "
-            f"(a safe {safe_file(path).name} or an SB3 .zip)"
+            f"policy {spec!r} is neither one of {', '.join(BASELINES)}, a shipped policy's name "
+            f"nor an existing policy (a safe {safe_file(path).name} or an SB3 .zip)"
         )
     _refuse(spec, "a stable-baselines3 zip (its data is cloudpickled)", trust_pickle)
     return _load_sb3(str(pickled), spec)

@@ -263,6 +263,22 @@ def test_unloadable_policies_are_one_line_errors(capsys, tmp_path):
         assert needle in err and err.count("\n") == 1, err
 
 
+def test_a_shipped_policy_is_found_by_its_name_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no experiments/policies here: the installed agents/shipped answers
+    from agents.policies import load_policy, policy_env_kwargs, resolve
+
+    assert resolve("random_grasp") == str(shipped_policy("random_grasp"))
+    assert resolve("expert") == "expert" and resolve("nope") == "nope"
+    (tmp_path / "norm.zip").write_bytes(b"")  # a local file of that name wins over the shipped one
+    assert resolve("norm") == "norm"
+    env = gym.make("graspgym/ThreeFinger-v0")
+    obs, _ = env.reset(seed=0)
+    a, _ = load_policy("scratch/ppo_norm", env).predict(obs, deterministic=True)
+    b, _ = load_policy(str(shipped_policy("scratch/ppo_norm")), env).predict(obs, deterministic=True)
+    assert np.array_equal(a, b)
+    assert policy_env_kwargs("blind") == policy_env_kwargs(str(shipped_policy("blind")))
+
+
 @pytest.mark.slow
 def test_ppo_from_scratch_reaches_the_targets(tmp_path):
     """The shipped scratch/ppo_norm's command (the fast backend, under a minute here)."""
