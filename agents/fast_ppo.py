@@ -70,6 +70,7 @@ from pathlib import Path
 import numpy as np
 
 from . import checkpoint
+from .safe_policy import normalize
 
 __all__ = [
     "Args",
@@ -254,10 +255,10 @@ class RunningNorm:
         self.count = total
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return _normalize(x, self.stats())
+        return normalize(x, *self.stats())
 
     def stats(self) -> tuple:
-        """``(mean, var, epsilon, clip)``: what :func:`_normalize` takes."""
+        """``(mean, var, epsilon, clip)``: what :func:`agents.safe_policy.normalize` takes."""
         return self.mean, self.var, self.epsilon, self.clip
 
     def state(self) -> dict:
@@ -310,12 +311,6 @@ def _make_env(args: Args, n: int, full_info: bool, mode):
     return gym.make_vec(args.env_id, n, autoreset_mode=mode, full_info=full_info, **workers, **kwargs)
 
 
-def _normalize(x: np.ndarray, stats: tuple) -> np.ndarray:
-    """``clip((x - m) / sqrt(v + eps), -clip, clip)`` in float32, ``stats = (m, v, eps, clip)``."""
-    mean, var, epsilon, clip = stats
-    return np.clip((x - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)
-
-
 def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
     """The ``tanh`` MLP of ``layers = [(W, b), ...]`` on the rows of ``x`` (``x W^T + b``: ``nn.Linear``)."""
     for i, (w, b) in enumerate(layers):
@@ -353,18 +348,18 @@ def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, nois
     out["raw"] = np.zeros((T, *raw.shape), raw.dtype)
     inv_std, const = np.exp(-log_std), (log_std + 0.5 * math.log(2 * math.pi)).sum()
     for t in range(T):
-        x = _normalize(raw, stats)
+        x = normalize(raw, *stats)
         mu = _mlp_numpy(actor, x)
         a = mu + noise[t] / inv_std
         raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
         reward = reward.astype(np.float32)
         cut = trunc & ~term
         if cut.any():  # bootstrap the time limit from the final observation
-            reward[cut] += gamma * _mlp_numpy(critic, _normalize(info["final_obs"][cut], stats))[:, 0]
+            reward[cut] += gamma * _mlp_numpy(critic, normalize(info["final_obs"][cut], *stats))[:, 0]
         out["obs"][t], out["actions"][t], out["values"][t] = x, a, _mlp_numpy(critic, x)[:, 0]
         out["logp"][t] = -0.5 * (((a - mu) * inv_std) ** 2).sum(-1) - const
         out["rewards"][t], out["dones"][t], out["raw"][t] = reward, term | trunc, raw
-    out["last_raw"], out["last_value"] = raw, _mlp_numpy(critic, _normalize(raw, stats))[:, 0]
+    out["last_raw"], out["last_value"] = raw, _mlp_numpy(critic, normalize(raw, *stats))[:, 0]
     return out
 
 

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch as th
 
+from .safe_policy import normalize
+
 __all__ = [
     "BCConfig",
     "collect",
@@ -226,8 +228,7 @@ class ObsNorm:
         self.epsilon, self.clip = float(epsilon), float(clip)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        x = (np.asarray(obs, dtype=np.float32) - self.mean) / np.sqrt(self.var + self.epsilon)
-        return np.clip(x, -self.clip, self.clip).astype(np.float32)
+        return normalize(np.asarray(obs, dtype=np.float32), self.mean, self.var, self.epsilon, self.clip)
 
     def spec(self) -> dict:
         """The ``obs_norm`` entry of :func:`agents.safe_policy.write_policy`."""

@@ -45,6 +45,7 @@ from .memory import FrameStack
 __all__ = [
     "FORMAT",
     "SafePolicy",
+    "normalize",
     "policy_stem",
     "safe_file",
     "write_policy",
@@ -57,6 +58,12 @@ __all__ = [
 FORMAT = "graspgym-policy/1"
 ACTIVATIONS = ("tanh", "relu")
 SUFFIXES = (".safetensors", ".json", ".zip")
+
+
+def normalize(obs: np.ndarray, mean, var, epsilon: float, clip: float) -> np.ndarray:
+    """``clip((obs - mean) / sqrt(var + epsilon), -clip, clip)`` (in the statistics' float64), as float32:
+    the format's observation normalization, which training and loading share."""
+    return np.clip((obs - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)
 
 
 def policy_stem(path) -> Path:
@@ -331,8 +338,7 @@ class SafePolicy:
             raise ValueError(f"observation must have shape {shape} or (N, *{shape}), got {obs.shape}")
         obs = self._stack.push(obs.reshape(-1, *shape), episode_start)
         if self._norm is not None:
-            mean, var, eps, clip = self._norm
-            obs = np.clip((obs - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
+            obs = normalize(obs, *self._norm)
         with torch.no_grad():
             x = torch.as_tensor(obs)
             if self.lstm is not None:
