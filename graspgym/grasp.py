@@ -110,6 +110,29 @@ class Contact:
         object.__setattr__(self, "torsion", torsion)
         object.__setattr__(self, "tangents", tangents)
 
+    @classmethod
+    def planar(cls, position: np.ndarray, normal: np.ndarray, mu: float) -> Contact:
+        """A planar point contact from finite float (2,) arrays, ``normal``
+        non-zero and ``mu >= 0`` (the caller's guarantee; nothing is checked):
+        the same contact as ``Contact(position, normal, mu)``, without its checks."""
+        normal = normal / float(np.linalg.norm(normal))
+        tangents = np.array([[-normal[1]], [normal[0]]])
+        for a in (position, normal, tangents):
+            a.setflags(write=False)
+        c = object.__new__(cls)
+        c.__dict__.update(
+            position=position, normal=normal, mu=float(mu), model="point", torsion=0.0, tangents=tangents
+        )
+        return c
+
+    def with_mu(self, mu: float) -> Contact:
+        """``Contact(position, normal, mu, model, torsion)`` without re-checking
+        the rest (a frictionless contact stays so)."""
+        mu = 0.0 if self.model == "frictionless" else checks.finite("mu", mu, minimum=0)
+        if self.dim == 2 and self.model == "point":
+            return Contact.planar(self.position, self.normal, mu)  # normalized again, as __init__ does
+        return Contact(self.position, self.normal, mu, self.model, self.torsion)
+
     @property
     def dim(self) -> int:
         """2 for a planar contact, 3 for a spatial one."""
@@ -238,8 +261,13 @@ class Grasp:
     def with_mu(self, mu: float) -> Grasp:
         """The same geometry with every friction coefficient set to ``mu``
         (frictionless contacts stay frictionless)."""
-        contacts = tuple(Contact(c.position, c.normal, mu, c.model, c.torsion) for c in self.contacts)
-        return Grasp(contacts, self.center, self.name, self.outline)
+        return self._replaced(contacts=tuple(c.with_mu(mu) for c in self.contacts))
+
+    def _replaced(self, **fields) -> Grasp:
+        """A copy with ``fields`` (already valid) replaced, without the checks."""
+        g = object.__new__(Grasp)
+        g.__dict__.update(self.__dict__, **fields)
+        return g
 
     def renamed(self, name: str) -> Grasp:
         return Grasp(self.contacts, self.center, name, self.outline)

@@ -151,3 +151,29 @@ def test_spatial_solutions_agree_with_the_cvxpy_reference(objective):
         assert np.all(ft <= grasp.mu * sol.normal + 1e-10 * scale)
         polished += sol.method == "polished"
     assert feasible >= 20 and polished >= feasible - 2
+
+
+def _fields(contact):
+    return [contact.position, contact.normal, contact.tangents, contact.mu, contact.model, contact.torsion]
+
+
+def test_unchecked_constructors_give_the_checked_contacts_bitwise():
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        p, n, mu = rng.normal(size=2), rng.normal(size=2) * rng.uniform(1e-3, 1e3), rng.uniform(0, 1)
+        for fast, slow in (
+            (gg.Contact.planar(p, n, mu), gg.Contact(p, n, mu)),
+            (
+                gg.Contact(p, n, 0.3).with_mu(mu),
+                gg.Contact(gg.Contact(p, n, 0.3).position, gg.Contact(p, n).normal, mu),
+            ),
+        ):
+            for a, b in zip(_fields(fast), _fields(slow)):
+                np.testing.assert_array_equal(a, b)
+    square = presets.get("paper")
+    moved = square.with_mu(0.7)
+    assert [c.mu for c in moved.contacts] == [0.7] * 3 and moved.outline is square.outline
+    with pytest.raises(ValueError, match="mu"):
+        square.with_mu(-0.1)
+    frictionless = gg.Contact((0.0, 1.0), (0.0, -1.0), model="frictionless").with_mu(0.5)
+    assert frictionless.mu == 0.0

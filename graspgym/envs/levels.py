@@ -309,9 +309,9 @@ def draw_level(index: int, spec: LevelSpec = LevelSpec()) -> Level:
     )  # fmt: skip
     if len(P):
         V, contacts = len(P), []
-        for e, t in zip(edges.tolist(), ts.tolist()):  # presets.polygon's contacts, without its checks
+        for e, t in zip(edges.tolist(), ts.tolist()):  # presets.polygon's contacts, checked by construction
             a, d = P[e], P[(e + 1) % V] - P[e]
-            contacts.append(Contact(a + t * d, (-d[1], d[0]), mu))
+            contacts.append(Contact.planar(a + t * d, np.array((-d[1], d[0])), mu))
         grasp = Grasp(tuple(contacts), _centroid(P), f"level {index}", P)
         return Level(index, grasp, mu, mass, epsilon, tries)
     raise RuntimeError(

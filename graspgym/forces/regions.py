@@ -212,6 +212,15 @@ class RegionCache:
             self._insert(reg)
         return x
 
+    def learn_iterate(self, p: np.ndarray, s: float, x, z, slack, accept=None) -> np.ndarray | None:
+        """Learn from an interior point's iterate at ``p`` of the program
+        scaled by ``1 / s`` (``x``, multipliers ``z`` and ``slack`` of the
+        rows, all over ``s``): the region of its active set (multipliers
+        above slacks) if :meth:`learn_strict` takes it, else :meth:`learn`'s
+        candidates from the iterate; the region's exact ``x`` or ``None``."""
+        x_new = self.learn_strict(p, frozenset(np.flatnonzero(z > slack).tolist()), accept)
+        return x_new if x_new is not None else self.learn(p, s * x, s * z, accept)
+
     def reject(self, active: frozenset) -> None:
         """Forget the region of ``active`` for good (its answer failed the caller's check)."""
         self._known[active] = None

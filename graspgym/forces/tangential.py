@@ -7,7 +7,9 @@ the answer's ``f_t`` is the smallest in L2 norm that balances the optimal
     minimize 1/2 ||f_t||^2   subject to   E_t f_t = D_E p_s - E_n f_n,   C_t f_t >= -C_n f_n
 
 a parametric QP in ``q = (p_s, f_n)`` whose regions are learned and certified
-like the planar criteria's (:mod:`graspgym.forces.regions`), from Clarabel's
+like the planar criteria's (:mod:`graspgym.forces.regions`): from the
+compiled interior point's iterate where every ``f_n,i > 0`` (``f_t = 0`` is
+then strictly inside the cones) and it converges, else from Clarabel's
 ``tangent`` program.
 """
 
@@ -15,10 +17,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..objectives import NORM
 from .conic import solve_conic
 from .paths.planar import LearnsRegions, parameter_scale, scaled_equilibrium
 from .program import ForceProgram
 from .regions import RegionCache
+from .socp import STALLED, ipm
+
+COLD_TOL, COLD_ITER = 1e-10, 60  # the interior point's tolerance (normalized program) and iterations
 
 __all__ = ["TangentialTieBreak"]
 
@@ -39,6 +45,7 @@ class TangentialTieBreak(LearnsRegions):
             C[:, n:],
             np.hstack([np.zeros((C.shape[0], m)), -C[:, :n]]),
         )
+        self._A, self._G = np.ascontiguousarray(self.regions.E), np.ascontiguousarray(self.regions.C)
 
     @classmethod
     def of(cls, program: ForceProgram) -> TangentialTieBreak | None:
@@ -52,11 +59,41 @@ class TangentialTieBreak(LearnsRegions):
         q = np.concatenate([p * self.scale, x[:n]])
         ft = self.regions.lookup(q)
         if ft is None:
+            ft = self._solve_cold(q)
+        if ft is None:
             res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
             ft = self.regions.learn(q, res.x[n:], res.lin_dual) if res.ok else None
             if ft is None:
                 return x
         return np.concatenate([x[:n], ft])
+
+    def _solve_cold(self, q: np.ndarray) -> np.ndarray | None:
+        """The region-exact ``f_t`` at ``q`` from the compiled interior point
+        (module docstring), or ``None``."""
+        reg = self.regions
+        b, h = reg.D_E @ q, reg.D_C @ q  # E_t f_t = b, C_t f_t >= h
+        s = max(float(np.abs(b).max()), float(np.abs(h).max()))
+        if s == 0.0 or not np.all(h < -1e-9 * s):  # f_t = 0 must be strictly inside
+            return None
+        zero, none = np.zeros(reg.nx), np.zeros((0, 3), np.int64)
+        status, x, _, z, _ = ipm(
+            NORM,
+            reg.nx,
+            1.0,
+            zero,
+            self._A,
+            b / s,
+            self._G,
+            h / s,
+            none,
+            np.zeros(0),
+            zero,
+            COLD_TOL,
+            COLD_ITER,
+        )
+        if status == STALLED:
+            return None
+        return reg.learn_iterate(q, s, x, z, self._G @ x - h / s)
 
     def choose_tight(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`choose` by Clarabel at tight tolerances, learning nothing (the refinement retry)."""

@@ -64,7 +64,7 @@ class PlanarNorm(LearnsRegions):
 
     def _solve_cold(self, p: np.ndarray, ps: np.ndarray) -> np.ndarray | None:
         """The region-exact answer at ``p`` from the compiled interior point's
-        active set (module docstring), or ``None`` (nothing learned)."""
+        active set (module docstring), or ``None``."""
         b = np.zeros(self._E.shape[0])
         b[: len(ps)] = ps
         s = float(np.abs(b).max())
@@ -76,8 +76,8 @@ class PlanarNorm(LearnsRegions):
         )
         if status == STALLED:
             return None
-        active = frozenset(np.flatnonzero(z > self._C @ x).tolist())
-        return self.regions.learn_strict(ps, active, lambda x: self.check.violation(x, p) <= CHECK_RTOL)
+        accept = lambda x: self.check.violation(x, p) <= CHECK_RTOL  # noqa: E731
+        return self.regions.learn_iterate(ps, s, x, z, self._C @ x, accept)
 
     def lookup_batch(self, P: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
         return self.regions.lookup_batch(np.ascontiguousarray(P * self.scale))
