@@ -15,6 +15,7 @@ FACE_KKT, FACE_NOT_KKT, FACE_NO_SOLUTION = 0, 1, 2  # what entropy_face finds on
 
 __all__ = [
     "all_finite",
+    "region_map",
     "region_solve",
     "region_solve_batch",
     "with_level",
@@ -64,6 +65,74 @@ def _first_region(T, starts, ends, p, tol):
         if _region_ok(T, starts[r], ends[r], p, bound):
             return r
     return -1
+
+
+@njit(cache=True)
+def _round_small(Z, lo, hi):
+    """Entries of rows ``lo:hi`` of ``Z`` below ``1e-15`` of their column's largest there, to zero."""
+    for j in range(Z.shape[1]):
+        big = 0.0
+        for i in range(lo, hi):
+            big = max(big, abs(Z[i, j]))
+        for i in range(lo, hi):
+            if abs(Z[i, j]) < 1e-15 * big:
+                Z[i, j] = 0.0
+
+
+@njit(cache=True)
+def region_map(H, E, D_E, C, D_C, active, well_posed):
+    """The region of the active rows ``active`` (a mask over ``C``) of
+    :mod:`graspgym.forces.regions`' parametric QP: ``(Q, T, posed)`` with
+    ``x = Q p`` valid where ``T p >= 0``, from the pseudo-inverse of the KKT
+    matrix ``K`` (its SVD, singular values below ``1e-12`` of the largest
+    dropped), entries below ``1e-15`` of their block's column rounded to
+    zero, ``+-`` the residual rows when ``K Z = R`` leaves more than
+    ``1e-9`` of its terms; ``posed``: the smallest singular value above
+    ``well_posed`` times the largest."""
+    nx, me, m = H.shape[0], E.shape[0], D_E.shape[1]
+    idx, out = np.flatnonzero(active), np.flatnonzero(~active)
+    na = idx.shape[0]
+    N = nx + me + na
+    K = np.zeros((N, N))
+    R = np.zeros((N, m))
+    K[:nx, :nx] = H
+    for r in range(me):
+        for c in range(nx):
+            K[c, nx + r] = -E[r, c]
+            K[nx + r, c] = E[r, c]
+        R[nx + r] = D_E[r]
+    for a in range(na):
+        for c in range(nx):
+            K[c, nx + me + a] = -C[idx[a], c]
+            K[nx + me + a, c] = C[idx[a], c]
+        R[nx + me + a] = D_C[idx[a]]
+    u, sv, vt = np.linalg.svd(K, full_matrices=False)
+    top = sv.max()
+    inv = np.zeros(N)
+    for i in range(N):
+        if sv[i] > 1e-12 * top:
+            inv[i] = 1.0 / sv[i]
+    Z = (vt.T @ (inv.reshape(-1, 1) * u.T)) @ R
+    posed = sv.min() > well_posed * top
+    _round_small(Z, 0, nx)
+    _round_small(Z, nx + me, N)
+    Q = np.ascontiguousarray(Z[:nx])
+    residual = K @ Z - R
+    terms = np.abs(K) @ np.abs(Z) + np.abs(R)
+    inconsistent = False
+    for i in range(N):
+        bound = 1e-9 * terms[i].max()
+        for j in range(m):
+            inconsistent |= abs(residual[i, j]) > bound
+    slack = C[out] @ Q - D_C[out]
+    rows = out.shape[0] + na + (2 * N if inconsistent else 0)
+    T = np.zeros((max(rows, 1), m))
+    T[: out.shape[0]] = slack
+    T[out.shape[0] : out.shape[0] + na] = Z[nx + me :]
+    if inconsistent:  # valid only where the system is consistent
+        T[out.shape[0] + na : out.shape[0] + na + N] = residual
+        T[out.shape[0] + na + N :] = -residual
+    return Q, T, posed
 
 
 @njit(cache=True)

@@ -37,7 +37,7 @@ from itertools import combinations
 
 import numpy as np
 
-from .kernels import region_solve, region_solve_batch
+from .kernels import region_map, region_solve, region_solve_batch
 
 __all__ = ["RegionCache", "TOL", "STRICT"]
 
@@ -60,7 +60,9 @@ class RegionCache:
     """Learned regions of one parametric QP (see module docstring)."""
 
     def __init__(self, H, E, D_E, C, D_C, max_regions: int = 512):
-        self.H, self.E, self.D_E, self.C, self.D_C = (np.asarray(a, float) for a in (H, E, D_E, C, D_C))
+        self.H, self.E, self.D_E, self.C, self.D_C = (
+            np.ascontiguousarray(a, dtype=float) for a in (H, E, D_E, C, D_C)
+        )
         self.nx = self.H.shape[0]
         self.max_regions = max_regions
         self._regions: list[_Region] = []
@@ -104,35 +106,9 @@ class RegionCache:
         return reg
 
     def _region_of(self, active: frozenset) -> _Region:
-        idx = np.array(sorted(active), dtype=np.intp)
-        inactive = np.array([i for i in range(self.C.shape[0]) if i not in active], dtype=np.intp)
-        CA = self.C[idx]
-        me, na, nx = self.E.shape[0], len(idx), self.nx
-        K = np.zeros((nx + me + na, nx + me + na))
-        K[:nx, :nx] = self.H
-        K[:nx, nx : nx + me] = -self.E.T
-        K[:nx, nx + me :] = -CA.T
-        K[nx : nx + me, :nx] = self.E
-        K[nx + me :, :nx] = CA
-        R = np.vstack([np.zeros((nx, self.D_E.shape[1])), self.D_E, self.D_C[idx]])
-        u, sv, vt = np.linalg.svd(K, full_matrices=False)  # numpy's pinv(K, rcond=1e-12), step by step
-        large = sv > 1e-12 * sv.max()
-        inv = np.divide(1, sv, where=large, out=sv.copy())
-        inv[~large] = 0
-        Z = (vt.T @ (inv[:, None] * u.T)) @ R
-        self._posed[active] = bool(sv.min() > WELL_POSED * sv.max())
-        for block in (slice(0, nx), slice(nx + me, None)):  # rounding noise to exact zeros
-            Zb = Z[block]
-            Zb[np.abs(Zb) < 1e-15 * np.abs(Zb).max(axis=0, initial=0.0)] = 0.0
-        Q = Z[:nx]
-        rows = [self.C[inactive] @ Q - self.D_C[inactive], Z[nx + me :]]
-        residual = K @ Z - R
-        terms = np.abs(K) @ np.abs(Z) + np.abs(R)
-        if np.any(np.abs(residual) > 1e-9 * terms.max(axis=1, keepdims=True)):
-            rows += [residual, -residual]  # valid only where the system is consistent
-        T = np.vstack(rows)
-        if T.shape[0] == 0:
-            T = np.zeros((1, self.D_E.shape[1]))  # no test: valid everywhere
+        mask = np.zeros(self.C.shape[0], dtype=bool)
+        mask[list(active)] = True
+        Q, T, self._posed[active] = region_map(self.H, self.E, self.D_E, self.C, self.D_C, mask, WELL_POSED)
         return _Region(active, Q, T)
 
     def _insert(self, reg: _Region) -> None:
