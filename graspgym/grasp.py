@@ -275,6 +275,14 @@ class Grasp:
 
 def grasp_matrix(grasp: Grasp) -> np.ndarray:
     """Stack ``[R_i ; (p_i - c) x R_i]`` for every contact (see module docstring)."""
+    if grasp.dim == 2:  # all contacts at once, the same products as _moment_rows
+        n = len(grasp.contacts)
+        G = np.empty((3, n, 2))  # rows (x, y, moment), contacts, columns (normal, tangent)
+        G[:2, :, 0] = np.array([c.normal for c in grasp.contacts]).T
+        G[:2, :, 1] = np.array([c.tangents[:, 0] for c in grasp.contacts]).T
+        r = (np.array([c.position for c in grasp.contacts]) - grasp.center).T
+        G[2] = r[0, :, None] * G[1] - r[1, :, None] * G[0]
+        return G.reshape(3, 2 * n)
     blocks = []
     for c in grasp.contacts:
         R = np.column_stack([c.normal, c.tangents])

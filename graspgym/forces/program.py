@@ -27,6 +27,57 @@ from ..grasp import Grasp, wrench_dim
 __all__ = ["ForceProgram"]
 
 
+def _planar_cones(mu: np.ndarray) -> np.ndarray:
+    """``C`` of planar point contacts at friction ``mu_i > 0``: rows
+    ``mu_i f_n,i - f_t,i`` and ``mu_i f_n,i + f_t,i``, contact by contact."""
+    n, i = len(mu), np.arange(len(mu))
+    C = np.zeros((2 * n, 2 * n))
+    C[2 * i, i] = C[2 * i + 1, i] = mu
+    C[2 * i, n + i], C[2 * i + 1, n + i] = -1.0, 1.0
+    return C
+
+
+def _rows(grasp: Grasp, G_n, G_t, cone_edges: int | None) -> tuple[list, list, list]:
+    """The equations (blocks), the linear rows and the second-order-cone
+    contacts of any grasp (module docstring)."""
+    n, k = grasp.n, grasp.n_tangent
+    soft = grasp.soft
+    nx = n + n * k + len(soft)
+    eq = [np.hstack([G_n, G_t, grasp.torsion_matrix()])]
+    rows, soc = [], []
+    for s, i in enumerate(soft):
+        for sign in (-1.0, 1.0):
+            row = np.zeros(nx)
+            row[i] = grasp.contacts[i].torsion
+            row[n + n * k + s] = sign
+            rows.append(row)
+    for i, c in enumerate(grasp.contacts):
+        tcols = n + i * k + np.arange(k)
+        if c.mu == 0.0:
+            fixed = np.zeros((k, nx))
+            fixed[np.arange(k), tcols] = 1.0
+            eq.append(fixed)
+            row = np.zeros(nx)
+            row[i] = 1.0
+            rows.append(row)
+        elif k == 1:
+            for sign in (-1.0, 1.0):
+                row = np.zeros(nx)
+                row[i] = c.mu
+                row[tcols[0]] = sign
+                rows.append(row)
+        elif cone_edges is not None:
+            shrink = c.mu * np.cos(np.pi / cone_edges)
+            for a in 2 * np.pi * np.arange(int(cone_edges)) / cone_edges:
+                row = np.zeros(nx)
+                row[i] = shrink
+                row[tcols] = -np.array([np.cos(a), np.sin(a)])
+                rows.append(row)
+        else:
+            soc.append(i)
+    return eq, rows, soc
+
+
 @dataclass(frozen=True, eq=False)
 class ForceProgram:
     grasp: Grasp
@@ -38,47 +89,16 @@ class ForceProgram:
 
     @classmethod
     def of(cls, grasp: Grasp, cone_edges: int | None = None) -> ForceProgram:
-        n, k = grasp.n, grasp.n_tangent
         if cone_edges is not None and (int(cone_edges) != cone_edges or cone_edges < 3):
             raise ValueError(
                 f"cone_edges must be a whole number >= 3 (or None for exact cones), got {cone_edges!r}"
             )
         G_n, G_t = grasp.normal_tangent_matrices()
-        soft = grasp.soft
-        nx = n + n * k + len(soft)
-        eq = [np.hstack([G_n, G_t, grasp.torsion_matrix()])]
-        rows = []
-        soc = []
-        for s, i in enumerate(soft):
-            for sign in (-1.0, 1.0):
-                row = np.zeros(nx)
-                row[i] = grasp.contacts[i].torsion
-                row[n + n * k + s] = sign
-                rows.append(row)
-        for i, c in enumerate(grasp.contacts):
-            tcols = n + i * k + np.arange(k)
-            if c.mu == 0.0:
-                fixed = np.zeros((k, nx))
-                fixed[np.arange(k), tcols] = 1.0
-                eq.append(fixed)
-                row = np.zeros(nx)
-                row[i] = 1.0
-                rows.append(row)
-            elif k == 1:
-                for sign in (-1.0, 1.0):
-                    row = np.zeros(nx)
-                    row[i] = c.mu
-                    row[tcols[0]] = sign
-                    rows.append(row)
-            elif cone_edges is not None:
-                shrink = c.mu * np.cos(np.pi / cone_edges)
-                for a in 2 * np.pi * np.arange(int(cone_edges)) / cone_edges:
-                    row = np.zeros(nx)
-                    row[i] = shrink
-                    row[tcols] = -np.array([np.cos(a), np.sin(a)])
-                    rows.append(row)
-            else:
-                soc.append(i)
+        mu = grasp.mu
+        if grasp.n_tangent == 1 and np.all(mu > 0):  # planar point contacts with friction: the rows at once
+            return cls(grasp, np.ascontiguousarray(np.hstack([G_n, G_t])), _planar_cones(mu), (), G_n, G_t)
+        eq, rows, soc = _rows(grasp, G_n, G_t, cone_edges)
+        nx = eq[0].shape[1]
         C = np.array(rows) if rows else np.zeros((0, nx))
         return cls(grasp, np.vstack(eq), C, tuple(soc), G_n, G_t)
 
@@ -165,8 +185,10 @@ class ForceProgram:
 
     def tangent_rank_deficient(self) -> bool:
         """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""
-        k = self.k
-        free = [i for i, c in enumerate(self.grasp.contacts) if c.mu > 0]
-        cols = np.concatenate([i * k + np.arange(k) for i in free]) if free else []
-        rows = self.units()[0][: self.m, None]  # moment rows / L: a rank test free of the length unit
-        return bool(free) and np.linalg.matrix_rank(rows * self.G_t[:, cols]) < len(cols)
+        k, free = self.k, np.flatnonzero(self.grasp.mu > 0)
+        cols = (free[:, None] * k + np.arange(k)).ravel()
+        if len(cols) > self.m or not len(cols):  # more unknowns than equations, or none
+            return len(cols) > 0
+        M = self.units()[0][: self.m, None] * self.G_t[:, cols]  # moment rows / L: free of the length unit
+        S = np.linalg.svd(M, compute_uv=False)  # numpy's matrix_rank, step by step
+        return int(np.count_nonzero(S > S.max() * max(M.shape) * np.finfo(float).eps)) < len(cols)
