@@ -17,9 +17,11 @@ run:
   (4 substeps: set the force and torque, step the space; the spring
   commands), on a batch of 64 worlds driven by random forces with resets,
   as steps per second, and each figure's share of it;
-* ``RandomGrasp-v0``: the native vector env x64 (levels drawn per
-  episode), and the median time of one single-env ``reset()`` with a new
-  level and with a level seen before;
+* ``RandomGrasp-v0``: the native vector env x64 (a new level every
+  episode: the process's caches of levels and their solvers are emptied
+  before each round, as training on unlimited levels meets them), and the
+  median time of one single-env ``reset()`` with a new level and with a
+  level seen before;
 * SB3 rollout collection: ``PPO("MlpPolicy")`` collecting 16 envs' rollouts
   (``collect_rollouts``, the policy acting) through
   :class:`agents.vec_env.SB3VecEnv` over the native vector env and through
@@ -42,6 +44,8 @@ import gymnasium as gym
 import numpy as np
 
 import graspgym  # noqa: F401
+from graspgym.envs.core import level_solver
+from graspgym.envs.levels import draw_level
 
 ENV_ID = "graspgym/ThreeFinger-v0"
 RANDOM_ID = "graspgym/RandomGrasp-v0"
@@ -75,6 +79,9 @@ def single(env_id: str, cfg: Config) -> float:
 
 def vector(n: int, cfg: Config, mode: str | None = None, env_id: str = ENV_ID) -> float:
     kwargs = {} if mode is None else {"vectorization_mode": mode}
+    if env_id == RANDOM_ID:  # every level new, in every round (module docstring)
+        level_solver.cache_clear()
+        draw_level.cache_clear()
     venv = gym.make_vec(env_id, num_envs=n, **kwargs)
     venv.reset(seed=cfg.seed)
     venv.action_space.seed(cfg.seed)
