@@ -14,6 +14,13 @@ Without the wrist sensor (``observe_wrench=False``, ThreeFingerBlind-v0)
 the expert estimates ``w`` with :class:`WrenchEstimator` from the measured
 contact forces and the velocity, optionally smoothed over steps.
 
+The oracle expert (``oracle=True``) is the same controller told what the
+env hides from its observation (:func:`hidden_from`): the true wrench ``w``
+the coming step applies (no wrist sensor, or a delayed or noisy one), the
+episode's friction ``mu`` (the design friction scales with it, ``mu_d
+mu / mu_nominal``) and mass ``m`` (the PD gains follow it). It bounds what
+a policy that infers these could gain over the expert.
+
 Every controller here speaks stable-baselines3's
 ``predict(observation, state=None, episode_start=None, deterministic=True)``
 and accepts one observation or a batch, so the same evaluation code runs
@@ -26,8 +33,26 @@ import numpy as np
 
 from graspgym import checks
 from graspgym.envs.core import template_solver
+from graspgym.forces.solver import ForceSolver
 
-__all__ = ["OptimalForceExpert", "WrenchEstimator", "RandomPolicy", "ConstantSqueeze", "make_baseline"]
+__all__ = [
+    "OptimalForceExpert",
+    "WrenchEstimator",
+    "RandomPolicy",
+    "ConstantSqueeze",
+    "make_baseline",
+    "hidden_from",
+]
+
+
+def hidden_from(env) -> tuple[str, ...]:
+    """What ``env``'s observation hides that an oracle expert is told:
+    ``"wrench"`` (no wrist sensor, or a delayed or noisy one), ``"friction"``
+    and ``"mass"`` (drawn per episode, ``mu_range`` and ``mass_range``)."""
+    u = env.unwrapped
+    hidden = ("wrench",) if not u.observe_wrench or u.sensor_delay or u.obs_noise else ()
+    hidden += ("friction",) if u.mu_range is not None else ()
+    return hidden + (("mass",) if u.mass_range is not None else ())
 
 
 class _Policy:
@@ -145,6 +170,17 @@ class OptimalForceExpert(_Policy):
     ``design_mu * safety``: one argument from far below to above the world's
     friction (the env's ``objective_ratio`` still compares with the env's
     optimum, so every setting is measured against the same reference).
+
+    ``oracle=True`` tells it what the env hides (:func:`hidden_from`; module
+    docstring), read off the env's core: the wrench as
+    :attr:`GraspCore.wrench <graspgym.envs.core.GraspCore.wrench>` holds it
+    in place of the reading or the estimate, and the episode's friction and
+    mass from :attr:`GraspCore.params <graspgym.envs.core.GraspCore.params>`
+    (the moment of inertia scaled with the mass: the same plate). The solver
+    then designs at ``design_friction * mu / mu_nominal`` (``design_friction``
+    None: the env's ``design_mu * safety``), so the same sweep of
+    ``design_friction`` is a sweep of the factor on the true friction.
+    :attr:`told` names what it is told.
     """
 
     def __init__(
@@ -155,6 +191,7 @@ class OptimalForceExpert(_Policy):
         estimate_wrench: bool | None = None,
         design_friction: float | None = None,
         estimator_smoothing: float = 0.0,
+        oracle: bool = False,
     ):
         super().__init__(env)
         checks.finite("natural_frequency", natural_frequency, positive=True)
@@ -163,9 +200,18 @@ class OptimalForceExpert(_Policy):
             design_friction = checks.finite("design_friction", design_friction, positive=True)
         self.design_friction = design_friction
         """the solver's friction coefficient (None: the env's design friction)"""
+        self.told = hidden_from(self.env) if oracle else ()
+        """what the oracle is told (:func:`hidden_from`; empty: not an oracle)"""
+        if oracle and not self.told:
+            raise ValueError(
+                "oracle=True needs an env that hides the wrench, friction or mass from its observation;"
+                " this one hides none"
+            )
+        if oracle and estimate_wrench:
+            raise ValueError("estimate_wrench=True and oracle=True: the oracle is told, it does not estimate")
         if estimate_wrench is None:
-            estimate_wrench = not self.env.observe_wrench
-        if not estimate_wrench and not self.env.observe_wrench:
+            estimate_wrench = not self.env.observe_wrench and not oracle
+        if not estimate_wrench and not self.env.observe_wrench and "wrench" not in self.told:
             raise ValueError(
                 "estimate_wrench=False needs an env that observes the wrench (observe_wrench=True)"
             )
@@ -174,21 +220,40 @@ class OptimalForceExpert(_Policy):
                 "estimate_wrench=True needs action_mode='absolute' (residual actions use the sensor)"
             )
         self.estimator = WrenchEstimator(self.env, estimator_smoothing) if estimate_wrench else None
-        self._gains, self._design = (natural_frequency, damping_ratio), None
+        self._gains, self._design, self._truth = (natural_frequency, damping_ratio), None, None
         self._sync()
+
+    def _episode_truth(self) -> tuple[float | None, float | None]:
+        """The episode's ``(friction, mass)`` as far as the oracle is told them (None: not told)."""
+        u = self.env
+        if "friction" not in self.told and "mass" not in self.told:
+            return None, None
+        mu, mass = (float(x) for x in u.core.params[u.row, :2])
+        return (mu if "friction" in self.told else None), (mass if "mass" in self.told else None)
 
     def _sync(self) -> None:
         """The design solver and the PD gains of the env's current design
-        grasp (read again on a new level of ``RandomGrasp-v0``)."""
-        if self.env.design_grasp is self._design:
+        grasp (read again on a new level of ``RandomGrasp-v0``) and, for the
+        oracle, of the episode's friction and mass."""
+        truth = self._episode_truth()
+        if self.env.design_grasp is self._design and truth == self._truth:
             return
-        self._design = self.env.design_grasp
+        self._design, self._truth = self.env.design_grasp, truth
         natural_frequency, damping_ratio = self._gains
         mass, inertia = self.env.object_inertia()
+        mu_true, mass_true = truth
+        if mass_true is not None:  # the same plate: the moment scales with the mass
+            mass, inertia = mass_true, inertia * mass_true / mass
         self._env_solver = self.env.design_solver()  # the env's own: the residual base
         self.solver = self._env_solver
-        if self.design_friction is not None:
-            grasp = self.env.design_grasp.with_mu(self.design_friction)
+        grasp = self.env.design_grasp
+        if mu_true is not None:  # a solver of the episode's design friction (not warmed up: one episode)
+            design = self.design_friction
+            if design is None:
+                design = float(self.env.design_mu * self.env.safety)
+            self.solver = ForceSolver(grasp.with_mu(design * mu_true / self.env.mu), self.env.objective)
+        elif self.design_friction is not None:
+            grasp = grasp.with_mu(self.design_friction)
             self.solver = template_solver(grasp, self.env.objective, self.env.disturbance).copy()
         w2, zw = natural_frequency**2, 2 * damping_ratio * natural_frequency
         self.kp = np.array([mass * w2, mass * w2, inertia * w2])
@@ -212,7 +277,10 @@ class OptimalForceExpert(_Policy):
         u = self.env
         self._sync()
         w, e, v = u.decode_observation(obs)
-        w = w if wrench is None else wrench
+        if wrench is not None:
+            w = wrench
+        elif "wrench" in self.told:
+            w = u.core.wrench[u.row].copy()  # the oracle's: what the coming step applies
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
         return u.residual_base(sol) if sol.usable else np.full(u.n, u.max_force)

@@ -19,13 +19,24 @@ the native vector env (one expert per sub-env):
   when the best of them beats the knee, the coarse design frictions again
   with that setting (one round of coordinate search).
 
+The oracle's frontier (``sweep(..., oracle=True)``, ``--oracle``) is the
+same sweep of the expert told what the task hides (:func:`hidden`;
+:func:`agents.expert.hidden_from`: the true wrench, the episode's friction
+and mass), its design friction scaled with the episode's true friction
+where it is told that; the estimator's knobs do not apply to it.
+
 Each point (:func:`episode_stats`): success rate with its 95% Wilson
 interval, mean force norm ``||f_cmd||`` [N] and objective ratio (step-weighted
 over the episodes) with 95% percentile-bootstrap intervals over episodes,
 mean return. ``pareto`` marks the points no other point beats on both
 success and force. A policy is dominated (:func:`dominated_by`) when some
 setting's success interval overlaps the policy's and its mean force is at
-most the policy's.
+most the policy's. A policy *beats* a setting by the margin (:func:`beats`)
+with success >= the setting's + :data:`GAIN`, or success >= the setting's -
+:data:`TIE` with mean force <= :data:`FORCE_FACTOR` times the setting's; it
+beats the frontier when it beats every setting. :func:`winnable` asks that
+of the oracle's points: no policy that knows only what the oracle is told
+beats the frontier where the oracle does not.
 
 :func:`beyond_training` lists a task's conditions outside its training
 ranges (friction, delay, mass, disturbance, noise); :func:`evaluation_venv`
@@ -44,7 +55,7 @@ import numpy as np
 from graspgym.envs import ENV_KWARGS
 
 from .evaluate import evaluate_vector, pooled_means, vector_actor
-from .expert import OptimalForceExpert
+from .expert import OptimalForceExpert, hidden_from
 from .stats import REPS, bootstrap_ci, wilson
 
 __all__ = [
@@ -61,6 +72,12 @@ __all__ = [
     "mark_pareto",
     "dominated_by",
     "reference_setting",
+    "GAIN",
+    "TIE",
+    "FORCE_FACTOR",
+    "hidden",
+    "beats",
+    "winnable",
     "beyond_training",
     "nominal_friction",
     "main",
@@ -73,6 +90,8 @@ REFINE = 2
 KNEE_TOL = 0.01
 """success within this of the best counts as the best (the knee: the least force there)"""
 DEFAULT_KNOBS = {"natural_frequency": 15.0, "damping_ratio": 1.0, "estimator_smoothing": 0.0}
+GAIN, TIE, FORCE_FACTOR = 0.05, 0.01, 0.9
+"""the margin by which a policy beats an expert setting (:func:`beats`)"""
 OBJECTIVE = "norm"
 
 
@@ -99,6 +118,15 @@ def nominal_friction(task: str) -> float:
     env = gym.make(task)
     try:
         return float(env.unwrapped.mu)
+    finally:
+        env.close()
+
+
+def hidden(task: str) -> tuple[str, ...]:
+    """What ``task`` hides from the expert (:func:`agents.expert.hidden_from`)."""
+    env = gym.make(task)
+    try:
+        return hidden_from(env)
     finally:
         env.close()
 
@@ -151,10 +179,13 @@ def _setting_entry(setting: dict) -> dict:
     return {"design_friction": setting.get("design_friction"), **DEFAULT_KNOBS, **setting}
 
 
-def knob_settings(task: str, design_friction: float) -> list[dict]:
-    """The other knobs at ``design_friction`` (module docstring), one changed at a time."""
+def knob_settings(task: str, design_friction: float, oracle: bool = False) -> list[dict]:
+    """The other knobs at ``design_friction`` (module docstring), one changed
+    at a time (the oracle's: the PD gains)."""
     kwargs = ENV_KWARGS[task]
     out = [{"natural_frequency": w} for w in (10.0, 22.0)] + [{"damping_ratio": z} for z in (0.7, 1.4)]
+    if oracle:  # told the wrench or observing it exactly: no estimator
+        return [{"design_friction": design_friction, **k} for k in out]
     if not kwargs.get("observe_wrench", True):
         out += [{"estimator_smoothing": a} for a in (0.3, 0.6)]
     elif kwargs.get("sensor_delay", 0) or kwargs.get("obs_noise", 0):
@@ -185,13 +216,20 @@ def sweep(
     knobs: bool = True,
     reps: int = REPS,
     log=print,
+    oracle: bool = False,
 ) -> dict:
     """The frontier of ``task`` (module docstring): ``{"nominal_friction",
     "default", "points"}``, the points sorted by design friction (the knob
-    settings after them), ``default`` the expert as the env configures it."""
+    settings after them), ``default`` the expert as the env configures it;
+    ``oracle``: the oracle's (with ``"told"``; ``ValueError`` where the task
+    hides nothing)."""
     mu = nominal_friction(task)
+    told = hidden(task) if oracle else ()
+    if oracle and not told:
+        raise ValueError(f"{task} hides nothing from the expert: there is no oracle to sweep")
 
     def run(setting):
+        setting = {**setting, "oracle": True} if oracle else setting
         point = evaluate_setting(task, setting, episodes, seed, reps=reps)
         log(
             f"  {task} {setting}: success {point['success']:.3f}, force {point['force_norm']:.3f} N, "
@@ -211,7 +249,7 @@ def sweep(
         points.sort(key=lambda p: p["design_friction"])
     if knobs:
         knee = points[_knee(points)]
-        tried = [run(s) for s in knob_settings(task, knee["design_friction"])]
+        tried = [run(s) for s in knob_settings(task, knee["design_friction"], oracle)]
         points += tried
         best = max(tried, key=lambda p: (p["success"], -p["force_norm"]))
         if (best["success"], -best["force_norm"]) > (knee["success"], -knee["force_norm"]):
@@ -220,7 +258,8 @@ def sweep(
             points += [run({**more, "design_friction": d}) for d in frictions if d != best["design_friction"]]
     default = run({})
     default["design_friction"] = _env_design_friction(task)
-    return {"nominal_friction": mu, "default": default, "points": mark_pareto(points)}
+    result = {"nominal_friction": mu, "default": default, "points": mark_pareto(points)}
+    return {**result, "told": list(told)} if oracle else result
 
 
 def _env_design_friction(task: str) -> float:
@@ -245,7 +284,7 @@ def mark_pareto(points: list[dict]) -> list[dict]:
 
 def setting_of(point: dict) -> dict:
     """The expert's keyword arguments of a point."""
-    keys = ("design_friction", *DEFAULT_KNOBS, "estimate_wrench")
+    keys = ("design_friction", *DEFAULT_KNOBS, "estimate_wrench", "oracle")
     return {k: point[k] for k in keys if k in point}
 
 
@@ -269,6 +308,56 @@ def reference_setting(force_norm: float, points: list[dict]) -> dict:
     if not within:
         return min(points, key=lambda p: p["force_norm"])
     return max(within, key=lambda p: (p["success"], -p["force_norm"]))
+
+
+def beats(point: dict, setting: dict) -> bool:
+    """Whether ``point`` beats the expert ``setting`` by the margin:
+    ``s >= s_e + GAIN``, or ``s >= s_e - TIE`` and ``F <= FORCE_FACTOR F_e``
+    (success rates ``s``, mean force norms ``F``)."""
+    s, s_e, eps = point["success"], setting["success"], 1e-9
+    less = point["force_norm"] <= FORCE_FACTOR * setting["force_norm"] + eps
+    return s >= s_e + GAIN - eps or (s >= s_e - TIE - eps and less)
+
+
+def winnable(oracle_points: list[dict], expert_points: list[dict], told=()) -> dict:
+    """Whether a policy that knows what the oracle is told (``told``) could
+    beat every one of ``expert_points`` by the margin (:func:`beats`), with
+    the oracle's points as the evidence. The bound: the least-force oracle
+    point whose success is within :data:`TIE` of the expert's best (the
+    highest success, then the least force), ``force_ratio`` its force over
+    the best's. ``verdict`` "winnable" names the least-force oracle point
+    that beats every setting (``oracle``); "not winnable" the bound, with
+    the setting it does not beat of the least force (``not_beaten``)."""
+    if not oracle_points or not expert_points:
+        raise ValueError("winnable needs oracle points and expert points, got an empty list")
+    brief = lambda p: {**setting_of(p), "success": p["success"], "force_norm": p["force_norm"]}  # noqa: E731
+    best = max(expert_points, key=lambda p: (p["success"], -p["force_norm"]))
+    holding = [p for p in oracle_points if p["success"] >= best["success"] - TIE - 1e-9]
+    bound = min(holding or oracle_points, key=lambda p: p["force_norm"] if holding else -p["success"])
+    winners = [p for p in oracle_points if all(beats(p, e) for e in expert_points)]
+    gain = max(p["success"] for p in oracle_points) - best["success"]
+    what = " and ".join(told) or "what it is told"
+    head = (
+        f"told the {what}, the oracle holds {bound['success']:.3f} with {bound['force_norm']:.3f} N, "
+        f"{bound['force_norm'] / best['force_norm']:.3f}x the expert's best {best['force_norm']:.3f} N "
+        f"(success {best['success']:.3f}), and its highest success is {gain:+.3f} on the best's"
+    )
+    out = {"expert_best": brief(best), "force_ratio": bound["force_norm"] / best["force_norm"]}
+    if winners:
+        w = min(winners, key=lambda p: p["force_norm"])
+        evidence = (
+            f"{head}; with {w['success']:.3f} at {w['force_norm']:.3f} N it beats every expert setting by "
+            f"the margin: a policy that infers the {what} as well can win"
+        )
+        return {"oracle": brief(w), **out, "verdict": "winnable", "evidence": evidence, "not_beaten": None}
+    missed = min((e for e in expert_points if not beats(bound, e)), key=lambda e: e["force_norm"])
+    evidence = (
+        f"{head}; no oracle setting beats every expert setting by the margin (the bound does not beat "
+        f"{missed['success']:.3f} with {missed['force_norm']:.3f} N): no policy that only infers the "
+        f"{what} meets the margin by statics; what is left is the dynamics"
+    )
+    return {"oracle": brief(bound), **out, "verdict": "not winnable", "evidence": evidence,
+            "not_beaten": brief(missed)}  # fmt: skip
 
 
 def beyond_training(task: str) -> dict:
@@ -323,15 +412,18 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=10_000, help="first episode seed")
     p.add_argument("--json", default=None, help="write the sweep as JSON")
+    p.add_argument("--oracle", action="store_true", help="the oracle's frontier (told what is hidden)")
     args = p.parse_args(argv)
     try:
         check_env_id(args.task)
         if args.episodes < 1 or args.seed < 0:
             raise ValueError(f"--episodes must be >= 1 and --seed >= 0, got {args.episodes}, {args.seed}")
+        if args.oracle and not hidden(args.task):
+            raise ValueError(f"--oracle: {args.task} hides nothing from the expert (no oracle to sweep)")
     except ValueError as exc:
         print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return 2
-    result = sweep(args.task, args.episodes, args.seed)
+    result = sweep(args.task, args.episodes, args.seed, oracle=args.oracle)
     for q in result["points"]:
         print(
             f"{setting_of(q)}: success {q['success']:.3f} {q['success_ci']}, force {q['force_norm']:.3f}"

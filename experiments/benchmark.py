@@ -5,6 +5,7 @@
     python experiments/benchmark.py --task graspgym/ThreeFingerBlind-v0 --algo ppo --seeds 5
     python experiments/benchmark.py --cell ppo-none        # one cell (--cell, --algo repeatable)
     python experiments/benchmark.py --ray-address auto     # the training cells as Ray tasks
+    python experiments/benchmark.py --oracle-only          # the oracle lines, merged into summary.json
 
 On the nominal task and each variant (:data:`TASKS`), norm criterion:
 
@@ -30,6 +31,17 @@ On the nominal task and each variant (:data:`TASKS`), norm criterion:
    setting on the cell's force budget
    (:func:`agents.frontier.reference_setting`; success higher, force lower,
    against that setting's episode-bootstrap distribution).
+2b. **The oracle's frontier** on the tasks that hide something from the
+   expert (:func:`agents.frontier.hidden`: Blind its wrench, Delay the
+   current wrench, Uncertain each episode's friction and mass): the same
+   sweep of the expert told it (``sweep(..., oracle=True)``) on the same
+   episodes, and ``winnable`` (:func:`agents.frontier.winnable`): whether a
+   policy that knew what the oracle knows could beat every expert setting
+   by the margin (success + 0.05, or within 0.01 with <= 0.9x the force),
+   the oracle's least force at the expert's best success over the best's
+   force as the bound. ``--oracle-only`` runs just these units and
+   aggregates again with the finished ones (no training), under the
+   settings of the ``summary.json`` it merges into.
 3. **Across tasks**: performance profiles of the normalized return (the
    fraction of runs above each threshold, stratified-bootstrap bands) and
    its IQM per cell; learning curves (IQM over seeds, bootstrap bands).
@@ -82,6 +94,8 @@ __all__ = [
     "plan",
     "run_unit",
     "run_benchmark",
+    "run_units",
+    "run_oracles",
     "aggregate",
     "render_page",
     "main",
@@ -154,11 +168,14 @@ class Settings(dict):
 
 
 def plan(tasks, cells, seeds: int) -> list[dict]:
-    """Every unit: per task its frontier and random baseline, every cell's
+    """Every unit: per task its frontier (and the oracle's, where the task
+    hides something from the expert) and random baseline, every cell's
     training seeds, then the expert under the conditions."""
     units = []
     for task in tasks:
-        units += [{"kind": "frontier", "task": task}, {"kind": "random", "task": task}]
+        units.append({"kind": "frontier", "task": task})
+        units += [{"kind": "oracle", "task": task}] if frontier.hidden(task) else []
+        units.append({"kind": "random", "task": task})
         units += [{"kind": "seed", "task": task, "cell": c, "seed": k} for c in cells for k in range(seeds)]
         units.append({"kind": "expert_robustness", "task": task})
     return units
@@ -250,10 +267,10 @@ def run_unit(unit: dict, settings: dict, out: str, trust_pickle: bool = False) -
     """Run one unit of :func:`plan` (everything but a seed's training is
     evaluation on this process) and return its result."""
     task, t0 = unit["task"], time.perf_counter()
-    if unit["kind"] == "frontier":
+    if unit["kind"] in ("frontier", "oracle"):
         result = frontier.sweep(
             task, settings["episodes"], settings["eval_seed"], settings["factors"], settings["refine"],
-            settings["knobs"], settings["reps"], log=lambda *_: None,
+            settings["knobs"], settings["reps"], log=lambda *_: None, oracle=unit["kind"] == "oracle",
         )  # fmt: skip
     elif unit["kind"] == "random":
         from agents.expert import RandomPolicy
@@ -322,7 +339,7 @@ def _map_units(units, settings, out, ray_address, trust_pickle, log):
         ray.cloudpickle.register_pickle_by_value(module)  # a script: the workers cannot import it
         task = ray.remote(num_cpus=1)(run_unit)
         futures = {task.remote(u, dict(settings), str(out), trust_pickle): u for u in remote}
-    order = {"frontier": 0, "random": 1, "seed": 2, "expert_robustness": 3}
+    order = {"frontier": 0, "oracle": 0, "random": 1, "seed": 2, "expert_robustness": 3}
     for unit in sorted(local, key=lambda u: order[u["kind"]]):
         log(f"benchmark: {unit}")
         yield unit, run_unit(unit, settings, out, trust_pickle)
@@ -347,11 +364,20 @@ def run_benchmark(
     log=print,
     command: str | None = None,
 ) -> dict:
-    """Run every unfinished unit of :func:`plan`, then :func:`aggregate`;
-    returns ``{"ran": [...], "skipped": [...], "summary": path}``."""
+    """Run every unfinished unit of :func:`plan` (:func:`run_units`), then
+    :func:`aggregate`; returns ``{"ran": [...], "skipped": [...], "summary": path}``."""
     out = Path(out).resolve()  # Ray workers need not share this process's working directory
     settings = settings or Settings.make()
-    units = plan(tasks, cells, seeds)
+    ran, skipped = run_units(
+        out, plan(tasks, cells, seeds), settings, ray_address, trust_pickle, log, command
+    )
+    summary = aggregate(out, tasks, cells, settings, docs, command)
+    return {"ran": ran, "skipped": skipped, "summary": str(summary)}
+
+
+def run_units(out: Path, units, settings, ray_address=None, trust_pickle=False, log=print, command=None):
+    """Run the unfinished ``units`` into ``out`` (each file names the
+    ``command`` that ran it); ``(ran, skipped)``, their paths."""
     paths = {id(u): unit_path(out, u) for u in units}
     _check_settings([(u, paths[id(u)]) for u in units if paths[id(u)].exists()], settings)
     todo = [u for u in units if not paths[id(u)].exists()]
@@ -362,10 +388,36 @@ def run_benchmark(
     for batch in (first, [u for u in todo if u["kind"] == "expert_robustness"]):
         for unit, result in _map_units(batch, settings, out, ray_address, trust_pickle, log):
             path = unit_path(out, unit)
-            _write_atomic(path, result)
+            _write_atomic(path, {**result, "command": command})
             ran.append(str(path))
-    summary = aggregate(out, tasks, cells, settings, docs, command)
-    return {"ran": ran, "skipped": skipped, "summary": str(summary)}
+    return ran, skipped
+
+
+def run_oracles(out, tasks=None, docs: str | None = None, log=print, command: str | None = None) -> dict:
+    """The oracle units of ``tasks`` (default: the summary's tasks that hide
+    something) under the settings of ``out/summary.json``,
+    then :func:`aggregate` of its tasks and cells again (no training);
+    ``ValueError`` without that summary, or for a task it lacks or that hides
+    nothing. Returns :func:`run_benchmark`'s dict."""
+    out = Path(out).resolve()
+    path = out / "summary.json"
+    if not path.exists():
+        raise ValueError(f"--oracle-only merges into {path}, which does not exist: run the benchmark first")
+    summary = json.loads(path.read_text())
+    if tasks is None:
+        tasks = [t for t in summary["tasks"] if frontier.hidden(t)]
+    for task in tasks:
+        if not frontier.hidden(task):
+            raise ValueError(f"--oracle-only: {task} hides nothing from the expert (no oracle to run)")
+        if task not in summary["tasks"]:
+            raise ValueError(
+                f"--oracle-only: {path} has no frontier of {task}; it has {', '.join(summary['tasks'])}"
+            )
+    settings = Settings(summary["settings"])
+    units = [{"kind": "oracle", "task": t} for t in tasks]
+    ran, skipped = run_units(out, units, settings, log=log, command=command)
+    done = aggregate(out, tuple(summary["tasks"]), tuple(CELLS), settings, docs, summary.get("command"))
+    return {"ran": ran, "skipped": skipped, "summary": str(done)}
 
 
 # -- aggregation ---------------------------------------------------------------------------
@@ -435,8 +487,28 @@ def cell_summary(task, cell, runs, front, random, settings) -> dict:
 def _frontier_entry(p: dict) -> dict:
     """A point as ``summary.json`` lists it (no per-episode records)."""
     keys = ("design_friction", "success", "success_ci", "force_norm", "force_norm_ci", "objective_ratio")
-    more = (*frontier.DEFAULT_KNOBS, "estimate_wrench", "objective_ratio_ci", "pareto")
+    more = (*frontier.DEFAULT_KNOBS, "estimate_wrench", "oracle", "objective_ratio_ci", "pareto")
     return {**{k: p[k] for k in keys}, **{k: p[k] for k in more if k in p}}
+
+
+def oracle_entry(out: Path, task: str, front: dict) -> dict:
+    """``oracle_told``, ``oracle_default``, ``oracle_frontier`` and ``winnable``
+    (:func:`agents.frontier.winnable`, against the expert's points and
+    default) of ``task``, from its oracle unit; empty without one."""
+    path = unit_path(out, {"kind": "oracle", "task": task})
+    if not path.exists():
+        return {}
+    unit = json.loads(path.read_text())
+    oracle = unit["result"]
+    experts = front["points"] + [front["default"]]
+    win = frontier.winnable(oracle["points"] + [oracle["default"]], experts, oracle["told"])
+    return {
+        "oracle_told": oracle["told"],
+        "oracle_default": _frontier_entry(oracle["default"]),
+        "oracle_frontier": [_frontier_entry(p) for p in oracle["points"]],
+        "winnable": win,
+        "oracle_command": unit.get("command"),
+    }
 
 
 def robustness_table(task, out, cells, seeds, settings) -> dict | None:
@@ -495,6 +567,7 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, co
             "random": None if random is None else _brief(random),
             "cells": {},
         }
+        entry.update(oracle_entry(out, task, front))
         for cell in cells:
             runs = sorted(out.glob(f"runs/{_slug(task)}/{cell}/seed*.json"))
             runs = [json.loads(p.read_text())["result"] for p in runs]
@@ -521,6 +594,9 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, co
     out.mkdir(parents=True, exist_ok=True)
     figures = _figures(out, summary, curves, settings)
     summary["figures"] = figures
+    oracle_commands = [e["oracle_command"] for e in summary["tasks"].values() if e.get("oracle_command")]
+    if oracle_commands:
+        summary["oracle_command"] = max(set(oracle_commands), key=oracle_commands.count)
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))
     (out / "benchmark.md").write_text(render_page(summary, out, images_from=out))
@@ -561,6 +637,19 @@ def _figures(out: Path, summary: dict, curves: dict, settings: dict) -> dict:
         )
         d = entry["expert_default"]
         ax.plot([d["force_norm"]], [d["success"]], "k*", ms=10, label="expert default")
+        if entry.get("oracle_frontier"):
+            opts = entry["oracle_frontier"]
+            ax.scatter([p["force_norm"] for p in opts], [p["success"] for p in opts], s=10, c="#9ecae1")
+            line = sorted((p for p in opts if p.get("pareto")), key=lambda p: p["force_norm"])
+            told = " and ".join(entry["oracle_told"])
+            ax.plot(
+                [p["force_norm"] for p in line],
+                [p["success"] for p in line],
+                "--",
+                c="#2171b5",
+                lw=1.2,
+                label=f"oracle frontier (told the {told})",
+            )
         for cell, c in entry["cells"].items():
             xe = np.abs(np.array(c["force_norm_ci"])[:, None] - c["force_norm_iqm"])
             ye = np.abs(np.array(c["success_ci"])[:, None] - c["success_iqm"])
@@ -627,14 +716,18 @@ def _fmt_ci(x, ci, f="{:.3f}") -> str:
     return f"{f.format(x)} [{f.format(ci[0])}, {f.format(ci[1])}]"
 
 
-def _fmt_setting(s: dict | None) -> str:
+def _fmt_setting(s: dict | None, per_mu: float | None = None) -> str:
+    """An expert setting as the pages name it (``per_mu``: the oracle told the
+    friction designs at ``design_friction / per_mu`` times the episode's)."""
     if s is None:
         return "-"
     knobs = [
         f"{k} {v:g}" for k, v in s.items() if k in frontier.DEFAULT_KNOBS and v != frontier.DEFAULT_KNOBS[k]
     ]
     knobs += ["estimated wrench"] if s.get("estimate_wrench") else []
-    return f"mu_d {s['design_friction']:.3g}" + (f" ({', '.join(knobs)})" if knobs else "")
+    d = s["design_friction"]
+    head = f"mu_d {d / per_mu:.3g} mu" if per_mu else f"mu_d {d:.3g}"
+    return head + (f" ({', '.join(knobs)})" if knobs else "")
 
 
 def best_point(points: list[dict]) -> dict:
@@ -694,6 +787,7 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
         "written from its `summary.json`.",
         "",
     ]
+    lines += _winnable_section(summary)
     for task, e in summary["tasks"].items():
         lines += _task_section(task, e, summary["figures"], img)
     if summary["across_tasks"]:
@@ -703,6 +797,45 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
             lines.append(f"| {cell} | {a['tasks']} | {nr} |")
         lines += ["", img(summary["figures"]["performance profiles"]), ""]
     return "\n".join(lines)
+
+
+def _oracle_per_mu(e: dict) -> float | None:
+    """The nominal friction where the oracle is told the episode's (its
+    settings are factors on it), else None."""
+    return e["nominal_friction"] if "friction" in e.get("oracle_told", ()) else None
+
+
+def _winnable_section(summary: dict) -> list[str]:
+    """Per task with an oracle: what it is told, the expert's best, the
+    oracle's bound and the verdict."""
+    rows = {t: e for t, e in summary["tasks"].items() if e.get("winnable")}
+    if not rows:
+        return []
+    lines = [
+        "## Which variants can be won",
+        "",
+        f"A policy beats the frontier when, against every expert setting, its success is at least the "
+        f"setting's + {frontier.GAIN:g}, or within {frontier.TIE:g} of it with at most "
+        f"{frontier.FORCE_FACTOR:g}x its mean force. The oracle is the expert told what the task hides "
+        "(the same controller, swept over the same settings on the same episodes); where no oracle "
+        "setting beats the frontier, no policy that only infers what the oracle is told does by statics. "
+        "Bound: the oracle's least force with success within "
+        f"{frontier.TIE:g} of the expert's best, over the best's force. The oracle lines were measured by "
+        f"`{summary.get('oracle_command') or 'python experiments/benchmark.py --oracle-only'}`.",
+        "",
+        "| task | the oracle is told | expert best | oracle bound | force ratio | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    brief = lambda p: f"{p['success']:.3f} / {p['force_norm']:.3f} N"  # noqa: E731
+    for task, e in rows.items():
+        w = e["winnable"]
+        best = f"{brief(w['expert_best'])} at {_fmt_setting(w['expert_best'])}"
+        bound = f"{brief(w['oracle'])} at {_fmt_setting(w['oracle'], _oracle_per_mu(e))}"
+        told = ", ".join(e["oracle_told"])
+        lines.append(
+            f"| {_slug(task)} | {told} | {best} | {bound} | {w['force_ratio']:.3f} | {w['verdict']} |"
+        )
+    return lines + [""]
 
 
 def _task_section(task: str, e: dict, figures: dict, img) -> list[str]:
@@ -740,12 +873,35 @@ def _task_section(task: str, e: dict, figures: dict, img) -> list[str]:
             ]  # fmt: skip
             lines.append("| " + " | ".join(cols) + " |")
         lines.append("")
+    if e.get("oracle_frontier"):
+        lines += _oracle_table(e)
     lines += [img(figures[f"frontier {task}"]), ""]
     if f"curves {task}" in figures:
         lines += [img(figures[f"curves {task}"]), ""]
     if e.get("robustness"):
         lines += _robustness_section(e["robustness"], list(e["cells"]))
     return lines
+
+
+def _oracle_table(e: dict) -> list[str]:
+    told, per_mu = " and ".join(e["oracle_told"]), _oracle_per_mu(e)
+    scale = " (`mu_d` a factor on the episode's true friction `mu`)" if per_mu else ""
+    d, w = e["oracle_default"], e["winnable"]
+    lines = [
+        f"The oracle, told the {told}{scale}; at the expert's default "
+        f"{_fmt_setting(d, per_mu)}: success {_fmt_ci(d['success'], d['success_ci'])}, force "
+        f"{_fmt_ci(d['force_norm'], d['force_norm_ci'])} N.",
+        "",
+        "| oracle setting | success | force norm [N] | objective ratio | frontier |",
+        "|---|---|---|---|---|",
+    ]
+    for p in e["oracle_frontier"]:
+        lines.append(
+            f"| {_fmt_setting(p, per_mu)} | {_fmt_ci(p['success'], p['success_ci'])} | "
+            f"{_fmt_ci(p['force_norm'], p['force_norm_ci'], '{:.2f}')} | {p['objective_ratio']:.3f} | "
+            f"{'yes' if p.get('pareto') else ''} |"
+        )
+    return lines + ["", f"**{w['verdict'].capitalize()}**: {w['evidence']}.", ""]
 
 
 def _robustness_section(rob: dict, cells: list[str]) -> list[str]:
@@ -785,6 +941,12 @@ def main(argv=None) -> int:
     p.add_argument("--ray-address", default=None, help="run the training seeds as Ray tasks (local: here)")
     p.add_argument("--docs", default="docs/benchmark.md", help="the docs page to write ('' for none)")
     p.add_argument(
+        "--oracle-only",
+        action="store_true",
+        help="only the oracles' frontiers (default: every task that hides something), merged into "
+        "OUT/summary.json under its settings; trains nothing",
+    )
+    p.add_argument(
         "--trust-pickle", action="store_true", help="load trained models that exist only as pickles"
     )
     args = p.parse_args(argv)
@@ -809,10 +971,31 @@ def main(argv=None) -> int:
         cells = [c for c in cells if c.split("-")[0] in args.algo]
     if args.cell:
         cells = [c for c in cells if c in args.cell]
+    if args.oracle_only:
+        given = [("--cell", args.cell), ("--algo", args.algo), ("--seeds", args.seeds)]
+        given += [("--ray-address", args.ray_address), ("--episodes", args.episodes)]
+        given += [("--robust-episodes", args.robust_episodes)]
+        given += [("--seed", args.seed)] if args.seed != EVAL_SEED else []
+        given = [(n, v) for n, v in given if v is not None]
+        problems += [
+            f"--oracle-only takes the settings of the summary it merges into and trains nothing; got {n} {v}"
+            for n, v in given
+        ]
     if problems:
         print(f"{p.prog}: error: {problems[0]}", file=sys.stderr)
         return 2
     out = args.out or f"experiments/results/benchmark{'_quick' if args.quick else ''}"
+    command = " ".join(["python experiments/benchmark.py", *(sys.argv[1:] if argv is None else argv)])
+    if args.oracle_only:
+        try:
+            done = run_oracles(out, args.task, args.docs or None, command=command)
+        except (ValueError, RuntimeError) as e:
+            print(f"benchmark.py: error: {e}", file=sys.stderr)
+            return 2
+        print(
+            f"{len(done['ran'])} oracle units run, {len(done['skipped'])} already finished; {done['summary']}"
+        )
+        return 0
     settings = Settings.make(args.quick, args.episodes, args.robust_episodes, args.seed)
     try:
         done = run_benchmark(
@@ -824,7 +1007,7 @@ def main(argv=None) -> int:
             args.ray_address,
             args.docs or None,
             args.trust_pickle,
-            command=" ".join(["python experiments/benchmark.py", *(sys.argv[1:] if argv is None else argv)]),
+            command=command,
         )
     except (SettingsMismatch, RuntimeError) as e:
         print(f"benchmark.py: error: {e}", file=sys.stderr)

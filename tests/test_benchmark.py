@@ -39,6 +39,13 @@ def test_the_plan_trains_every_cell_on_five_seeds_after_the_frontier(bench):
     )
 
 
+def test_the_plan_sweeps_the_oracle_where_the_task_hides_something(bench):
+    units = bench.plan(bench.TASKS, [], 1)
+    oracles = [u["task"] for u in units if u["kind"] == "oracle"]
+    assert oracles == [t for t in bench.TASKS if t != "graspgym/ThreeFinger-v0"]
+    assert units.index({"kind": "oracle", "task": BLIND}) < units.index({"kind": "random", "task": BLIND})
+
+
 def test_the_training_command_is_agents_train_with_the_cells_arguments(bench, tmp_path):
     unit = {"kind": "seed", "task": BLIND, "cell": "ppo_fs4-none", "seed": 3}
     cmd = bench._train_command(unit, bench.Settings.make(), tmp_path / "m", tmp_path / "l")
@@ -90,10 +97,12 @@ def test_tiny_benchmark_writes_the_schema_and_a_rerun_skips_finished_units(bench
     kwargs = dict(tasks=[BLIND], cells=["ppo-none"], seeds=1, settings=settings, log=lambda *_: None)
     docs = tmp_path / "docs" / "benchmark.md"
     first = bench.run_benchmark(tmp_path / "out", docs=str(docs), **kwargs)
-    assert len(first["ran"]) == 4 and not first["skipped"]  # frontier, random, one seed, robustness
+    assert len(first["ran"]) == 5 and not first["skipped"]  # frontier, oracle, random, one seed, robustness
     summary = json.loads(Path(first["summary"]).read_text())
     task = summary["tasks"][BLIND]
     assert task["expert_frontier"] and all(FRONTIER_KEYS <= set(p) for p in task["expert_frontier"])
+    assert task["oracle_frontier"] and all(FRONTIER_KEYS <= set(p) for p in task["oracle_frontier"])
+    assert task["winnable"]["verdict"] in ("winnable", "not winnable")
     cell = task["cells"]["ppo-none"]
     assert CELL_KEYS <= set(cell) and cell["seeds"] == 1 and cell["warm_start"] == "none"
     assert cell["env_steps"] >= 20_000
@@ -139,3 +148,58 @@ def test_a_seed_run_as_a_ray_task_equals_the_local_run(bench, tmp_path):
         ray.shutdown()
     assert remote["result"]["eval"] == local["result"]["eval"]
     assert remote["result"]["robustness"] == local["result"]["robustness"]
+
+
+WINNABLE_KEYS = {"oracle", "force_ratio", "verdict", "evidence", "expert_best", "not_beaten"}
+
+
+def test_oracle_only_merges_the_oracle_into_the_summary_and_trains_nothing(bench, tmp_path, capsys):
+    out, docs = tmp_path / "out", tmp_path / "page.md"
+    assert bench.main(["--out", str(out), "--docs", "", "--oracle-only"]) == 2  # no summary to merge into
+    assert "does not exist: run the benchmark first" in capsys.readouterr().err
+    settings = bench.Settings.make(quick=True, episodes=4, robust_episodes=2)
+    units = [{"kind": "frontier", "task": BLIND}, {"kind": "random", "task": BLIND}]
+    bench.run_units(out, units, settings, log=lambda *_: None, command="the first run")
+    before = json.loads(bench.aggregate(out, [BLIND], tuple(bench.CELLS), settings, None, "the first run")
+                        .read_text())  # fmt: skip
+    assert "winnable" not in before["tasks"][BLIND]
+    argv = ["--out", str(out), "--docs", str(docs), "--oracle-only"]
+    assert bench.main(argv) == 0
+    after = json.loads((out / "summary.json").read_text())
+    task = after["tasks"][BLIND]
+    assert task["expert_frontier"] == before["tasks"][BLIND]["expert_frontier"]
+    assert after["settings"] == before["settings"] and after["command"] == "the first run"
+    assert after["oracle_command"] == "python experiments/benchmark.py " + " ".join(argv)
+    assert task["oracle_told"] == ["wrench"] and all(p["oracle"] for p in task["oracle_frontier"])
+    assert len(task["oracle_frontier"]) == len(settings["factors"])  # the same sweep
+    assert all(FRONTIER_KEYS <= set(p) for p in task["oracle_frontier"])
+    win = task["winnable"]
+    assert WINNABLE_KEYS <= set(win) and win["verdict"] in ("winnable", "not winnable")
+    best = max(
+        task["expert_frontier"] + [task["expert_default"]], key=lambda p: (p["success"], -p["force_norm"])
+    )
+    assert win["force_ratio"] == pytest.approx(win["oracle"]["force_norm"] / best["force_norm"])
+    page = docs.read_text()
+    assert "## Which variants can be won" in page and win["evidence"] in page
+    assert f"{win['force_ratio']:.3f} | {win['verdict']} |" in page
+    assert bench.main(argv) == 0 and "0 oracle units run, 1 already finished" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--task", "graspgym/ThreeFinger-v0"], "graspgym/ThreeFinger-v0 hides nothing"),
+        (["--task", "graspgym/ThreeFingerDelay-v0"], "has no frontier of graspgym/ThreeFingerDelay-v0"),
+        (["--episodes", "50"], "takes the settings of the summary it merges into and trains nothing"),
+        (["--cell", "ppo-none"], "trains nothing; got --cell"),
+    ],
+)
+def test_oracle_only_rejects_bad_input_in_one_line(bench, tmp_path, capsys, argv, message):
+    out = tmp_path / "out"
+    out.mkdir()
+    summary = {"settings": dict(bench.Settings.make(quick=True)), "tasks": {BLIND: {}}}
+    (out / "summary.json").write_text(json.dumps(summary))
+    assert bench.main(["--out", str(out), "--docs", "", "--oracle-only", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert sorted(p.name for p in out.iterdir()) == ["summary.json"]  # nothing ran

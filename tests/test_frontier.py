@@ -169,3 +169,124 @@ def test_the_evaluate_cli_writes_per_episode_outcomes_on_request(tmp_path):
     assert sum(m["per_episode"]["success"]) / 3 == pytest.approx(m["success_rate"])
     assert main(["--policy", "expert", "--episodes", "1", "--json", str(path)]) == 0
     assert "per_episode" not in json.loads(path.read_text())
+
+
+UNCERTAIN = "graspgym/ThreeFingerUncertain-v0"
+DELAY = "graspgym/ThreeFingerDelay-v0"
+
+
+def test_the_oracle_on_uncertain_designs_at_each_episodes_true_friction_and_mass():
+    env = make_env(UNCERTAIN)
+    u = env.unwrapped
+    oracle = OptimalForceExpert(env, design_friction=1.2 * u.mu, oracle=True)
+    told = OptimalForceExpert(env, design_friction=1.2 * u.mu)  # the same setting, not told
+    assert oracle.told == ("friction", "mass") and told.told == ()
+    mass, inertia = u.object_inertia()
+    seen = set()
+    for seed in (3, 4, 5):
+        obs, info = env.reset(seed=seed)
+        mu, m = info["episode_params"]["mu"], info["episode_params"]["mass"]
+        seen.add(round(mu, 6))
+        oracle.predict(obs)
+        told.predict(obs)
+        assert [c.mu for c in oracle.solver.grasp.contacts] == pytest.approx([1.2 * mu] * 3, rel=1e-12)
+        assert told.solver.grasp.contacts[0].mu == pytest.approx(1.2 * u.mu)
+        w2 = 15.0**2
+        np.testing.assert_allclose(oracle.kp, [m * w2, m * w2, inertia * m / mass * w2], rtol=1e-12)
+        assert u.world.mu == pytest.approx(mu)  # the world's friction this episode: what the oracle read
+    assert len(seen) == 3
+
+
+def test_the_oracle_on_blind_commands_what_the_expert_with_the_wrist_sensor_does():
+    blind, nominal = make_env(BLIND), make_env(NOMINAL)
+    ob, _ = blind.reset(seed=7)
+    on, _ = nominal.reset(seed=7)
+    oracle = OptimalForceExpert(blind, design_friction=0.5, oracle=True)
+    sensed = OptimalForceExpert(nominal, design_friction=0.5)
+    estimated = OptimalForceExpert(blind, design_friction=0.5)
+    assert oracle.told == ("wrench",) and oracle.estimator is None and estimated.estimator is not None
+    gap, estimate_gap = 0.0, 0.0
+    for _ in range(200):
+        fb = blind.unwrapped.action_to_force(oracle.predict(ob)[0])
+        fn = nominal.unwrapped.action_to_force(sensed.predict(on)[0])
+        gap = max(gap, np.abs(fb - fn).max())
+        fe = blind.unwrapped.action_to_force(estimated.predict(ob)[0])  # on the same observations
+        estimate_gap = max(estimate_gap, np.abs(fe - fn).max())
+        ob, _, end_b, trunc_b, _ = blind.step(blind.unwrapped.force_to_action(fb))
+        on, _, end_n, trunc_n, _ = nominal.step(nominal.unwrapped.force_to_action(fn))
+        assert (end_b, trunc_b) == (end_n, trunc_n)
+        if end_b or trunc_b:
+            break
+    assert gap < 1e-5  # the same episode, float32 actions apart
+    assert estimate_gap > 1e-2  # the estimate is not the wrench
+
+
+def test_the_oracle_on_delay_reads_the_current_wrench_not_the_late_noisy_reading():
+    env = make_env(DELAY)
+    obs, _ = env.reset(seed=2)
+    oracle, sensed = OptimalForceExpert(env, oracle=True), OptimalForceExpert(env)
+    diff = 0.0
+    for _ in range(30):
+        obs, _, end, trunc, info = env.step(oracle.predict(obs)[0])
+        truth = info["disturbance"]  # the wrench the coming step applies
+        np.testing.assert_allclose(oracle.forces(obs), sensed.forces(obs, wrench=truth), rtol=1e-12)
+        diff = max(diff, np.abs(oracle.forces(obs) - sensed.forces(obs)).max())
+        assert not (end or trunc)
+    assert diff > 1e-2
+
+
+def test_the_oracle_needs_something_hidden_and_does_not_estimate():
+    assert frontier.hidden(NOMINAL) == () and frontier.hidden(DELAY) == ("wrench",)
+    with pytest.raises(ValueError, match="hides none"):
+        OptimalForceExpert(make_env(NOMINAL), oracle=True)
+    with pytest.raises(ValueError, match="estimate_wrench=True and oracle=True"):
+        OptimalForceExpert(make_env(DELAY), oracle=True, estimate_wrench=True)
+    with pytest.raises(ValueError, match="hides nothing"):
+        frontier.sweep(NOMINAL, 1, oracle=True, log=lambda *_: None)
+    assert all(set(k) <= {"design_friction", "natural_frequency", "damping_ratio"}
+               for k in frontier.knob_settings(DELAY, 0.3, oracle=True))  # fmt: skip
+
+
+def test_the_margin_rule_beats_by_success_or_by_force_within_the_tie():
+    setting = {"success": 1.0, "force_norm": 2.0}
+    assert frontier.beats({"success": 0.99, "force_norm": 1.8}, setting)  # within 0.01, 0.9x
+    assert not frontier.beats({"success": 0.985, "force_norm": 1.0}, setting)  # not within 0.01
+    assert not frontier.beats({"success": 1.0, "force_norm": 1.81}, setting)  # 0.905x
+    assert frontier.beats({"success": 0.95, "force_norm": 9.0}, {"success": 0.9, "force_norm": 1.0})
+    assert not frontier.beats({"success": 0.94, "force_norm": 9.0}, {"success": 0.9, "force_norm": 1.0})
+
+
+def test_winnable_where_an_oracle_point_beats_every_setting_and_not_elsewhere():
+    experts = [_point(0.4, 1.0, 2.0), _point(0.6, 0.9, 1.5), _point(0.8, 0.5, 1.0)]
+    win = frontier.winnable([_point(0.4, 1.0, 2.1), _point(0.5, 1.0, 1.7)], experts, ("wrench",))
+    assert win["verdict"] == "winnable" and win["oracle"]["force_norm"] == 1.7
+    assert win["force_ratio"] == pytest.approx(0.85) and win["not_beaten"] is None
+    assert "wrench" in win["evidence"] and "0.850x" in win["evidence"]
+    lose = frontier.winnable([_point(0.5, 1.0, 1.9), _point(0.7, 0.8, 1.2)], experts, ("wrench",))
+    assert lose["verdict"] == "not winnable" and lose["force_ratio"] == pytest.approx(0.95)
+    assert lose["oracle"]["force_norm"] == 1.9 and lose["not_beaten"]["force_norm"] == 2.0
+    # 0.85x the best, but not 0.9x a setting of nearly its success with less force
+    near = [*experts, _point(0.5, 0.97, 1.6)]
+    tie = frontier.winnable([_point(0.5, 1.0, 1.7)], near)
+    assert tie["verdict"] == "not winnable" and tie["force_ratio"] == pytest.approx(0.85)
+    assert tie["not_beaten"]["force_norm"] == 1.6
+    # a success gain of 0.05 wins whatever the force
+    low = [_point(0.3, 0.86, 2.5), _point(0.5, 0.4, 1.5)]
+    gain = frontier.winnable([_point(0.3, 0.95, 2.6)], low)
+    assert gain["verdict"] == "winnable" and gain["force_ratio"] == pytest.approx(2.6 / 2.5)
+    with pytest.raises(ValueError, match="empty"):
+        frontier.winnable([], experts)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--task", NOMINAL, "--oracle"], "hides nothing"),
+        (["--task", "graspgym/Nope-v0", "--oracle"], "Nope-v0"),
+        (["--task", BLIND, "--oracle", "--episodes", "0"], "--episodes must be >= 1"),
+    ],
+)
+def test_the_frontier_cli_rejects_bad_input_in_one_line(capsys, argv, message):
+    assert frontier.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
