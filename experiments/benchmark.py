@@ -637,19 +637,16 @@ def _figures(out: Path, summary: dict, curves: dict, settings: dict) -> dict:
         )
         d = entry["expert_default"]
         ax.plot([d["force_norm"]], [d["success"]], "k*", ms=10, label="expert default")
-        if entry.get("oracle_frontier"):
+        if entry.get("oracle_frontier"):  # the oracle's line, and the margin's force
             opts = entry["oracle_frontier"]
-            ax.scatter([p["force_norm"] for p in opts], [p["success"] for p in opts], s=10, c="#9ecae1")
+            ax.scatter([p["force_norm"] for p in opts], [p["success"] for p in opts], s=10, c="#cab2d6")
             line = sorted((p for p in opts if p.get("pareto")), key=lambda p: p["force_norm"])
             told = " and ".join(entry["oracle_told"])
-            ax.plot(
-                [p["force_norm"] for p in line],
-                [p["success"] for p in line],
-                "--",
-                c="#2171b5",
-                lw=1.2,
-                label=f"oracle frontier (told the {told})",
-            )
+            xs, ys = [p["force_norm"] for p in line], [p["success"] for p in line]
+            ax.plot(xs, ys, "--", c="#6a3d9a", lw=1.2, label=f"oracle frontier (told the {told})")
+            best = entry["winnable"]["expert_best"]["force_norm"]
+            margin = f"{frontier.FORCE_FACTOR:g}x the expert's best force"
+            ax.axvline(frontier.FORCE_FACTOR * best, ls=":", c="0.4", lw=0.9, label=margin)
         for cell, c in entry["cells"].items():
             xe = np.abs(np.array(c["force_norm_ci"])[:, None] - c["force_norm_iqm"])
             ye = np.abs(np.array(c["success_ci"])[:, None] - c["success_iqm"])
