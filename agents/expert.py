@@ -19,7 +19,9 @@ env hides from its observation (:func:`hidden_from`): the true wrench ``w``
 the coming step applies (no wrist sensor, or a delayed or noisy one), the
 episode's friction ``mu`` (the design friction scales with it, ``mu_d
 mu / mu_nominal``) and mass ``m`` (the PD gains follow it). It bounds what
-a policy that infers these could gain over the expert.
+a policy that infers these could gain over the expert. ``oracle_lag=k``
+tells it the wrench ``k`` steps old, exactly (1: the wrench the step just
+taken applied, the most a policy infers from the past without predicting).
 
 Every controller here speaks stable-baselines3's
 ``predict(observation, state=None, episode_start=None, deterministic=True)``
@@ -180,7 +182,10 @@ class OptimalForceExpert(_Policy):
     then designs at ``design_friction * mu / mu_nominal`` (``design_friction``
     None: the env's ``design_mu * safety``), so the same sweep of
     ``design_friction`` is a sweep of the factor on the true friction.
-    :attr:`told` names what it is told.
+    :attr:`told` names what it is told. ``oracle_lag`` (steps, with the
+    wrench told) tells it the wrench that many steps old (at an episode's
+    start, its first wrench): :meth:`predict` remembers the wrenches of the
+    episode, one observation per call, ``episode_start`` marking the first.
     """
 
     def __init__(
@@ -192,6 +197,7 @@ class OptimalForceExpert(_Policy):
         design_friction: float | None = None,
         estimator_smoothing: float = 0.0,
         oracle: bool = False,
+        oracle_lag: int = 0,
     ):
         super().__init__(env)
         checks.finite("natural_frequency", natural_frequency, positive=True)
@@ -207,6 +213,10 @@ class OptimalForceExpert(_Policy):
                 "oracle=True needs an env that hides the wrench, friction or mass from its observation;"
                 " this one hides none"
             )
+        self.oracle_lag = checks.whole("oracle_lag", oracle_lag, 0, unit="steps")
+        if self.oracle_lag and "wrench" not in self.told:
+            raise ValueError("oracle_lag needs oracle=True on an env that hides the wrench")
+        self._seen: list = []  # the lagged oracle's wrenches of the episode, the oldest told first
         if oracle and estimate_wrench:
             raise ValueError("estimate_wrench=True and oracle=True: the oracle is told, it does not estimate")
         if estimate_wrench is None:
@@ -260,6 +270,8 @@ class OptimalForceExpert(_Policy):
         self.kd = np.array([mass * zw, mass * zw, inertia * zw])
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        if self.oracle_lag:
+            self._remember(observation, episode_start)
         if self.estimator is None:
             return super().predict(observation, state, episode_start, deterministic)
         obs = np.asarray(observation, dtype=np.float64)
@@ -271,6 +283,16 @@ class OptimalForceExpert(_Policy):
             return self.env.force_to_action(self.forces(obs, w)), state
         return np.stack([self.env.force_to_action(self.forces(o, wi)) for o, wi in zip(obs, w)]), state
 
+    def _remember(self, observation, episode_start) -> None:
+        """The lagged oracle's memory ``[w_(k - lag), ..., w_k]``: the wrench the
+        coming step applies joins the last ``oracle_lag``; all of it where an episode starts."""
+        if np.asarray(observation).shape != self.observation_space.shape:
+            raise ValueError("oracle_lag needs one observation per predict call (one expert per episode)")
+        u = self.env
+        now = u.core.wrench[u.row].copy()
+        start = not self._seen or (episode_start is not None and bool(np.any(episode_start)))
+        self._seen = [now] * (self.oracle_lag + 1) if start else self._seen[1:] + [now]
+
     def forces(self, obs: np.ndarray, wrench=None) -> np.ndarray:
         """Commanded normal forces [N] for one observation (``wrench``: the
         disturbance to design for, default the sensed one)."""
@@ -279,8 +301,8 @@ class OptimalForceExpert(_Policy):
         w, e, v = u.decode_observation(obs)
         if wrench is not None:
             w = wrench
-        elif "wrench" in self.told:
-            w = u.core.wrench[u.row].copy()  # the oracle's: what the coming step applies
+        elif "wrench" in self.told:  # the oracle's: what the coming step applies, or oracle_lag steps old
+            w = self._seen[0] if self._seen else u.core.wrench[u.row].copy()
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
         return u.residual_base(sol) if sol.usable else np.full(u.n, u.max_force)

@@ -24,6 +24,9 @@ same sweep of the expert told what the task hides (:func:`hidden`;
 :func:`agents.expert.hidden_from`: the true wrench, the episode's friction
 and mass), its design friction scaled with the episode's true friction
 where it is told that; the estimator's knobs do not apply to it.
+``oracle_lag=1`` tells it the wrench one step old instead (the wrench the
+step just taken applied, exactly: what a policy infers from the past at
+best, without predicting the coming step).
 
 Each point (:func:`episode_stats`): success rate with its 95% Wilson
 interval, mean force norm ``||f_cmd||`` [N] and objective ratio (step-weighted
@@ -217,19 +220,24 @@ def sweep(
     reps: int = REPS,
     log=print,
     oracle: bool = False,
+    oracle_lag: int = 0,
 ) -> dict:
     """The frontier of ``task`` (module docstring): ``{"nominal_friction",
     "default", "points"}``, the points sorted by design friction (the knob
     settings after them), ``default`` the expert as the env configures it;
     ``oracle``: the oracle's (with ``"told"``; ``ValueError`` where the task
-    hides nothing)."""
+    hides nothing), told the wrench ``oracle_lag`` steps old."""
     mu = nominal_friction(task)
     told = hidden(task) if oracle else ()
     if oracle and not told:
         raise ValueError(f"{task} hides nothing from the expert: there is no oracle to sweep")
+    if oracle_lag and "wrench" not in told:
+        what = ", ".join(told) or "nothing"
+        raise ValueError(f"oracle_lag needs an oracle told the wrench; {task}'s is told {what}")
+    told_setting = {"oracle": True, **({"oracle_lag": oracle_lag} if oracle_lag else {})}
 
     def run(setting):
-        setting = {**setting, "oracle": True} if oracle else setting
+        setting = {**setting, **told_setting} if oracle else setting
         point = evaluate_setting(task, setting, episodes, seed, reps=reps)
         log(
             f"  {task} {setting}: success {point['success']:.3f}, force {point['force_norm']:.3f} N, "
@@ -284,7 +292,7 @@ def mark_pareto(points: list[dict]) -> list[dict]:
 
 def setting_of(point: dict) -> dict:
     """The expert's keyword arguments of a point."""
-    keys = ("design_friction", *DEFAULT_KNOBS, "estimate_wrench", "oracle")
+    keys = ("design_friction", *DEFAULT_KNOBS, "estimate_wrench", "oracle", "oracle_lag")
     return {k: point[k] for k in keys if k in point}
 
 
@@ -413,6 +421,9 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=10_000, help="first episode seed")
     p.add_argument("--json", default=None, help="write the sweep as JSON")
     p.add_argument("--oracle", action="store_true", help="the oracle's frontier (told what is hidden)")
+    p.add_argument(
+        "--oracle-lag", type=int, default=0, help="with --oracle: the wrench told this many steps old"
+    )
     args = p.parse_args(argv)
     try:
         check_env_id(args.task)
@@ -420,10 +431,15 @@ def main(argv=None) -> int:
             raise ValueError(f"--episodes must be >= 1 and --seed >= 0, got {args.episodes}, {args.seed}")
         if args.oracle and not hidden(args.task):
             raise ValueError(f"--oracle: {args.task} hides nothing from the expert (no oracle to sweep)")
+        if args.oracle_lag and (args.oracle_lag < 0 or not args.oracle or "wrench" not in hidden(args.task)):
+            raise ValueError(
+                f"--oracle-lag must be >= 0 and needs --oracle on a task that hides the wrench, got "
+                f"{args.oracle_lag} on {args.task}{'' if args.oracle else ' without --oracle'}"
+            )
     except ValueError as exc:
         print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return 2
-    result = sweep(args.task, args.episodes, args.seed, oracle=args.oracle)
+    result = sweep(args.task, args.episodes, args.seed, oracle=args.oracle, oracle_lag=args.oracle_lag)
     for q in result["points"]:
         print(
             f"{setting_of(q)}: success {q['success']:.3f} {q['success_ci']}, force {q['force_norm']:.3f}"

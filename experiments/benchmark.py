@@ -39,7 +39,10 @@ On the nominal task and each variant (:data:`TASKS`), norm criterion:
    policy that knew what the oracle knows could beat every expert setting
    by the margin (success + 0.05, or within 0.01 with <= 0.9x the force),
    the oracle's least force at the expert's best success over the best's
-   force as the bound. ``--oracle-only`` runs just these units and
+   force as the bound. ``lagged_oracle``: the same, told the wrench one
+   step old (exactly: the most a policy infers from the past without
+   predicting the coming step), where the task hides the wrench.
+   ``--oracle-only`` runs just these units and
    aggregates again with the finished ones (no training), under the
    settings of the ``summary.json`` it merges into.
 3. **Across tasks**: performance profiles of the normalized return (the
@@ -117,6 +120,8 @@ CELLS = {
     "td3-none": ("td3", (), "none"),
 }
 """the learned cells (``ppo_fs4``: PPO on the last 4 observations; ``recurrent_ppo``: sb3-contrib's LSTM)"""
+ORACLES = {"oracle": 0, "lagged_oracle": 1}
+"""the oracle units, by the age of the wrench they are told [steps] (lagged: where it is hidden)"""
 ALGORITHMS = tuple(dict.fromkeys(c.split("-")[0] for c in CELLS))
 BUDGETS = {"ppo": 1_000_000, "ppo_fs4": 1_000_000, "recurrent_ppo": 1_000_000, "sac": 300_000, "td3": 300_000}
 """RL env steps per training seed"""
@@ -174,7 +179,12 @@ def plan(tasks, cells, seeds: int) -> list[dict]:
     units = []
     for task in tasks:
         units.append({"kind": "frontier", "task": task})
-        units += [{"kind": "oracle", "task": task}] if frontier.hidden(task) else []
+        hidden = frontier.hidden(task)
+        units += [
+            {"kind": k, "task": task}
+            for k, lag in ORACLES.items()
+            if hidden and (not lag or "wrench" in hidden)
+        ]
         units.append({"kind": "random", "task": task})
         units += [{"kind": "seed", "task": task, "cell": c, "seed": k} for c in cells for k in range(seeds)]
         units.append({"kind": "expert_robustness", "task": task})
@@ -267,10 +277,11 @@ def run_unit(unit: dict, settings: dict, out: str, trust_pickle: bool = False) -
     """Run one unit of :func:`plan` (everything but a seed's training is
     evaluation on this process) and return its result."""
     task, t0 = unit["task"], time.perf_counter()
-    if unit["kind"] in ("frontier", "oracle"):
+    if unit["kind"] == "frontier" or unit["kind"] in ORACLES:
         result = frontier.sweep(
             task, settings["episodes"], settings["eval_seed"], settings["factors"], settings["refine"],
-            settings["knobs"], settings["reps"], log=lambda *_: None, oracle=unit["kind"] == "oracle",
+            settings["knobs"], settings["reps"], log=lambda *_: None, oracle=unit["kind"] in ORACLES,
+            oracle_lag=ORACLES.get(unit["kind"], 0),
         )  # fmt: skip
     elif unit["kind"] == "random":
         from agents.expert import RandomPolicy
@@ -339,7 +350,7 @@ def _map_units(units, settings, out, ray_address, trust_pickle, log):
         ray.cloudpickle.register_pickle_by_value(module)  # a script: the workers cannot import it
         task = ray.remote(num_cpus=1)(run_unit)
         futures = {task.remote(u, dict(settings), str(out), trust_pickle): u for u in remote}
-    order = {"frontier": 0, "oracle": 0, "random": 1, "seed": 2, "expert_robustness": 3}
+    order = {"frontier": 0, **dict.fromkeys(ORACLES, 0), "random": 1, "seed": 2, "expert_robustness": 3}
     for unit in sorted(local, key=lambda u: order[u["kind"]]):
         log(f"benchmark: {unit}")
         yield unit, run_unit(unit, settings, out, trust_pickle)
@@ -414,7 +425,7 @@ def run_oracles(out, tasks=None, docs: str | None = None, log=print, command: st
                 f"--oracle-only: {path} has no frontier of {task}; it has {', '.join(summary['tasks'])}"
             )
     settings = Settings(summary["settings"])
-    units = [{"kind": "oracle", "task": t} for t in tasks]
+    units = [u for u in plan(tasks, (), 1) if u["kind"] in ORACLES]
     ran, skipped = run_units(out, units, settings, log=log, command=command)
     done = aggregate(out, tuple(summary["tasks"]), tuple(CELLS), settings, docs, summary.get("command"))
     return {"ran": ran, "skipped": skipped, "summary": str(done)}
@@ -487,28 +498,54 @@ def cell_summary(task, cell, runs, front, random, settings) -> dict:
 def _frontier_entry(p: dict) -> dict:
     """A point as ``summary.json`` lists it (no per-episode records)."""
     keys = ("design_friction", "success", "success_ci", "force_norm", "force_norm_ci", "objective_ratio")
-    more = (*frontier.DEFAULT_KNOBS, "estimate_wrench", "oracle", "objective_ratio_ci", "pareto")
+    more = (
+        *frontier.DEFAULT_KNOBS,
+        "estimate_wrench",
+        "oracle",
+        "oracle_lag",
+        "objective_ratio_ci",
+        "pareto",
+    )
     return {**{k: p[k] for k in keys}, **{k: p[k] for k in more if k in p}}
 
 
 def oracle_entry(out: Path, task: str, front: dict) -> dict:
     """``oracle_told``, ``oracle_default``, ``oracle_frontier`` and ``winnable``
     (:func:`agents.frontier.winnable`, against the expert's points and
-    default) of ``task``, from its oracle unit; empty without one."""
-    path = unit_path(out, {"kind": "oracle", "task": task})
-    if not path.exists():
-        return {}
-    unit = json.loads(path.read_text())
-    oracle = unit["result"]
-    experts = front["points"] + [front["default"]]
-    win = frontier.winnable(oracle["points"] + [oracle["default"]], experts, oracle["told"])
-    return {
-        "oracle_told": oracle["told"],
-        "oracle_default": _frontier_entry(oracle["default"]),
-        "oracle_frontier": [_frontier_entry(p) for p in oracle["points"]],
-        "winnable": win,
-        "oracle_command": unit.get("command"),
-    }
+    default) of ``task``'s oracle, and ``lagged_oracle`` (``lag``, ``told``,
+    ``default``, ``frontier``, ``winnable``), from their units; each only
+    where its unit has run."""
+    experts, entry = front["points"] + [front["default"]], {}
+    for kind, lag in ORACLES.items():
+        path = unit_path(out, {"kind": kind, "task": task})
+        if not path.exists():
+            continue
+        unit = json.loads(path.read_text())
+        oracle = unit["result"]
+        told = [
+            f"{t} {lag} step{'s' if lag > 1 else ''} old" if lag and t == "wrench" else t
+            for t in oracle["told"]
+        ]
+        block = {
+            "told": told,
+            "default": _frontier_entry(oracle["default"]),
+            "frontier": [_frontier_entry(p) for p in oracle["points"]],
+            "winnable": frontier.winnable(oracle["points"] + [oracle["default"]], experts, told),
+            "command": unit.get("command"),
+        }
+        if lag:
+            entry[kind] = {"lag": lag, **block}
+        else:
+            entry.update({f"oracle_{k}": block[k] for k in ("told", "default", "frontier", "command")})
+            entry["winnable"] = block["winnable"]
+    return entry
+
+
+def _oracles(e: dict) -> list[dict]:
+    """A task entry's oracles as ``{"told", "default", "frontier", "winnable"}``, the unlagged first."""
+    blocks = [{k: e.get(f"oracle_{k}") for k in ("told", "default", "frontier")}] if e.get("winnable") else []
+    blocks = [{**b, "winnable": e["winnable"]} for b in blocks]
+    return blocks + [e[k] for k in ORACLES if k in e and ORACLES[k]]
 
 
 def robustness_table(task, out, cells, seeds, settings) -> dict | None:
@@ -594,7 +631,9 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, co
     out.mkdir(parents=True, exist_ok=True)
     figures = _figures(out, summary, curves, settings)
     summary["figures"] = figures
-    oracle_commands = [e["oracle_command"] for e in summary["tasks"].values() if e.get("oracle_command")]
+    oracle_commands = [
+        o["command"] for e in summary["tasks"].values() for o in _oracles(e) if o.get("command")
+    ]
     if oracle_commands:
         summary["oracle_command"] = max(set(oracle_commands), key=oracle_commands.count)
     path = out / "summary.json"
@@ -637,16 +676,18 @@ def _figures(out: Path, summary: dict, curves: dict, settings: dict) -> dict:
         )
         d = entry["expert_default"]
         ax.plot([d["force_norm"]], [d["success"]], "k*", ms=10, label="expert default")
-        if entry.get("oracle_frontier"):  # the oracle's line, and the margin's force
-            opts = entry["oracle_frontier"]
-            ax.scatter([p["force_norm"] for p in opts], [p["success"] for p in opts], s=10, c="#cab2d6")
+        styles = (("--", "#6a3d9a", "#cab2d6"), (":", "#807dba", "#dadaeb"))
+        for (ls, color, light), oracle in zip(styles, _oracles(entry)):  # the oracles' lines
+            opts = oracle["frontier"]
+            ax.scatter([p["force_norm"] for p in opts], [p["success"] for p in opts], s=10, c=light)
             line = sorted((p for p in opts if p.get("pareto")), key=lambda p: p["force_norm"])
-            told = " and ".join(entry["oracle_told"])
             xs, ys = [p["force_norm"] for p in line], [p["success"] for p in line]
-            ax.plot(xs, ys, "--", c="#6a3d9a", lw=1.2, label=f"oracle frontier (told the {told})")
+            label = f"oracle frontier (told the {' and '.join(oracle['told'])})"
+            ax.plot(xs, ys, ls, c=color, lw=1.4, label=label)
+        if entry.get("winnable"):  # the margin's force
             best = entry["winnable"]["expert_best"]["force_norm"]
             margin = f"{frontier.FORCE_FACTOR:g}x the expert's best force"
-            ax.axvline(frontier.FORCE_FACTOR * best, ls=":", c="0.4", lw=0.9, label=margin)
+            ax.axvline(frontier.FORCE_FACTOR * best, ls="-.", c="0.5", lw=0.8, label=margin)
         for cell, c in entry["cells"].items():
             xe = np.abs(np.array(c["force_norm_ci"])[:, None] - c["force_norm_iqm"])
             ye = np.abs(np.array(c["success_ci"])[:, None] - c["success_iqm"])
@@ -796,16 +837,16 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
     return "\n".join(lines)
 
 
-def _oracle_per_mu(e: dict) -> float | None:
+def _per_mu(e: dict, oracle: dict) -> float | None:
     """The nominal friction where the oracle is told the episode's (its
     settings are factors on it), else None."""
-    return e["nominal_friction"] if "friction" in e.get("oracle_told", ()) else None
+    return e["nominal_friction"] if "friction" in oracle["told"] else None
 
 
 def _winnable_section(summary: dict) -> list[str]:
-    """Per task with an oracle: what it is told, the expert's best, the
+    """Per task and oracle: what it is told, the expert's best, the
     oracle's bound and the verdict."""
-    rows = {t: e for t, e in summary["tasks"].items() if e.get("winnable")}
+    rows = [(t, e, o) for t, e in summary["tasks"].items() for o in _oracles(e)]
     if not rows:
         return []
     lines = [
@@ -816,7 +857,8 @@ def _winnable_section(summary: dict) -> list[str]:
         f"{frontier.FORCE_FACTOR:g}x its mean force. The oracle is the expert told what the task hides "
         "(the same controller, swept over the same settings on the same episodes); where no oracle "
         "setting beats the frontier, no policy that only infers what the oracle is told does by statics. "
-        "Bound: the oracle's least force with success within "
+        "Told the wrench one step old, it knows exactly what a policy can at best infer from the past "
+        "without predicting the coming step. Bound: the oracle's least force with success within "
         f"{frontier.TIE:g} of the expert's best, over the best's force. The oracle lines were measured by "
         f"`{summary.get('oracle_command') or 'python experiments/benchmark.py --oracle-only'}`.",
         "",
@@ -824,11 +866,11 @@ def _winnable_section(summary: dict) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     brief = lambda p: f"{p['success']:.3f} / {p['force_norm']:.3f} N"  # noqa: E731
-    for task, e in rows.items():
-        w = e["winnable"]
+    for task, e, o in rows:
+        w = o["winnable"]
         best = f"{brief(w['expert_best'])} at {_fmt_setting(w['expert_best'])}"
-        bound = f"{brief(w['oracle'])} at {_fmt_setting(w['oracle'], _oracle_per_mu(e))}"
-        told = ", ".join(e["oracle_told"])
+        bound = f"{brief(w['oracle'])} at {_fmt_setting(w['oracle'], _per_mu(e, o))}"
+        told = ", ".join(o["told"])
         lines.append(
             f"| {_slug(task)} | {told} | {best} | {bound} | {w['force_ratio']:.3f} | {w['verdict']} |"
         )
@@ -870,8 +912,8 @@ def _task_section(task: str, e: dict, figures: dict, img) -> list[str]:
             ]  # fmt: skip
             lines.append("| " + " | ".join(cols) + " |")
         lines.append("")
-    if e.get("oracle_frontier"):
-        lines += _oracle_table(e)
+    for oracle in _oracles(e):
+        lines += _oracle_table(e, oracle)
     lines += [img(figures[f"frontier {task}"]), ""]
     if f"curves {task}" in figures:
         lines += [img(figures[f"curves {task}"]), ""]
@@ -880,10 +922,10 @@ def _task_section(task: str, e: dict, figures: dict, img) -> list[str]:
     return lines
 
 
-def _oracle_table(e: dict) -> list[str]:
-    told, per_mu = " and ".join(e["oracle_told"]), _oracle_per_mu(e)
+def _oracle_table(e: dict, oracle: dict) -> list[str]:
+    told, per_mu = " and ".join(oracle["told"]), _per_mu(e, oracle)
     scale = " (`mu_d` a factor on the episode's true friction `mu`)" if per_mu else ""
-    d, w = e["oracle_default"], e["winnable"]
+    d, w = oracle["default"], oracle["winnable"]
     lines = [
         f"The oracle, told the {told}{scale}; at the expert's default "
         f"{_fmt_setting(d, per_mu)}: success {_fmt_ci(d['success'], d['success_ci'])}, force "
@@ -892,7 +934,7 @@ def _oracle_table(e: dict) -> list[str]:
         "| oracle setting | success | force norm [N] | objective ratio | frontier |",
         "|---|---|---|---|---|",
     ]
-    for p in e["oracle_frontier"]:
+    for p in oracle["frontier"]:
         lines.append(
             f"| {_fmt_setting(p, per_mu)} | {_fmt_ci(p['success'], p['success_ci'])} | "
             f"{_fmt_ci(p['force_norm'], p['force_norm_ci'], '{:.2f}')} | {p['objective_ratio']:.3f} | "

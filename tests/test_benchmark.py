@@ -43,6 +43,8 @@ def test_the_plan_sweeps_the_oracle_where_the_task_hides_something(bench):
     units = bench.plan(bench.TASKS, [], 1)
     oracles = [u["task"] for u in units if u["kind"] == "oracle"]
     assert oracles == [t for t in bench.TASKS if t != "graspgym/ThreeFinger-v0"]
+    lagged = [u["task"] for u in units if u["kind"] == "lagged_oracle"]
+    assert lagged == [BLIND, "graspgym/ThreeFingerDelay-v0"]  # Uncertain's wrench is observed
     assert units.index({"kind": "oracle", "task": BLIND}) < units.index({"kind": "random", "task": BLIND})
 
 
@@ -97,7 +99,7 @@ def test_tiny_benchmark_writes_the_schema_and_a_rerun_skips_finished_units(bench
     kwargs = dict(tasks=[BLIND], cells=["ppo-none"], seeds=1, settings=settings, log=lambda *_: None)
     docs = tmp_path / "docs" / "benchmark.md"
     first = bench.run_benchmark(tmp_path / "out", docs=str(docs), **kwargs)
-    assert len(first["ran"]) == 5 and not first["skipped"]  # frontier, oracle, random, one seed, robustness
+    assert len(first["ran"]) == 6 and not first["skipped"]  # frontier, 2 oracles, random, a seed, robustness
     summary = json.loads(Path(first["summary"]).read_text())
     task = summary["tasks"][BLIND]
     assert task["expert_frontier"] and all(FRONTIER_KEYS <= set(p) for p in task["expert_frontier"])
@@ -172,6 +174,9 @@ def test_oracle_only_merges_the_oracle_into_the_summary_and_trains_nothing(bench
     assert after["oracle_command"] == "python experiments/benchmark.py " + " ".join(argv)
     assert task["oracle_told"] == ["wrench"] and all(p["oracle"] for p in task["oracle_frontier"])
     assert len(task["oracle_frontier"]) == len(settings["factors"])  # the same sweep
+    lagged = task["lagged_oracle"]
+    assert lagged["lag"] == 1 and lagged["told"] == ["wrench 1 step old"]
+    assert all(p["oracle_lag"] == 1 for p in lagged["frontier"]) and WINNABLE_KEYS <= set(lagged["winnable"])
     assert all(FRONTIER_KEYS <= set(p) for p in task["oracle_frontier"])
     win = task["winnable"]
     assert WINNABLE_KEYS <= set(win) and win["verdict"] in ("winnable", "not winnable")
@@ -182,7 +187,8 @@ def test_oracle_only_merges_the_oracle_into_the_summary_and_trains_nothing(bench
     page = docs.read_text()
     assert "## Which variants can be won" in page and win["evidence"] in page
     assert f"{win['force_ratio']:.3f} | {win['verdict']} |" in page
-    assert bench.main(argv) == 0 and "0 oracle units run, 1 already finished" in capsys.readouterr().out
+    assert lagged["winnable"]["evidence"] in page
+    assert bench.main(argv) == 0 and "0 oracle units run, 2 already finished" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

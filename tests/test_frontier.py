@@ -235,6 +235,27 @@ def test_the_oracle_on_delay_reads_the_current_wrench_not_the_late_noisy_reading
     assert diff > 1e-2
 
 
+def test_the_lagged_oracle_is_told_the_wrench_the_last_step_applied():
+    env = make_env(DELAY)
+    obs, _ = env.reset(seed=2)
+    lagged, sensed = OptimalForceExpert(env, oracle=True, oracle_lag=1), OptimalForceExpert(env)
+    current = OptimalForceExpert(env, oracle=True)
+    applied, gap = env.unwrapped.wrench, 0.0  # at the start: the first wrench
+    for step in range(20):
+        action = lagged.predict(obs, episode_start=np.array([step == 0]))[0]
+        expected = sensed.forces(obs, wrench=applied)
+        np.testing.assert_allclose(env.unwrapped.action_to_force(action), expected, atol=1e-5)
+        gap = max(gap, np.abs(current.forces(obs) - expected).max())
+        coming = env.unwrapped.wrench  # what this step applies
+        obs, *_ = env.step(action)
+        applied = coming
+    assert gap > 1e-3  # one step old is not the current wrench
+    with pytest.raises(ValueError, match="oracle_lag"):
+        OptimalForceExpert(make_env(UNCERTAIN), oracle=True, oracle_lag=1)
+    with pytest.raises(ValueError, match="one observation per predict call"):
+        lagged.predict(np.stack([obs, obs]))
+
+
 def test_the_oracle_needs_something_hidden_and_does_not_estimate():
     assert frontier.hidden(NOMINAL) == () and frontier.hidden(DELAY) == ("wrench",)
     with pytest.raises(ValueError, match="hides none"):
@@ -284,6 +305,8 @@ def test_winnable_where_an_oracle_point_beats_every_setting_and_not_elsewhere():
         (["--task", NOMINAL, "--oracle"], "hides nothing"),
         (["--task", "graspgym/Nope-v0", "--oracle"], "Nope-v0"),
         (["--task", BLIND, "--oracle", "--episodes", "0"], "--episodes must be >= 1"),
+        (["--task", UNCERTAIN, "--oracle", "--oracle-lag", "1"], "--oracle-lag must be >= 0 and needs"),
+        (["--task", BLIND, "--oracle-lag", "1"], "without --oracle"),
     ],
 )
 def test_the_frontier_cli_rejects_bad_input_in_one_line(capsys, argv, message):
