@@ -174,11 +174,10 @@ class OptimalForceExpert(_Policy):
     optimum, so every setting is measured against the same reference).
 
     ``oracle=True`` tells it what the env hides (:func:`hidden_from`; module
-    docstring), read off the env's core: the wrench as
-    :attr:`GraspCore.wrench <graspgym.envs.core.GraspCore.wrench>` holds it
-    in place of the reading or the estimate, and the episode's friction and
-    mass from :attr:`GraspCore.params <graspgym.envs.core.GraspCore.params>`
-    (the moment of inertia scaled with the mass: the same plate). The solver
+    docstring), read off the env (:class:`graspgym.envs.core.CoreReadout`): the
+    wrench the coming step applies (``wrench``) in place of the reading or the
+    estimate, and the episode's friction and mass (``episode_params``; the
+    moment of inertia scaled with the mass: the same plate). The solver
     then designs at ``design_friction * mu / mu_nominal`` (``design_friction``
     None: the env's ``design_mu * safety``), so the same sweep of
     ``design_friction`` is a sweep of the factor on the true friction.
@@ -238,7 +237,8 @@ class OptimalForceExpert(_Policy):
         u = self.env
         if "friction" not in self.told and "mass" not in self.told:
             return None, None
-        mu, mass = (float(x) for x in u.core.params[u.row, :2])
+        params = u.episode_params
+        mu, mass = params["mu"], params["mass"]
         return (mu if "friction" in self.told else None), (mass if "mass" in self.told else None)
 
     def _sync(self) -> None:
@@ -289,7 +289,7 @@ class OptimalForceExpert(_Policy):
         if np.asarray(observation).shape != self.observation_space.shape:
             raise ValueError("oracle_lag needs one observation per predict call (one expert per episode)")
         u = self.env
-        now = u.core.wrench[u.row].copy()
+        now = u.wrench
         start = not self._seen or (episode_start is not None and bool(np.any(episode_start)))
         self._seen = [now] * (self.oracle_lag + 1) if start else self._seen[1:] + [now]
 
@@ -302,7 +302,7 @@ class OptimalForceExpert(_Policy):
         if wrench is not None:
             w = wrench
         elif "wrench" in self.told:  # the oracle's: what the coming step applies, or oracle_lag steps old
-            w = self._seen[0] if self._seen else u.core.wrench[u.row].copy()
+            w = self._seen[0] if self._seen else u.wrench
         w_pd = -(self.kp * e + self.kd * v)
         sol = self.solver.solve(w - w_pd)
         return u.residual_base(sol) if sol.usable else np.full(u.n, u.max_force)

@@ -657,6 +657,23 @@ class CoreReadout:
         the warmed-up one every episode starts from."""
         return self.core.design_solver(self.row)
 
+    # -- the truth an observation may hide (what an oracle controller is told) ------
+    @property
+    def wrench(self) -> np.ndarray:
+        """The disturbance wrench the coming step applies [N, N, N m] (a copy)."""
+        return self.core.wrench[self.row].copy()
+
+    @property
+    def measured_wrench(self) -> np.ndarray:
+        """The wrench as the wrist sensor reads it now (delayed, noisy; a copy)."""
+        return self.core.measured[self.row].copy()
+
+    @property
+    def episode_params(self) -> dict:
+        """This episode's world friction, object mass and largest disturbance
+        force (the process's ``hi``; drawn at reset where ranged)."""
+        return {k: float(v[self.row]) for k, v in self.core.episode_params().items()}
+
     def action_to_force(self, action) -> np.ndarray:
         """Normal forces [N] for an action (clipped to the action box)."""
         return self.core.to_force(clip(np.asarray(action, dtype=float), -1.0, 1.0), self.core.base[self.row])

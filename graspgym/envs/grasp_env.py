@@ -192,25 +192,9 @@ class GraspEnv(CoreReadout, gym.Env):
 
     # -- what controllers read -----------------------------------------------------------
     @property
-    def episode_params(self) -> dict:
-        """This episode's world friction, object mass and largest disturbance
-        force (the process's ``hi``; drawn at reset where ranged)."""
-        return {k: float(v[0]) for k, v in self.core.episode_params().items()}
-
-    @property
     def episode_disturbance(self):
         """This episode's disturbance process (:mod:`graspgym.envs.disturbances`)."""
         return self.core.process(0)
-
-    @property
-    def wrench(self) -> np.ndarray:
-        """The disturbance wrench the coming step applies [N, N, N m] (a copy)."""
-        return self.core.wrench[0].copy()
-
-    @property
-    def measured_wrench(self) -> np.ndarray:
-        """The wrench as the wrist sensor reads it now (delayed, noisy; a copy)."""
-        return self.core.measured[0].copy()
 
     @property
     def command(self) -> np.ndarray:
