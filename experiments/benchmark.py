@@ -773,13 +773,25 @@ def best_point(points: list[dict]) -> dict:
     return max(points, key=lambda p: (p["success"], -p["force_norm"]))
 
 
+def _bound(e: dict) -> str:
+    """The oracles' verdicts of a task: each one's least force over the expert's best, and the verdict."""
+    oracles = [(e.get("oracle_told") or [], e.get("winnable"))]
+    if "lagged_oracle" in e:
+        oracles.append((e["lagged_oracle"]["told"], e["lagged_oracle"]["winnable"]))
+    out = [f"told {' and '.join(t)}: {w['force_ratio']:.2f}x, {w['verdict']}" for t, w in oracles if w]
+    return "; ".join(out) or "-"
+
+
 def headline(summary: dict) -> str:
     """README's table: per task, success / force norm [N] of the expert at its default, of its best
-    setting, and of every cell (IQM over its seeds), with the setting that dominates the cell."""
+    setting, and of every cell (IQM over its seeds), with the setting that dominates the cell; and
+    the oracles' bounds (force of an expert told what the task hides over the expert's best)."""
     cells = list(dict.fromkeys(c for e in summary["tasks"].values() for c in e["cells"]))
     tasks = summary["tasks"].values()
     seeds = {c: max(e["cells"][c]["seeds"] for e in tasks if c in e["cells"]) for c in cells}
     head = ["task", "expert default", "expert best setting"] + [f"{c} (IQM, {seeds[c]} seeds)" for c in cells]
+    oracles = any(e.get("winnable") for e in tasks)
+    head += ["oracle bound"] * oracles
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for task, e in summary["tasks"].items():
         d, b = e["expert_default"], best_point(e["expert_frontier"])
@@ -789,6 +801,7 @@ def headline(summary: dict) -> str:
             x = e["cells"].get(c)
             won = "" if x is None else ", dominated" if x["dominated_by"] else ", not dominated"
             row.append("-" if x is None else f"{x['success_iqm']:.2f} / {x['force_norm_iqm']:.2f}{won}")
+        row += [_bound(e)] * oracles
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 

@@ -90,6 +90,18 @@ def test_the_headline_names_the_best_setting_and_the_undominated_cells(bench):
             assert col.endswith(", dominated" if cell["dominated_by"] else ", not dominated")
 
 
+def test_the_headline_states_each_oracles_verdict(bench):
+    summary = json.loads((ROOT / "experiments/results/benchmark/summary.json").read_text())
+    table = bench.headline(summary).splitlines()
+    assert table[0].rstrip(" |").endswith("oracle bound")
+    for row, entry in zip(table[2:], summary["tasks"].values()):
+        bound = row.strip(" |").split("|")[-1].strip()
+        verdicts = [w for w in (entry.get("winnable"), entry.get("lagged_oracle", {}).get("winnable")) if w]
+        assert bound.count("told ") == len(verdicts) and (bound == "-") == (not verdicts)
+        for w in verdicts:
+            assert f"{w['force_ratio']:.2f}x, {w['verdict']}" in bound
+
+
 TINY = dict(quick=True, episodes=8, robust_episodes=4, budgets={"ppo": 20_000, "sac": 300})
 
 
