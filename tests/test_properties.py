@@ -332,3 +332,21 @@ def test_a_subnormal_wrench_is_answered_not_raised(objective):
     grasp = gg.Grasp((gg.Contact((-0.1, 0.0), (1.0, 0.0), 1e-9), gg.Contact((0.1, 0.0), (-1.0, 0.0), 1e-9)))
     sol = gg.solve_forces(grasp, np.array([0.0, 5e-324, 0.0]), objective)
     assert sol.status in ("optimal", "inaccurate", "infeasible")
+
+
+@pytest.mark.parametrize("objective", ["norm", "minimax", "entropy"])
+def test_a_point_like_feasible_set_is_not_called_infeasible(objective):
+    """Hypothesis found it: one contact pushes straight against a wrench of
+    1e10 N that six nearly frictionless contacts cannot help with, so the
+    feasible set is one point; Clarabel's exponential cones certified it
+    empty. The norm QP on the same constraints does not, so entropy is not
+    ``infeasible`` (and the reference finds the point)."""
+    thin = [gg.Contact((0.0, 2.0), (0.0, -1.0), 1e-9) for _ in range(5)]
+    contacts = thin[:3] + [gg.Contact((0.0, 2.0), (0.0, -1.0), model="frictionless")]
+    grasp = gg.Grasp(tuple(contacts + [gg.Contact((1.0, 1.0), (-1.0, 0.0), 1e-9)] + thin[3:]), (0.0, 1.0))
+    wrench = np.array([1e10, 0.0, 0.0])
+    assert gg.solve_forces(grasp, wrench, objective).status != "infeasible"
+    g, w = dimensionless(grasp, wrench)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert feasible_forces(g, w)[0] == "optimal"

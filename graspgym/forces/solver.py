@@ -44,8 +44,11 @@ answer exists) with its ``violation``; ``usable`` says whether it is within
 :data:`~graspgym.forces.solution.USABLE_RTOL`. ``infeasible`` comes only from
 Clarabel's certificate of primal infeasibility at the refinement's
 tolerances (1e-13, where its default 1e-8 calls programs infeasible that
-balance with forces 1e7 times the wrench); a Clarabel run that neither
-solves nor certifies is refined the same way and otherwise ``inaccurate``.
+balance with forces 1e7 times the wrench), for the criterion's program and,
+the feasible set being the same for every criterion, for the norm QP's too
+(the exponential cones of ``entropy`` can certify a point-like feasible set
+empty); a Clarabel run that neither solves nor certifies is refined the
+same way and otherwise ``inaccurate``.
 """
 
 from __future__ import annotations
@@ -178,8 +181,10 @@ class ForceSolver:
         pr = self.program
         b = pr.rhs(-p)
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref, tight=True)
-        if res.infeasible:
-            return _INFEASIBLE
+        if res.infeasible:  # the constraints' verdict, so the QP on them (the best conditioned) must agree
+            if self.objective == "norm" or solve_conic(pr, b, "norm", tight=True).infeasible:
+                return _INFEASIBLE
+            return None
         x = res.x
         if self.objective == "minimax" and np.isfinite(res.t):
             scale = max(float(np.abs(p).max()), 1e-300)
