@@ -135,3 +135,74 @@ def test_the_shipped_scratch_policy_is_the_default_commands_and_safe():
     venv = gym.make_vec("graspgym/ThreeFinger-v0", 20, objective="norm")
     m = evaluate_vector(lambda o: policy.predict(o)[0], venv, seed=0)
     assert m["success_rate"] >= TARGET_SUCCESS and m["mean_objective_ratio"] <= TARGET_RATIO
+
+
+def test_the_hand_written_gradient_is_autograds():
+    """ppo_gradient's loss and gradient equal autograd's on the PPO loss written out with
+    torch.distributions (the actor and the critic as two MLPs of the twin's weights), on a
+    minibatch with ratios inside and outside the clip range and an entropy bonus."""
+    import torch
+    from torch.distributions import Normal
+
+    from agents.fast_ppo import TwinMLP, ppo_gradient
+
+    torch.manual_seed(0)
+    args = Args(net_arch=(16, 8), vf_coef=0.7)
+    twin = TwinMLP(5, 3, args.net_arch, log_std_init=-0.5, action_init=0.1)
+    with torch.no_grad():
+        twin.theta.add_(0.3 * torch.randn_like(twin.theta))  # the critic's unused columns too
+    B, ent_coef = 64, 0.01
+    x, a, adv, ret = torch.randn(B, 5), torch.randn(B, 3), torch.randn(B), torch.randn(B)
+    weights = [w.clone().requires_grad_() for w in twin.weights]
+    biases = [b.clone().requires_grad_() for b in twin.biases]
+    log_std = twin.log_std.clone().requires_grad_()
+
+    def net(k):
+        h = x
+        for i, (w, b) in enumerate(zip(weights, biases)):
+            h = h @ w[k] + b[k, 0]
+            h = torch.tanh(h) if i < len(weights) - 1 else h
+        return h
+
+    mu, value = net(0), net(1)[:, 0]
+    pi = Normal(mu, log_std.exp())
+    logp_old = (pi.log_prob(a).sum(-1) + 0.5 * torch.randn(B)).detach()
+    ratio = torch.exp(pi.log_prob(a).sum(-1) - logp_old)
+    eps = args.clip_coef
+    surrogate = -torch.min(ratio * adv, torch.clamp(ratio, 1 - eps, 1 + eps) * adv).mean()
+    loss = surrogate + args.vf_coef * ((value - ret) ** 2).mean() - ent_coef * pi.entropy().sum(-1).mean()
+    loss.backward()
+    clipped = ((ratio - 1).abs() > eps).float().mean()
+    assert 0.2 < clipped < 0.8  # both sides of the clip
+
+    ratio_out = torch.empty(B)
+    got = ppo_gradient(twin, (x, a, logp_old, adv, ret), args, ent_coef, ratio_out, loss=True)
+    assert got == pytest.approx(float(loss.detach()), rel=1e-5)
+    assert torch.allclose(ratio_out, ratio.detach(), rtol=1e-5)
+    pairs = [(twin.grad_log_std, log_std.grad)]
+    pairs += list(zip(twin.grad_weights, [w.grad for w in weights]))
+    pairs += list(zip(twin.grad_biases, [b.grad for b in biases]))
+    for mine, reference in pairs:
+        assert torch.allclose(mine, reference, rtol=1e-4, atol=1e-6), (mine - reference).abs().max()
+    assert not twin.grad_weights[-1][1, :, 1:].any()  # the critic's unused columns: no gradient
+
+
+def test_adam_is_torchs_adam():
+    import torch
+
+    from agents.fast_ppo import Adam
+
+    torch.manual_seed(0)
+    theta = torch.randn(50)
+    start, reference = theta.clone(), theta.clone().requires_grad_()
+    theta.grad = torch.zeros(50)
+    mine, torchs = Adam(theta, eps=1e-5), torch.optim.Adam([reference], lr=1e-3, eps=1e-5)
+    for step in range(20):
+        g = torch.randn(50) * (step + 1)
+        theta.grad.copy_(g)
+        reference.grad = g.clone()
+        for group in torchs.param_groups:
+            group["lr"] = 1e-3 / (step + 1)
+        mine.step(1e-3 / (step + 1)), torchs.step()
+    assert torch.allclose(theta, reference.detach(), rtol=0, atol=1e-6)
+    assert (theta - start).abs().mean() > 5e-4  # it moved
