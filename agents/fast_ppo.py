@@ -397,34 +397,42 @@ def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gamma: float, raw):
+def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw):
     """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them; ``raw``
     and ``noise`` rows are all sub-envs') under the Gaussian policy ``policy = (layers, log_std)``
     (:func:`_mlp_numpy`) on observations normalized by ``stats``:
-    ``a_t = mu(x_t) + exp(log_std) noise_t``, its log-probability,
-    the critic's ``V(x_t)``, rewards (a truncated episode's with ``gamma V(x_final)`` added),
-    ends, the raw observations stepped to, and the last ones with their values."""
-    layers, log_std = policy
+    ``a_t = mu(x_t) + exp(log_std) noise_t`` and its log-probability, the raw observations
+    stepped to and the last ones, and GAE (``gae = (gamma, lambda)``) on the critic's
+    ``V(x_t)`` and the rewards (a truncated episode's with ``gamma V(x_final)`` added):
+    ``A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}``, ``delta_t = r_t + gamma (1 - d_t) V_{t+1} - V_t``,
+    and the returns ``A_t + V_t``. Every sub-env's are its own, so the shards' concatenated
+    are the whole env's."""
+    (layers, log_std), (gamma, lam) = policy, gae
     low, high = env.single_action_space.low, env.single_action_space.high
     raw, noise = raw[start:stop], noise[:, start:stop]
     T, n = noise.shape[:2]
-    out = {k: np.zeros((T, n), np.float32) for k in ("logp", "values", "rewards", "dones")}
-    out.update(obs=np.zeros((T, n, raw.shape[1]), np.float32), actions=np.zeros(noise.shape, np.float32))
-    out["raw"] = np.zeros((T, *raw.shape), raw.dtype)
+    values, rewards, alive = (np.zeros((T + 1 if k == "v" else T, n), np.float32) for k in "vra")
+    out = {"logp": np.zeros((T, n), np.float32), "actions": np.zeros(noise.shape, np.float32)}
+    out.update(obs=np.zeros((T, n, raw.shape[1]), np.float32), raw=np.zeros((T, *raw.shape), raw.dtype))
     std, const = np.exp(log_std), (log_std + 0.5 * math.log(2 * math.pi)).sum()
     for t in range(T):
         x = normalize(raw, *stats)
         mu, value = _mlp_numpy(layers, x)
         a = mu + noise[t] * std
         raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
-        reward = reward.astype(np.float32)
+        rewards[t] = reward
         cut = trunc & ~term
         if cut.any():  # bootstrap the time limit from the final observation
-            reward[cut] += gamma * _mlp_numpy(layers, normalize(info["final_obs"][cut], *stats))[1, :, 0]
-        out["obs"][t], out["actions"][t], out["values"][t] = x, a, value[:, 0]
+            rewards[t, cut] += gamma * _mlp_numpy(layers, normalize(info["final_obs"][cut], *stats))[1, :, 0]
+        out["obs"][t], out["actions"][t], values[t] = x, a, value[:, 0]
         out["logp"][t] = -0.5 * (noise[t] ** 2).sum(-1) - const
-        out["rewards"][t], out["dones"][t], out["raw"][t] = reward, term | trunc, raw
-    out["last_raw"], out["last_value"] = raw, _mlp_numpy(layers, normalize(raw, *stats))[1, :, 0]
+        alive[t], out["raw"][t] = ~(term | trunc), raw
+    values[T] = _mlp_numpy(layers, normalize(raw, *stats))[1, :, 0]
+    advantages, last = np.zeros((T, n), np.float32), np.zeros(n, np.float32)
+    for t in reversed(range(T)):
+        delta = rewards[t] + gamma * values[t + 1] * alive[t] - values[t]
+        last = advantages[t] = delta + gamma * lam * alive[t] * last
+    out.update(advantages=advantages, returns=advantages + values[:T], last_raw=raw)
     return out
 
 
@@ -455,7 +463,7 @@ class Rollout:
         (n_act,) = self.envs.single_action_space.shape
         noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
         policy = (self.twin.numpy_layers(), self.twin.log_std.numpy().copy())
-        call = (policy, self.norm.stats(), noise, self.args.gamma, self.raw)
+        call = (policy, self.norm.stats(), noise, (self.args.gamma, self.args.gae_lambda), self.raw)
         if self.sharded:
             self.envs.call_async(_collect_shard, *call)
             self.pending = True
@@ -483,29 +491,11 @@ class Rollout:
 
         parts = self.envs.call_wait() if self.pending is True else self.pending
         self.pending = None
-        cat = {
-            k: np.concatenate([p[k] for p in parts], axis=0 if k.startswith("last") else 1) for k in parts[0]
-        }
+        cat = {k: np.concatenate([p[k] for p in parts], axis=0 if k == "last_raw" else 1) for k in parts[0]}
         self.raw = cat["last_raw"]
         self.norm.update(cat["raw"].reshape(-1, self.raw.shape[1]))
-        for key in ("obs", "actions", "logp", "values", "rewards", "dones"):
+        for key in ("obs", "actions", "logp", "advantages", "returns"):
             setattr(self, key, torch.from_numpy(cat[key]))
-        self.advantages = self._gae(torch.from_numpy(cat["last_value"]))
-        self.returns = self.advantages + self.values
-
-    def _gae(self, next_value):
-        """``A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}`` with
-        ``delta_t = r_t + gamma (1 - d_t) V_{t+1} - V_t``."""
-        import torch
-
-        gamma, lam = self.args.gamma, self.args.gae_lambda
-        adv, last = torch.zeros_like(self.rewards), torch.zeros_like(next_value)
-        for t in reversed(range(self.args.num_steps)):
-            value_next = next_value if t == self.args.num_steps - 1 else self.values[t + 1]
-            alive = 1.0 - self.dones[t]
-            delta = self.rewards[t] + gamma * value_next * alive - self.values[t]
-            last = adv[t] = delta + gamma * lam * alive * last
-        return adv
 
 
 def _log_prob(twin: TwinMLP, x, a) -> tuple:

@@ -16,11 +16,15 @@ In one run, so that ratios within it count:
    no evaluation) of SB3 PPO on SB3's ``make_vec_env`` (``DummyVecEnv``) and
    on :class:`agents.vec_env.SB3VecEnv` with the shipped scratch
    hyperparameters (``rlzoo_scratch.yml``: 8 envs x 64 steps, batch 256,
-   10 epochs, ``VecNormalize``), SB3 PPO on ``SB3VecEnv`` with the fast
-   path's batch (64 envs x 32 steps, 8 minibatches, 5 epochs), sbx's PPO on
+   10 epochs, gamma 0.8, ``VecNormalize``), SB3 PPO on ``SB3VecEnv`` with the fast
+   path's batch (64 envs x 32 steps, 8 minibatches, 5 epochs: half the
+   gradient work per env step of the scratch ones, and gamma 0.9), sbx's PPO on
    the same (``--sbx-python``: a venv with ``sbx-rl`` and graspgym), and the
-   fast path (:mod:`agents.fast_ppo`) in one process, on ``--workers``, and
-   collecting during the update (``--overlap``) on 1 and ``--workers``;
+   fast path (:mod:`agents.fast_ppo`) with the scratch hyperparameters in one
+   process, and with its own in one process, on ``--workers``, and
+   collecting during the update (``--overlap``) on 1 and ``--workers``; the
+   baseline (DummyVecEnv) runs first and again last, each row says the load
+   average at its start, and the ratios are to the two baselines' mean;
 3. **time to quality**: the default from-scratch command
    (``agents.train --algo ppo --warm-start none``, the fast path) for
    ``--seeds`` training seeds, each stopped by its own rule (300 episodes
@@ -178,12 +182,16 @@ def _sbx_worker(steps: int) -> None:
     )
 
 
-def fast_throughput(steps: int, workers: int, out: Path, overlap: bool = False) -> dict:
+def fast_throughput(steps: int, workers: int, out: Path, overlap: bool = False, **more) -> dict:
+    """The fast path's env steps/s over collection and updates (``more``: other Args fields)."""
     from agents.fast_ppo import Args, train
 
     args = Args(total_timesteps=steps, eval_freq=steps, eval_episodes=1, early_stop=False, workers=workers)
     args.overlap = overlap
-    args.out = str(out / f"throughput_w{workers}{'_overlap' if overlap else ''}" / "policy")
+    for key, value in more.items():
+        setattr(args, key, value)
+    tag = f"w{workers}{'_overlap' if overlap else ''}{'_scratch' if more else ''}"
+    args.out = str(out / f"throughput_{tag}" / "policy")
     args.checkpoint_freq = 0  # a fresh run each time
     meta = train(args)
     t = meta["time_breakdown_s"]
@@ -316,6 +324,32 @@ def _provenance(results: dict, part: str) -> list[str]:
     return [f"Measured at {run}", ""] if run else []
 
 
+def _throughput_table(results: dict) -> list[str]:
+    """The throughput part's table: every row against the baseline (the first row, and the
+    mean of it and its repetition at the end where there is one)."""
+    thr = results["throughput"]
+    again = [r for r in thr if r["name"] == thr[0]["name"] + ", again"]
+    base = statistics.mean(r["env_steps_per_s"] for r in [thr[0], *again])
+    lines = ["## Learner throughput (collection + updates, no evaluation)", ""]
+    lines += [
+        *_provenance(results, "throughput"),
+        _row("learner", "load average", "env steps", "wall [s]", "env steps/s", "vs SB3 DummyVecEnv"),
+        "|---" * 6 + "|",
+    ]
+    for r in thr:
+        load = f"{r['load']:.1f}" if "load" in r else "-"
+        if "error" in r:
+            lines.append(_row(r["name"], load, "-", "-", r["error"], "-"))
+            continue
+        sps = r["env_steps_per_s"]
+        cells = (r["env_steps"], f"{r['wall_time_s']:.1f}", f"{sps:.0f}", f"{sps / base:.1f}x")
+        lines.append(_row(r["name"], load, *cells))
+    if again:
+        lines += ["", "Ratios to the mean of the two SB3 PPO, DummyVecEnv rows (the first and the last)."]
+    lines.append("")
+    return lines
+
+
 def markdown(results: dict) -> str:
     lines = ["# Learning benchmark (graspgym/ThreeFinger-v0 unless named)", ""]
     lines += [f"{results['machine']}; `{results['command']}`", ""]
@@ -334,26 +368,7 @@ def markdown(results: dict) -> str:
             lines[-1] += f" per step, **{results['workers_speedup_rollouts']:.2f}x** in rollouts of 32 steps"
         lines.append("")
     if results.get("throughput"):
-        thr = results["throughput"]
-        base = thr[0]["env_steps_per_s"]
-        lines += [
-            "## Learner throughput (collection + updates, no evaluation)",
-            "",
-            *_provenance(results, "throughput"),
-        ]
-        lines += [
-            _row("learner", "env steps", "wall [s]", "env steps/s", "vs SB3 DummyVecEnv"),
-            "|---" * 5 + "|",
-        ]
-        for r in thr:
-            if "error" in r:
-                lines.append(_row(r["name"], "-", "-", r["error"], "-"))
-                continue
-            sps = r["env_steps_per_s"]
-            lines.append(
-                _row(r["name"], r["env_steps"], f"{r['wall_time_s']:.1f}", f"{sps:.0f}", f"{sps / base:.1f}x")
-            )
-        lines.append("")
+        lines += _throughput_table(results)
 
     titles = {"quality": "Time to quality", "variants": "Variants: time to the expert's success rate"}
     header = _row(
@@ -439,24 +454,48 @@ def run_env(workers: int, seconds: float, rounds: int = 3) -> dict:
     }
 
 
+SCRATCH_FAST = dict(  # SCRATCH as agents.fast_ppo.Args fields: 8 envs x 64 steps, 2 minibatches of 256
+    num_envs=8, num_steps=64, num_minibatches=2, update_epochs=10, gamma=0.8, gae_lambda=0.8
+)
+
+
 def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path) -> list[dict]:
+    """The learners one after another, the baseline (SB3 PPO on DummyVecEnv) first and again
+    last: each row's load average is beside it, and the ratios are to the two baselines' mean."""
     sb3_steps, fast_steps = int(32768 * scale), int(262144 * scale)
     fast = dict(FAST_BATCH)
     n_fast = fast.pop("n_envs")
     big = f"{n_fast} envs x {fast['n_steps']} steps, {fast['n_epochs']} epochs"
+    base = ("SB3 PPO, DummyVecEnv (8 envs, scratch hyperparameters)", "dummy", 8, SCRATCH, sb3_steps)
     rows = [
-        ("SB3 PPO, DummyVecEnv (8 envs, scratch hyperparameters)", "dummy", 8, SCRATCH, sb3_steps),
-        ("SB3 PPO, SB3VecEnv (8 envs, scratch hyperparameters)", "native", 8, SCRATCH, sb3_steps),
-        (f"SB3 PPO, SB3VecEnv ({big})", "native", n_fast, {**SCRATCH, **fast}, 2 * sb3_steps),
+        (base[0], lambda: sb3_throughput(*base[1:])),
+        (
+            "SB3 PPO, SB3VecEnv (8 envs, scratch hyperparameters)",
+            lambda: sb3_throughput("native", 8, SCRATCH, sb3_steps),
+        ),
+        (
+            f"SB3 PPO, SB3VecEnv ({big})",
+            lambda: sb3_throughput("native", n_fast, {**SCRATCH, **fast}, 2 * sb3_steps),
+        ),
     ]
-    thr = [{"name": name, **sb3_throughput(*row)} for name, *row in rows]
     if sbx_python:
-        thr.append({"name": f"sbx PPO, SB3VecEnv ({big})", **sbx_throughput(sbx_python, 2 * sb3_steps)})
-    thr.append({"name": f"fast PPO ({big}), one process", **fast_throughput(fast_steps, 1, out)})
-    thr.append({"name": f"fast PPO ({big}), {workers} workers", **fast_throughput(fast_steps, workers, out)})
+        rows.append((f"sbx PPO, SB3VecEnv ({big})", lambda: sbx_throughput(sbx_python, 2 * sb3_steps)))
+    rows += [
+        (
+            "fast PPO (8 envs, scratch hyperparameters), one process",
+            lambda: fast_throughput(fast_steps // 4, 1, out, **SCRATCH_FAST),
+        ),
+        (f"fast PPO ({big}), one process", lambda: fast_throughput(fast_steps, 1, out)),
+        (f"fast PPO ({big}), {workers} workers", lambda: fast_throughput(fast_steps, workers, out)),
+    ]
     for w in sorted({1, workers}):
         name = f"fast PPO ({big}), {w} worker{'s' * (w > 1)} collecting during the update (--overlap)"
-        thr.append({"name": name, **fast_throughput(fast_steps, w, out, overlap=True)})
+        rows.append((name, lambda w=w: fast_throughput(fast_steps, w, out, overlap=True)))
+    rows.append((base[0] + ", again", lambda: sb3_throughput(*base[1:])))
+    thr = []
+    for name, measure in rows:
+        load = os.getloadavg()[0]
+        thr.append({"name": name, "load": load, **measure()})
     return thr
 
 
