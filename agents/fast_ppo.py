@@ -398,8 +398,8 @@ def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
 
 
 def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw):
-    """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them; ``raw``
-    and ``noise`` rows are all sub-envs') under the Gaussian policy ``policy = (layers, log_std)``
+    """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them, and
+    ``raw`` and ``noise[t]`` their rows) under the Gaussian policy ``policy = (layers, log_std)``
     (:func:`_mlp_numpy`) on observations normalized by ``stats``:
     ``a_t = mu(x_t) + exp(log_std) noise_t`` and its log-probability, the raw observations
     stepped to and the last ones, and GAE (``gae = (gamma, lambda)``) on the critic's
@@ -409,7 +409,6 @@ def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, nois
     are the whole env's."""
     (layers, log_std), (gamma, lam) = policy, gae
     low, high = env.single_action_space.low, env.single_action_space.high
-    raw, noise = raw[start:stop], noise[:, start:stop]
     T, n = noise.shape[:2]
     values, rewards, alive = (np.zeros((T + 1 if k == "v" else T, n), np.float32) for k in "vra")
     out = {"logp": np.zeros((T, n), np.float32), "actions": np.zeros(noise.shape, np.float32)}
@@ -459,12 +458,16 @@ class Rollout:
         """Start the next rollout under the current policy now (it runs here at once without workers)."""
         import torch
 
+        from graspgym.envs.shards import PerShard
+
         T, N = self.args.num_steps, self.args.num_envs
         (n_act,) = self.envs.single_action_space.shape
         noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
         policy = (self.twin.numpy_layers(), self.twin.log_std.numpy().copy())
-        call = (policy, self.norm.stats(), noise, (self.args.gamma, self.args.gae_lambda), self.raw)
-        if self.sharded:
+        call = [policy, self.norm.stats(), noise, (self.args.gamma, self.args.gae_lambda), self.raw]
+        if self.sharded:  # each shard gets its rows of the noise and of the observations
+            call[2] = PerShard(noise[:, start:stop] for start, stop in self.envs.bounds)
+            call[4] = PerShard(self.raw[start:stop] for start, stop in self.envs.bounds)
             self.envs.call_async(_collect_shard, *call)
             self.pending = True
         else:

@@ -172,3 +172,24 @@ def test_a_worker_killed_during_a_call_ends_the_wait_with_a_clear_error():
         env.call_wait()
     assert time.perf_counter() - t0 < 10  # the others are stopped: no hang
     assert all(not p.is_alive() for p in env._processes)
+
+
+def _shard_item(env, start, stop, item, shared):
+    return start, item, shared
+
+
+def test_a_per_shard_argument_gives_each_shard_its_item():
+    from graspgym.envs.shards import PerShard
+
+    workers = min(2, max_workers())
+    env = ShardedVectorEnv(5, workers=workers)
+    try:
+        items = PerShard(f"item {k}" for k in range(workers))
+        env.call_async(_shard_item, items, "all")
+        assert env.call_wait() == [(s, f"item {k}", "all") for k, (s, _) in enumerate(env.bounds)]
+        with pytest.raises(ValueError, match=f"a PerShard argument needs {workers} items, got {workers + 1}"):
+            env.call_async(_shard_item, PerShard(range(workers + 1)), "all")
+        env.call_async(_shard_item, items, "again")  # nothing was sent: the env still answers
+        assert [shared for *_, shared in env.call_wait()] == ["again"] * workers
+    finally:
+        env.close()

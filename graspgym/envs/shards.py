@@ -13,7 +13,9 @@ is seeded as sub-env ``i`` of the one-process env (``seed + i``, or the
 independent MDP, so observations, rewards, terminations, truncations and
 infos equal the one-process env's for the same seeds and actions.
 :meth:`ShardedVectorEnv.call_async` runs a function on every shard's env
-(a learner's whole rollout in one message each way; :mod:`agents.fast_ppo`).
+(a learner's whole rollout in one message each way; :mod:`agents.fast_ppo`),
+an argument wrapped in :class:`PerShard` giving each shard its own item (its
+rows of an array, so that a message carries what its shard needs and no more).
 
 The parent checks actions (shape, finiteness) as the vector env does and
 waits for every shard; a worker that dies (killed, crashed) ends the env with
@@ -35,7 +37,7 @@ from gymnasium.vector.utils import batch_space
 
 from .vector_env import GraspVectorEnv
 
-__all__ = ["ShardedVectorEnv", "make_vector_env", "shard_bounds", "max_workers", "random_steps"]
+__all__ = ["ShardedVectorEnv", "PerShard", "make_vector_env", "shard_bounds", "max_workers", "random_steps"]
 
 
 def make_vector_env(num_envs: int = 1, workers: int | None = None, **kwargs) -> VectorEnv:
@@ -64,6 +66,11 @@ def shard_bounds(num_envs: int, workers: int) -> list[tuple[int, int]]:
         bounds.append((start, stop))
         start = stop
     return bounds
+
+
+class PerShard(tuple):
+    """An argument of :meth:`ShardedVectorEnv.call_async` with one item per shard, in shard order:
+    shard ``k`` gets item ``k``."""
 
 
 def random_steps(env, start: int, stop: int, steps: int, seed: int) -> int:
@@ -336,10 +343,16 @@ class ShardedVectorEnv(VectorEnv):
     def call_async(self, fn, *args) -> None:
         """Start ``fn(shard_env, start, stop, *args)`` in every worker (``fn`` and
         ``args`` picklable; ``shard_env`` the worker's GraspVectorEnv of sub-envs
-        ``start..stop-1``): many steps for one message each way, where :meth:`step`
-        takes one for each step. :meth:`call_wait` collects the results."""
+        ``start..stop-1``; a :class:`PerShard` argument its shard's item): many steps
+        for one message each way, where :meth:`step` takes one for each step.
+        :meth:`call_wait` collects the results."""
         self._check_open()
-        self._send("call", (fn, args))
+        for arg in args:
+            if isinstance(arg, PerShard) and len(arg) != self.workers:
+                raise ValueError(f"a PerShard argument needs {self.workers} items, got {len(arg)}")
+        for k in range(self.workers):
+            shard_args = tuple(arg[k] if isinstance(arg, PerShard) else arg for arg in args)
+            self._send("call", (fn, shard_args), [k])
 
     def call_wait(self) -> list:
         """The results of :meth:`call_async`'s calls, in shard order (a worker's
