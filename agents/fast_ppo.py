@@ -2,6 +2,7 @@
 
     python -m agents.fast_ppo --seed 0 --out runs/fast/ppo_norm
     python -m agents.fast_ppo --env-id graspgym/ThreeFingerDelay-v0 --workers 2 --out runs/fast/delay
+    python -m agents.fast_ppo --workers 2 --overlap --out runs/fast/both_cores   # the fastest
 
 CleanRL's ``ppo_continuous_action.py`` in spirit (one file, a tyro
 :class:`Args` dataclass, TensorBoard scalars with ``--tensorboard DIR``),
@@ -112,7 +113,8 @@ class Args:
     """processes stepping the envs: 1 this one (the one-process vector env), W >= 2 W worker processes"""
     overlap: bool = False
     """the workers (W of them, one for W = 1) collect the next rollout under the current policy while
-    this process updates on the last one (a policy one update behind: PPO's ratio corrects for it)"""
+    this process updates on the last one: both cores busy, the fastest (``--workers 2 --overlap``),
+    with a policy one update behind (the update's ratio and weights correct for it: ``_update``)"""
     num_steps: int = 32
     """steps per sub-env per rollout"""
     learning_rate: float = 1e-3
