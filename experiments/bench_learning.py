@@ -22,12 +22,14 @@ In one run, so that ratios within it count:
    the same (``--sbx-python``: a venv with ``sbx-rl`` and graspgym), and the
    fast path (:mod:`agents.fast_ppo`) with the scratch hyperparameters in one
    process, and with its own in one process, on ``--workers``, and
-   collecting during the update (``--overlap``) on 1 and ``--workers``; the
-   baseline (DummyVecEnv) runs first and again last, each row says the load
-   average at its start, and the ratios are to the two baselines' mean;
+   collecting during the update (``--overlap``) on 1 and ``--workers``, for
+   ``--rounds`` rounds (3), each starting with the baseline (DummyVecEnv):
+   a learner's figure is the median over the rounds of its ratio to its
+   round's baseline, the load averages beside it;
 3. **time to quality**: the default from-scratch command
    (``agents.train --algo ppo --warm-start none``, the fast path) for
-   ``--seeds`` training seeds, each stopped by its own rule (300 episodes
+   ``--seeds`` training seeds, and the same on ``--workers`` with ``--overlap``
+   (the fastest throughput, its policy one update behind), each stopped by its own rule (300 episodes
    from seed 1000 at success >= 0.995 and objective ratio <= 1.08) and
    counted when :func:`agents.evaluate.evaluate` on 100 other episodes (from
    seed 0) gives success >= 0.99 and ratio <= 1.10; its time is the run's
@@ -236,16 +238,25 @@ def _run_summary(meta: dict, check: dict, target: tuple) -> dict:
 
 
 def fast_quality(
-    env_id: str, seeds: int, budget: int, workers: int, out: Path, target: tuple, stop: dict | None = None
+    env_id: str,
+    seeds: int,
+    budget: int,
+    workers: int,
+    out: Path,
+    target: tuple,
+    stop: dict | None = None,
+    overlap: bool = False,
 ) -> list[dict]:
     """The default command's training (agents.train.train_fast) per seed, stopped at ``stop``
-    (``target_success`` / ``target_ratio``; default: the fast path's), then the check of ``target``."""
+    (``target_success`` / ``target_ratio``; default: the fast path's), then the check of ``target``;
+    with ``overlap``, on ``workers`` collecting during the update."""
     from agents.train import train_fast
 
-    runs = []
+    runs, more = [], {**(stop or {}), "overlap": overlap}
     for seed in range(seeds):
-        stem = out / "quality" / env_id.split("/")[-1] / f"fast_seed{seed}"
-        meta = train_fast("norm", budget, seed, stem, env_id=env_id, workers=workers, **(stop or {}))
+        tag = f"fast_w{workers}_overlap_seed{seed}" if overlap else f"fast_seed{seed}"
+        stem = out / "quality" / env_id.split("/")[-1] / tag
+        meta = train_fast("norm", budget, seed, stem, env_id=env_id, workers=workers, **more)
         runs.append(_run_summary(meta, _final_check(str(stem), env_id), target))
         print(f"  fast {env_id} seed {seed}: {runs[-1]}", flush=True)
     return runs
@@ -325,28 +336,34 @@ def _provenance(results: dict, part: str) -> list[str]:
 
 
 def _throughput_table(results: dict) -> list[str]:
-    """The throughput part's table: every row against the baseline (the first row, and the
-    mean of it and its repetition at the end where there is one)."""
-    thr = results["throughput"]
-    again = [r for r in thr if r["name"] == thr[0]["name"] + ", again"]
-    base = statistics.mean(r["env_steps_per_s"] for r in [thr[0], *again])
+    """The throughput part's table: per learner the median over the rounds of its env steps/s
+    and of its ratio to the round's baseline, the rounds' ratios and load averages beside them."""
+    names = list(dict.fromkeys(r["name"] for r in results["throughput"]))
     lines = ["## Learner throughput (collection + updates, no evaluation)", ""]
     lines += [
         *_provenance(results, "throughput"),
-        _row("learner", "load average", "env steps", "wall [s]", "env steps/s", "vs SB3 DummyVecEnv"),
+        _row(
+            "learner",
+            "load averages",
+            "env steps",
+            "env steps/s (median)",
+            "vs SB3 DummyVecEnv (median)",
+            "the rounds' ratios",
+        ),  # fmt: skip
         "|---" * 6 + "|",
     ]
-    for r in thr:
-        load = f"{r['load']:.1f}" if "load" in r else "-"
-        if "error" in r:
-            lines.append(_row(r["name"], load, "-", "-", r["error"], "-"))
+    for name in names:
+        rows = [r for r in results["throughput"] if r["name"] == name]
+        loads = ", ".join(f"{r['load']:.1f}" for r in rows)
+        ok = [r for r in rows if "ratio" in r]
+        if not ok:
+            lines.append(_row(name, loads, "-", rows[0].get("error", "-"), "-", "-"))
             continue
-        sps = r["env_steps_per_s"]
-        cells = (r["env_steps"], f"{r['wall_time_s']:.1f}", f"{sps:.0f}", f"{sps / base:.1f}x")
-        lines.append(_row(r["name"], load, *cells))
-    if again:
-        lines += ["", "Ratios to the mean of the two SB3 PPO, DummyVecEnv rows (the first and the last)."]
-    lines.append("")
+        sps = statistics.median(r["env_steps_per_s"] for r in ok)
+        ratio = statistics.median(r["ratio"] for r in ok)
+        each = ", ".join(f"{r['ratio']:.1f}x" for r in ok)
+        lines.append(_row(name, loads, ok[0]["env_steps"], f"{sps:.0f}", f"**{ratio:.1f}x**", each))
+    lines += ["", "Each round runs every learner once, the baseline (the first row) first.", ""]
     return lines
 
 
@@ -420,6 +437,7 @@ def _bad_input(args, budget: int, eval_freq: int) -> str | None:
             f"--sb3-budget must reach an evaluation (>= 20000), got {args.sb3_budget}",
         ),
         (args.seeds < 1, f"--seeds must be >= 1, got {args.seeds}"),
+        (args.rounds < 1, f"--rounds must be >= 1, got {args.rounds}"),
         (args.sb3_seeds < 0, f"--sb3-seeds must be >= 0, got {args.sb3_seeds}"),
         (sbx is not None and not Path(sbx).is_file(), f"--sbx-python: no file {sbx}"),
     )
@@ -459,10 +477,13 @@ SCRATCH_FAST = dict(  # SCRATCH as agents.fast_ppo.Args fields: 8 envs x 64 step
 )
 
 
-def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path) -> list[dict]:
-    """The learners one after another, the baseline (SB3 PPO on DummyVecEnv) first and again
-    last: each row's load average is beside it, and the ratios are to the two baselines' mean."""
-    sb3_steps, fast_steps = int(32768 * scale), int(262144 * scale)
+def run_throughput(
+    workers: int, scale: float, sbx_python: str | None, out: Path, rounds: int = 3
+) -> list[dict]:
+    """The learners one after another, the baseline (SB3 PPO on DummyVecEnv) first, for
+    ``rounds`` rounds: each measurement's ``ratio`` is to its round's baseline, so that a
+    shared machine's load drifting between rounds moves both sides of it."""
+    sb3_steps, fast_steps = int(16384 * scale), int(131072 * scale)
     fast = dict(FAST_BATCH)
     n_fast = fast.pop("n_envs")
     big = f"{n_fast} envs x {fast['n_steps']} steps, {fast['n_epochs']} epochs"
@@ -491,12 +512,33 @@ def run_throughput(workers: int, scale: float, sbx_python: str | None, out: Path
     for w in sorted({1, workers}):
         name = f"fast PPO ({big}), {w} worker{'s' * (w > 1)} collecting during the update (--overlap)"
         rows.append((name, lambda w=w: fast_throughput(fast_steps, w, out, overlap=True)))
-    rows.append((base[0] + ", again", lambda: sb3_throughput(*base[1:])))
     thr = []
-    for name, measure in rows:
-        load = os.getloadavg()[0]
-        thr.append({"name": name, "load": load, **measure()})
+    for r in range(rounds):
+        base_sps = None  # the round's first row: the baseline
+        for name, measure in rows:
+            row = {"name": name, "round": r, "load": os.getloadavg()[0], **measure()}
+            if "env_steps_per_s" in row:
+                base_sps = base_sps or row["env_steps_per_s"]
+                row["ratio"] = row["env_steps_per_s"] / base_sps
+            thr.append(row)
     return thr
+
+
+def run_quality(args, budget: int, work: Path, target: tuple) -> dict:
+    """The time-to-quality part: the default command, the fastest learner, SB3 for comparison."""
+    runs = fast_quality(ENV_ID, args.seeds, budget, 1, work, target)
+    quality = {"fast PPO (agents.train default)": {"target": target, "runs": runs}}
+    if args.workers > 1:  # the fastest learner, one update behind
+        runs = fast_quality(ENV_ID, args.seeds, budget, args.workers, work, target, overlap=True)
+        name = f"fast PPO, {args.workers} workers collecting during the update (--overlap)"
+        quality[name] = {"target": target, "runs": runs}
+    if args.sb3_seeds:
+        runs = sb3_quality(args.sb3_seeds, args.sb3_budget, work, target)
+        quality["SB3 PPO, SB3VecEnv (64 envs x 32 steps, the same initial action)"] = {
+            "target": target,
+            "runs": runs,
+        }
+    return quality
 
 
 def main(argv=None) -> int:
@@ -515,6 +557,7 @@ def main(argv=None) -> int:
     p.add_argument("--sb3-budget", type=int, default=300_000)
     p.add_argument("--variant-budget", type=int, default=500_000, help="env steps per variant training")
     p.add_argument("--quick", action="store_true", help="short measurements (a smoke run)")
+    p.add_argument("--rounds", type=int, default=3, help="rounds of the throughput part (default 3)")
     p.add_argument("--sbx-python", default=None, help="python of a venv with sbx-rl and graspgym")
     p.add_argument("--sbx-worker", type=int, default=None, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -547,14 +590,9 @@ def main(argv=None) -> int:
     if "env" in parts:
         results.update(run_env(args.workers, 5.0 * scale))
     if "throughput" in parts:
-        results["throughput"] = run_throughput(args.workers, scale, args.sbx_python, work)
+        results["throughput"] = run_throughput(args.workers, scale, args.sbx_python, work, args.rounds)
     if "quality" in parts:
-        runs = fast_quality(ENV_ID, args.seeds, budget, 1, work, target)
-        results["quality"] = {"fast PPO (agents.train default)": {"target": target, "runs": runs}}
-        if args.sb3_seeds:
-            runs = sb3_quality(args.sb3_seeds, args.sb3_budget, work, target)
-            name = "SB3 PPO, SB3VecEnv (64 envs x 32 steps, the same initial action)"
-            results["quality"][name] = {"target": target, "runs": runs}
+        results["quality"] = run_quality(args, budget, work, target)
     if "variants" in parts:
         results["variants"] = {}
         for env_id in VARIANTS:
