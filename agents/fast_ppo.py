@@ -25,8 +25,8 @@ of minibatch Adam on the clipped surrogate
 ``max_grad_norm``, the learning rate and the entropy coefficient decaying
 linearly to 0 over ``total_timesteps``. Actor and critic are separate ``tanh`` MLPs
 (``net_arch``) computed as one batched pair (:class:`TwinMLP`, the loss's gradient
-written by hand: :func:`ppo_gradient`, about 2.5 times faster than autograd on separate
-modules), orthogonally initialized as SB3's ``MlpPolicy``, except
+written by hand: :func:`ppo_gradient`; an update takes about 1/2.4 of autograd's time on
+two ``nn.Module`` s), orthogonally initialized as SB3's ``MlpPolicy``, except
 that the untrained policy's mean action is ``action_init`` (-0.6: every
 finger pushes 20% of ``max_force``) instead of the middle of the box: there
 the forces are about 4.5 times the optimum, where the quality cost
@@ -412,7 +412,8 @@ def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, nois
     (layers, log_std), (gamma, lam) = policy, gae
     low, high = env.single_action_space.low, env.single_action_space.high
     T, n = noise.shape[:2]
-    values, rewards, alive = (np.zeros((T + 1 if k == "v" else T, n), np.float32) for k in "vra")
+    values = np.zeros((T + 1, n), np.float32)  # V(x_0), ..., V(x_T)
+    rewards, alive = np.zeros((T, n), np.float32), np.zeros((T, n), np.float32)
     out = {"logp": np.zeros((T, n), np.float32), "actions": np.zeros(noise.shape, np.float32)}
     out.update(obs=np.zeros((T, n, raw.shape[1]), np.float32), raw=np.zeros((T, *raw.shape), raw.dtype))
     std, const = np.exp(log_std), (log_std + 0.5 * math.log(2 * math.pi)).sum()
@@ -522,8 +523,8 @@ def ppo_gradient(twin: TwinMLP, minibatch: tuple, args: Args, ent_coef: float, r
     ``ratio`` if given) and ``g_b = dL/d log pi(a_b) = -rho_b A_b [rho_b A_b <= clip(rho_b) A_b] / B``,
     ``dL/d mu_b = g_b (a_b - mu_b) / sigma^2``, ``dL/d V_b = 2 vf_coef (V_b - R_b) / B`` and
     ``dL/d log sigma = sum_b g_b ((a_b - mu_b)^2 / sigma^2 - 1) - ent_coef``, then
-    :meth:`TwinMLP.backward`: autograd's gradient (ties of the ``min`` included) in a third of
-    its time. Returns ``L`` (a float) with ``loss``, else None."""
+    :meth:`TwinMLP.backward`: autograd's gradient, ties of the ``min`` included.
+    Returns ``L`` (a float) with ``loss``, else None."""
     import torch
 
     x, a, logp_old, adv, ret = minibatch
