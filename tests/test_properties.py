@@ -340,12 +340,18 @@ def test_a_point_like_feasible_set_is_not_called_infeasible(objective):
     1e10 N that six nearly frictionless contacts cannot help with, so the
     feasible set is one point; Clarabel's exponential cones certified it
     empty. The norm QP on the same constraints does not, so entropy is not
-    ``infeasible`` (and the reference finds the point)."""
+    ``infeasible`` (and the reference finds the point); norm and minimax,
+    whose interior point leaves -4e-9 on the contacts that carry nothing,
+    find the point exactly."""
     thin = [gg.Contact((0.0, 2.0), (0.0, -1.0), 1e-9) for _ in range(5)]
     contacts = thin[:3] + [gg.Contact((0.0, 2.0), (0.0, -1.0), model="frictionless")]
     grasp = gg.Grasp(tuple(contacts + [gg.Contact((1.0, 1.0), (-1.0, 0.0), 1e-9)] + thin[3:]), (0.0, 1.0))
     wrench = np.array([1e10, 0.0, 0.0])
-    assert gg.solve_forces(grasp, wrench, objective).status != "infeasible"
+    sol = gg.solve_forces(grasp, wrench, objective)
+    assert sol.status != "infeasible"
+    if objective != "entropy":  # the one point: the interior point's answer polished onto its vertex
+        assert sol.status == "optimal"
+        np.testing.assert_array_equal(sol.normal, [0.0, 0.0, 0.0, 0.0, 1e10, 0.0, 0.0])
     g, w = dimensionless(grasp, wrench)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -179,9 +179,28 @@ class ForceProgram:
         pad = np.zeros(w.shape[:-1] + (self.E.shape[0] - self.m,))
         return np.concatenate([-w, pad], axis=-1)
 
-    def project(self, x: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-        """``x`` moved the least (in L2) onto the equilibrium ``E x = b`` of ``wrench``."""
-        return x + np.linalg.lstsq(self.E, self.rhs(wrench) - self.E @ x, rcond=None)[0]
+    def project(self, x: np.ndarray, wrench: np.ndarray, keep: np.ndarray | None = None) -> np.ndarray:
+        """``x`` moved the least (in L2) onto the equilibrium ``E x = b`` of
+        ``wrench``; with the mask ``keep``, moving only those variables and
+        setting the others to 0."""
+        if keep is None:
+            return x + np.linalg.lstsq(self.E, self.rhs(wrench) - self.E @ x, rcond=None)[0]
+        y = np.where(keep, x, 0.0)
+        y[keep] += np.linalg.lstsq(self.E[:, keep], self.rhs(wrench) - self.E @ y, rcond=None)[0]
+        return y
+
+    def carrying(self, x: np.ndarray, tol: float) -> np.ndarray:
+        """The variables of the contacts whose ``f_n`` in ``x`` exceeds ``tol``
+        (a mask): a contact at or below it is taken as separated (``f_n``,
+        ``f_t`` and a soft finger's moment all 0)."""
+        n, k = self.n, self.k
+        on = x[:n] > tol
+        soft = self.grasp.soft
+        return (
+            np.concatenate([on, np.repeat(on, k), on[soft]])
+            if len(soft)
+            else np.concatenate([on, np.repeat(on, k)])
+        )
 
     def tangent_rank_deficient(self) -> bool:
         """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""

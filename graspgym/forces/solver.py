@@ -175,9 +175,12 @@ class ForceSolver:
 
     def _clarabel_tight(self, p: np.ndarray):
         """The criterion's answer from Clarabel at tight tolerances (minimax:
-        the LP, then the tie-break on a relaxed level), projected onto the
-        equilibrium when that helps; ``_INFEASIBLE``, or ``None`` when
-        Clarabel gives no finite point."""
+        the LP, then the tie-break on a relaxed level), or that answer moved
+        onto the equilibrium, whichever the check finds less violating (the
+        move on a tie); where both fail it (norm, minimax), also the answer
+        moved onto it with the contacts whose ``f_n`` is within ``1e-6`` of the
+        largest separated (a vertex the interior point only nears);
+        ``_INFEASIBLE``, or ``None`` when Clarabel gives no finite point."""
         pr = self.program
         b = pr.rhs(-p)
         res = solve_conic(pr, b, self.objective, f_ref=self.f_ref, tight=True)
@@ -193,10 +196,13 @@ class ForceSolver:
                 x = res2.x
         if not all_finite(x):
             return None
-        projected = pr.project(x, -p)
-        if not all_finite(projected):
-            return x
-        return projected if self.check.violation(projected, p) <= self.check.violation(x, p) else x
+        tries = [pr.project(x, -p), x]  # ties: the earlier
+        scores = [self.check.violation(y, p) if all_finite(y) else np.inf for y in tries]
+        if min(scores) > CHECK_RTOL and self.objective != "entropy":  # (entropy never separates a contact)
+            tol = 1e-6 * max(float(np.abs(x[: pr.n]).max()), 1e-300)
+            tries.append(pr.project(x, -p, pr.carrying(x, tol)))
+            scores.append(self.check.violation(tries[-1], p) if all_finite(tries[-1]) else np.inf)
+        return tries[int(np.argmin(np.nan_to_num(scores, nan=np.inf)))]
 
     def _check_wrench(self, wrench) -> np.ndarray:
         w = np.asarray(wrench, dtype=float)
