@@ -151,13 +151,6 @@ def wrench_dim(dim: int) -> int:
     return 3 if dim == 2 else 6
 
 
-def _moment_rows(r: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """Moment ``r x v`` of each column ``v`` of ``vectors`` (1 row planar, 3 spatial)."""
-    if r.shape[0] == 2:
-        return (r[0] * vectors[1] - r[1] * vectors[0])[None, :]
-    return np.cross(r, vectors.T).T
-
-
 @dataclass(frozen=True, eq=False)
 class Grasp:
     """Contacts on one rigid object; wrenches are taken about ``center``.
@@ -275,7 +268,7 @@ class Grasp:
 
 def grasp_matrix(grasp: Grasp) -> np.ndarray:
     """Stack ``[R_i ; (p_i - c) x R_i]`` for every contact (see module docstring)."""
-    if grasp.dim == 2:  # all contacts at once, the same products as _moment_rows
+    if grasp.dim == 2:  # all contacts at once; the moment of v is r_x v_y - r_y v_x
         n = len(grasp.contacts)
         G = np.empty((3, n, 2))  # rows (x, y, moment), contacts, columns (normal, tangent)
         G[:2, :, 0] = np.array([c.normal for c in grasp.contacts]).T
@@ -286,5 +279,5 @@ def grasp_matrix(grasp: Grasp) -> np.ndarray:
     blocks = []
     for c in grasp.contacts:
         R = np.column_stack([c.normal, c.tangents])
-        blocks.append(np.vstack([R, _moment_rows(c.position - grasp.center, R)]))
+        blocks.append(np.vstack([R, np.cross(c.position - grasp.center, R.T).T]))
     return np.hstack(blocks)

@@ -672,7 +672,7 @@ class CoreReadout:
     def episode_params(self) -> dict:
         """This episode's world friction, object mass and largest disturbance
         force (the process's ``hi``; drawn at reset where ranged)."""
-        return {k: float(v[self.row]) for k, v in self.core.episode_params().items()}
+        return {k: float(self.core.params[self.row, j]) for j, k in enumerate(PARAMS)}
 
     def action_to_force(self, action) -> np.ndarray:
         """Normal forces [N] for an action (clipped to the action box)."""

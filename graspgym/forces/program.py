@@ -193,14 +193,8 @@ class ForceProgram:
         """The variables of the contacts whose ``f_n`` in ``x`` exceeds ``tol``
         (a mask): a contact at or below it is taken as separated (``f_n``,
         ``f_t`` and a soft finger's moment all 0)."""
-        n, k = self.n, self.k
-        on = x[:n] > tol
-        soft = self.grasp.soft
-        return (
-            np.concatenate([on, np.repeat(on, k), on[soft]])
-            if len(soft)
-            else np.concatenate([on, np.repeat(on, k)])
-        )
+        on = x[: self.n] > tol
+        return np.concatenate([on, np.repeat(on, self.k), on[self.grasp.soft]])
 
     def tangent_rank_deficient(self) -> bool:
         """True when ``f_t`` is not fixed by ``f_n`` and equilibrium."""

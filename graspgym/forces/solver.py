@@ -196,12 +196,13 @@ class ForceSolver:
                 x = res2.x
         if not all_finite(x):
             return None
+        score = lambda y: self.check.violation(y, p) if all_finite(y) else np.inf  # noqa: E731
         tries = [pr.project(x, -p), x]  # ties: the earlier
-        scores = [self.check.violation(y, p) if all_finite(y) else np.inf for y in tries]
+        scores = [score(y) for y in tries]
         if min(scores) > CHECK_RTOL and self.objective != "entropy":  # (entropy never separates a contact)
             tol = 1e-6 * max(float(np.abs(x[: pr.n]).max()), 1e-300)
             tries.append(pr.project(x, -p, pr.carrying(x, tol)))
-            scores.append(self.check.violation(tries[-1], p) if all_finite(tries[-1]) else np.inf)
+            scores.append(score(tries[-1]))
         return tries[int(np.argmin(np.nan_to_num(scores, nan=np.inf)))]
 
     def _check_wrench(self, wrench) -> np.ndarray:

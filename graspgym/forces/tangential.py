@@ -19,12 +19,10 @@ import numpy as np
 
 from ..objectives import NORM
 from .conic import solve_conic
-from .paths.planar import LearnsRegions, parameter_scale, scaled_equilibrium
+from .paths.planar import COLD_ITER, COLD_TOL, LearnsRegions, parameter_scale, scaled_equilibrium
 from .program import ForceProgram
 from .regions import RegionCache
 from .socp import STALLED, ipm
-
-COLD_TOL, COLD_ITER = 1e-10, 60  # the interior point's tolerance (normalized program) and iterations
 
 __all__ = ["TangentialTieBreak"]
 
@@ -45,7 +43,6 @@ class TangentialTieBreak(LearnsRegions):
             C[:, n:],
             np.hstack([np.zeros((C.shape[0], m)), -C[:, :n]]),
         )
-        self._A, self._G = np.ascontiguousarray(self.regions.E), np.ascontiguousarray(self.regions.C)
 
     @classmethod
     def of(cls, program: ForceProgram) -> TangentialTieBreak | None:
@@ -81,9 +78,9 @@ class TangentialTieBreak(LearnsRegions):
             reg.nx,
             1.0,
             zero,
-            self._A,
+            reg.E,
             b / s,
-            self._G,
+            reg.C,
             h / s,
             none,
             np.zeros(0),
@@ -93,7 +90,7 @@ class TangentialTieBreak(LearnsRegions):
         )
         if status == STALLED:
             return None
-        return reg.learn_iterate(q, s, x, z, self._G @ x - h / s)
+        return reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
 
     def choose_tight(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`choose` by Clarabel at tight tolerances, learning nothing (the refinement retry)."""

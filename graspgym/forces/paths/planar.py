@@ -16,7 +16,18 @@ from ..check import CHECK_RTOL, AnswerCheck
 from ..program import ForceProgram
 from ..regions import RegionCache
 
-__all__ = ["parameter_scale", "scaled_equilibrium", "normal_hessian", "learn_region", "LearnsRegions"]
+__all__ = [
+    "COLD_TOL",
+    "COLD_ITER",
+    "parameter_scale",
+    "scaled_equilibrium",
+    "normal_hessian",
+    "learn_region",
+    "LearnsRegions",
+]
+
+COLD_TOL = 1e-10  # the cold starts' interior-point tolerance (normalized program)
+COLD_ITER = 60  # ... and iteration limit
 
 
 def parameter_scale(program: ForceProgram) -> np.ndarray:

@@ -23,12 +23,17 @@ from ..polish import cone_columns
 from ..program import ForceProgram
 from ..regions import RegionCache
 from ..socp import STALLED, ipm
-from .planar import LearnsRegions, learn_region, normal_hessian, parameter_scale, scaled_equilibrium
+from .planar import (
+    COLD_ITER,
+    COLD_TOL,
+    LearnsRegions,
+    learn_region,
+    normal_hessian,
+    parameter_scale,
+    scaled_equilibrium,
+)
 
 __all__ = ["PlanarNorm"]
-
-COLD_TOL = 1e-10  # the interior point's tolerance (normalized program)
-COLD_ITER = 60
 
 
 class PlanarNorm(LearnsRegions):
