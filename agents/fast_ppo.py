@@ -661,21 +661,60 @@ def _next(mark: int, every: int, step: int) -> int:
     return mark + every * max(1, math.ceil((step - mark + 1) / every))
 
 
+def new_run(args: Args) -> dict:
+    """A run's counters: env steps, iterations, the next evaluation and checkpoint, the time spent."""
+    run = {"step": 0, "iteration": 0, "next_eval": args.eval_freq, "next_ckpt": args.checkpoint_freq}
+    run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None)
+    return run
+
+
+def iterate(args: Args, run: dict, keeper, norm: RunningNorm, log, iteration, save_checkpoint) -> None:
+    """The fast backends' loop: ``iteration(remaining) -> scalars`` (one rollout and its update,
+    ``remaining`` the share of the budget left, which scales the learning rate) until the budget
+    or a stop, an evaluation every ``eval_freq`` env steps and at the end, a checkpoint
+    (``save_checkpoint(state)``) every ``checkpoint_freq`` and at the end."""
+    batch = args.num_envs * args.num_steps
+    iterations = math.ceil(args.total_timesteps / batch)
+    while not run["stopped"] and run["step"] < args.total_timesteps:
+        remaining = 1.0 - run["iteration"] / iterations
+        scalars = iteration(remaining)
+        run["step"] += batch
+        run["iteration"] += 1
+        step, end = run["step"], run["step"] >= args.total_timesteps
+        log("train", {**scalars, "lr": args.learning_rate * remaining}, step)
+        if step >= run["next_eval"] or end:
+            run["next_eval"] = _next(run["next_eval"], args.eval_freq, step)
+            m = keeper.evaluate(step)
+            run["stopped"] = keeper.done()
+            log("eval", {k: m[k] for k in ("success_rate", "mean_objective_ratio")}, step)
+        if args.checkpoint_freq and (step >= run["next_ckpt"] or run["stopped"] or end):
+            run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
+            state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
+            save_checkpoint({**state, "wall_time_s": keeper.clock()})
+
+
+def setup(args: Args) -> tuple:
+    """A run's torch threads and seeds, its generator, training envs and evaluation envs."""
+    import torch
+    from gymnasium.vector import AutoresetMode
+
+    torch.set_num_threads(args.torch_threads)
+    torch.manual_seed(args.seed)
+    generator = torch.Generator().manual_seed(args.seed)
+    envs = _make_env(args, args.num_envs, False, AutoresetMode.SAME_STEP)
+    return generator, envs, _make_env(args, args.eval_episodes, True, AutoresetMode.NEXT_STEP)
+
+
 def train(args: Args) -> dict:
     """Train (or resume) PPO by ``args``; write the policy and sidecar; return the sidecar."""
     import torch
-    from gymnasium.vector import AutoresetMode
 
     from .best import BestKeeper
     from .safe_policy import policy_stem, write_policy, write_sidecar
 
     check_args(args)
     t_start = time.perf_counter()
-    torch.set_num_threads(args.torch_threads)
-    torch.manual_seed(args.seed)
-    generator = torch.Generator().manual_seed(args.seed)
-    envs = _make_env(args, args.num_envs, False, AutoresetMode.SAME_STEP)
-    eval_env = _make_env(args, args.eval_episodes, True, AutoresetMode.NEXT_STEP)
+    generator, envs, eval_env = setup(args)
     (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
     low, high = envs.single_action_space.low, envs.single_action_space.high
     twin = TwinMLP(n_obs, n_act, args.net_arch, args.log_std_init, args.action_init)
@@ -683,7 +722,6 @@ def train(args: Args) -> dict:
     norm = RunningNorm(n_obs)
     rollout = Rollout(envs, twin, norm, args, generator)
     batch = args.num_envs * args.num_steps
-    iterations = math.ceil(args.total_timesteps / batch)
     stem, ckpt = policy_stem(args.out), checkpoint.checkpoint_dir(args.out)
     env_kwargs = {"objective": args.objective, **args.env_kwargs}
     stem.parent.mkdir(parents=True, exist_ok=True)
@@ -709,17 +747,16 @@ def train(args: Args) -> dict:
     target = (args.target_success, args.target_ratio) if args.early_stop else None
     evaluation, close_evaluator = _evaluator(args, act_deterministic, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
-    run = {"step": 0, "iteration": 0, "next_eval": args.eval_freq, "next_ckpt": args.checkpoint_freq}
-    run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None)
+    run = new_run(args)
     if (ckpt / "state.json").is_file():
         offset = _resume(ckpt, args, twin, adam, generator, keeper, norm, run)
     else:
         keeper.evaluate(0)  # the untrained policy
         run["stopped"] = keeper.done()
-    while not run["stopped"] and run["step"] < args.total_timesteps:
+
+    def iteration(remaining: float) -> dict:
         if rollout.raw is None:  # new episodes: the run's first, or after a resume
             rollout.start(args.seed + 7919 * run["iteration"])
-        remaining = 1.0 - run["iteration"] / iterations
         t0 = time.perf_counter()
         rollout.next(overlap=args.overlap and run["step"] + batch < args.total_timesteps)
         t1 = time.perf_counter()
@@ -727,20 +764,17 @@ def train(args: Args) -> dict:
             stats = _update(twin, adam, rollout, args, generator, remaining)
         run["elapsed"]["collect"] += t1 - t0
         run["elapsed"]["update"] += time.perf_counter() - t1
-        run["step"] += batch
-        run["iteration"] += 1
-        step, end = run["step"], run["step"] >= args.total_timesteps
-        std, lr = float(twin.log_std.exp().mean()), args.learning_rate * remaining
-        log("train", {**stats, "std": std, "lr": lr}, step)
-        if step >= run["next_eval"] or end:
-            run["next_eval"] = _next(run["next_eval"], args.eval_freq, step)
-            m = keeper.evaluate(step)
-            run["stopped"] = keeper.done()
-            log("eval", {k: m[k] for k in ("success_rate", "mean_objective_ratio")}, step)
-        if args.checkpoint_freq and (step >= run["next_ckpt"] or run["stopped"] or end):
-            run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
-            state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
-            _save_checkpoint(ckpt, twin, adam, generator, {**state, "wall_time_s": wall()})
+        return {**stats, "std": float(twin.log_std.exp().mean())}
+
+    iterate(
+        args,
+        run,
+        keeper,
+        norm,
+        log,
+        iteration,
+        lambda state: _save_checkpoint(ckpt, twin, adam, generator, state),
+    )
     rollout.drain()
     envs.close(), eval_env.close(), log.close(), close_evaluator()
     meta = _sidecar(args, run, keeper, wall(), env_kwargs)
@@ -780,18 +814,19 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
     }
 
 
-def main(argv=None) -> int:
+def cli(module: str, doc: str, args_type, train, argv=None) -> int:
+    """``python -m agents.<module>`` (``doc`` its docstring): ``train`` on the ``args_type`` read by
+    tyro; one line at the end."""
     import tyro
 
     from .cli import command_line, fail
 
-    prog = "python -m agents.fast_ppo"
-    args = tyro.cli(Args, args=argv, description=__doc__.split("\n")[0])
-    args.command = args.command or command_line("agents.fast_ppo")
+    args = tyro.cli(args_type, args=argv, description=doc.split("\n")[0])
+    args.command = args.command or command_line(f"agents.{module}")
     try:
         meta = train(args)
     except ValueError as exc:
-        fail(prog, exc)
+        fail(f"python -m agents.{module}", exc)
     m = meta["eval"]
     print(
         f"saved {args.out}: success {m['success_rate']:.3f}, objective ratio {m['mean_objective_ratio']:.3f} "
@@ -799,6 +834,10 @@ def main(argv=None) -> int:
         f"wall time {meta['train_wall_time_s']:.1f} s, {meta['rl_env_steps_per_s']:.0f} env steps/s"
     )
     return 0
+
+
+def main(argv=None) -> int:
+    return cli("fast_ppo", __doc__, Args, train, argv)
 
 
 if __name__ == "__main__":

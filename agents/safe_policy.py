@@ -49,6 +49,7 @@ __all__ = [
     "policy_stem",
     "safe_file",
     "write_policy",
+    "policy_parts",
     "write_sidecar",
     "from_sb3",
     "read_policy",
@@ -102,8 +103,26 @@ def write_sidecar(path, meta: dict) -> Path:
     return file
 
 
-def write_policy(
-    path,
+def write_policy(path, layers, **spec) -> Path:
+    """Write the safe policy at the stem of ``path`` (:func:`policy_parts`'s
+    arguments, ``meta`` the rest of the sidecar). Returns the ``.safetensors`` path."""
+    from safetensors.torch import save_file
+
+    meta = spec.pop("meta", None)
+    spec, tensors = policy_parts(layers, **spec)
+    weights = safe_file(path)
+    weights.parent.mkdir(parents=True, exist_ok=True)
+
+    def write(tmp: Path) -> None:
+        save_file(tensors, str(tmp), metadata={"format": FORMAT})
+        tmp.chmod(0o644)
+
+    _write_atomic(weights, write)
+    write_sidecar(path, {**(meta or {}), "policy": {**spec, "weights": weights.name}})
+    return weights
+
+
+def policy_parts(
     layers,
     *,
     algo: str,
@@ -118,16 +137,15 @@ def write_policy(
     log_std=None,
     frame_stack: int = 1,
     lstm: dict | None = None,
-    meta: dict | None = None,
-) -> Path:
-    """Write the safe policy at the stem of ``path``: ``layers`` a list of
-    ``(W, b)`` (``W`` of shape (out, in)) applied in order with ``activation``
-    between them; ``obs_norm`` ``{"mean", "var", "epsilon", "clip"}`` or None;
-    ``lstm`` ``{"hidden_size", "num_layers", "weights": {name: tensor}}`` (torch's
-    ``nn.LSTM`` state dict) before them, or None; ``meta`` the rest of the
-    sidecar. Returns the ``.safetensors`` path."""
+) -> tuple[dict, dict]:
+    """The sidecar's ``"policy"`` entry (but its ``weights`` file name) and the
+    tensors of a policy: ``layers`` a list of ``(W, b)`` (``W`` of shape (out,
+    in)) applied in order with ``activation`` between them; ``obs_norm``
+    ``{"mean", "var", "epsilon", "clip"}`` or None; ``lstm`` ``{"hidden_size",
+    "num_layers", "weights": {name: tensor}}`` (torch's ``nn.LSTM`` state dict)
+    before them, or None. ``SafePolicy(*policy_parts(...))`` is the policy
+    :func:`write_policy` writes, without the files."""
     import torch
-    from safetensors.torch import save_file
 
     if activation not in ACTIVATIONS:
         raise ValueError(f"activation must be one of {', '.join(ACTIVATIONS)}, got {activation!r}")
@@ -157,7 +175,6 @@ def write_policy(
     env_kwargs = dict(env_kwargs)
     spec = {
         "format": FORMAT,
-        "weights": safe_file(path).name,
         "algo": algo,
         "layers": len(layers),
         "activation": activation,
@@ -172,16 +189,7 @@ def write_policy(
         "env_kwargs": env_kwargs,
         "action_mode": env_kwargs.get("action_mode", "absolute"),
     }
-    weights = safe_file(path)
-    weights.parent.mkdir(parents=True, exist_ok=True)
-
-    def write(tmp: Path) -> None:
-        save_file(tensors, str(tmp), metadata={"format": FORMAT})
-        tmp.chmod(0o644)
-
-    _write_atomic(weights, write)
-    write_sidecar(path, {**(meta or {}), "policy": spec})
-    return weights
+    return spec, tensors
 
 
 def _sb3_lstm(model) -> dict | None:
