@@ -22,8 +22,9 @@ it. Callers pass the returned state back on the next step
 evaluation's ``act(observations)``.
 
 Neither memory combines with the expert warm starts (BC and DAgger fit the
-policy on single observations) or the fast backend (plain PPO on single
-observations): :func:`check` says so in one line.
+policy on single observations), and frame stacks train on the sb3 backend
+only (recurrent PPO on either: :mod:`agents.fast_recurrent` or sb3-contrib's):
+:func:`check` says so in one line.
 """
 
 from __future__ import annotations
@@ -36,9 +37,9 @@ RECURRENT_ALGOS = ("recurrent_ppo",)
 
 
 def check(algo: str, warm_start: str, frame_stack, backend: str) -> str:
-    """The backend for ``algo`` with ``frame_stack`` (``"sb3"`` whenever memory is
-    asked for, else ``backend``); ``ValueError`` for a stack below 1 or memory with
-    a warm start or the fast backend."""
+    """The backend for ``algo`` with ``frame_stack`` (``"sb3"`` for a frame stack,
+    else ``backend``); ``ValueError`` for a stack below 1, memory with a warm start
+    or a frame stack on the fast backend."""
     if isinstance(frame_stack, bool) or not isinstance(frame_stack, (int, np.integer)) or frame_stack < 1:
         raise ValueError(f"--frame-stack must be a whole number >= 1 (1: no stack), got {frame_stack!r}")
     memory = [f"--frame-stack {frame_stack}"] * (frame_stack > 1) + [f"--algo {algo}"] * (
@@ -51,6 +52,8 @@ def check(algo: str, warm_start: str, frame_stack, backend: str) -> str:
             f"{' '.join(memory)} trains from scratch (--warm-start none), got --warm-start {warm_start} "
             "(BC and DAgger clone the expert on single observations)"
         )
+    if frame_stack == 1:
+        return backend  # recurrent PPO: either backend (agents.fast_recurrent, sb3-contrib)
     if backend == "fast":
         raise ValueError(f"{' '.join(memory)} trains on the sb3 backend, not fast (plain PPO)")
     return "sb3"

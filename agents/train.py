@@ -9,7 +9,9 @@ ppo --warm-start none``) trains on the fast backend, :mod:`agents.fast_ppo`
 (PPO on the native vector env, ``--workers`` processes stepping it; it stops
 once 300 evaluation episodes reach success >= 0.995 and objective ratio <= 1.08,
 a margin above the target of 0.99 and 1.10 on unseen episodes, or at its
-budget, 250k env steps unless ``--timesteps``); everything else, and
+budget, 250k env steps unless ``--timesteps``), and so does recurrent PPO
+from scratch (``--algo recurrent_ppo --warm-start none``,
+:mod:`agents.fast_recurrent`, in one process); everything else, and
 ``--backend sb3``, on stable-baselines3 through RL Zoo, below. Both write the
 best evaluated policy in the safe format at ``--out``'s stem ``P``
 (:mod:`agents.safe_policy`) with the sidecar ``P.json`` (the learning curve,
@@ -50,11 +52,12 @@ agents.train adds what RL Zoo does not have, configured per algorithm in
    environment steps per second (and, for the zip, ``VecNormalize``
    statistics in ``P.vecnormalize.pkl`` when ``normalize`` is set).
 
-Memory (:mod:`agents.memory`): ``--algo recurrent_ppo`` (sb3-contrib's
-RecurrentPPO, RL Zoo's ``ppo_lstm``, ``rlzoo_recurrent_ppo.yml``) and
-``--frame-stack k`` (any algorithm: the ``k`` newest observations, SB3's
-``VecFrameStack`` under ``VecNormalize``) train from scratch on the sb3
-backend; the sidecar's ``frame_stack`` and the safe policy carry them.
+Memory (:mod:`agents.memory`): ``--algo recurrent_ppo`` (the fast backend's
+LSTM policy, or with ``--backend sb3`` sb3-contrib's RecurrentPPO, RL Zoo's
+``ppo_lstm``, ``rlzoo_recurrent_ppo.yml``) and ``--frame-stack k`` (any
+algorithm: the ``k`` newest observations, SB3's ``VecFrameStack`` under
+``VecNormalize``; the sb3 backend) train from scratch; the sidecar's
+``frame_stack`` and the safe policy carry them.
 """
 
 from __future__ import annotations
@@ -387,37 +390,41 @@ def train(
 
 
 BACKENDS = ("auto", "fast", "sb3")
+FAST_LEARNERS = {("ppo", "none"): "fast_ppo", ("recurrent_ppo", "none"): "fast_recurrent"}
+"""``(--algo, --warm-start) -> module`` of the fast backend"""
 
 
 def _backend(name: str, algo: str, warm_start: str) -> str:
-    """``fast`` (:mod:`agents.fast_ppo`) or ``sb3`` (RL Zoo) for ``--backend name``:
-    ``auto`` is fast for PPO from scratch, SB3 otherwise."""
+    """``fast`` (:data:`FAST_LEARNERS`) or ``sb3`` (RL Zoo) for ``--backend name``:
+    ``auto`` is fast where it has a learner, SB3 otherwise."""
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
+    fast = (algo, warm_start) in FAST_LEARNERS
     if name == "auto":
-        return "fast" if (algo, warm_start) == ("ppo", "none") else "sb3"
-    if name == "fast" and (algo, warm_start) != ("ppo", "none"):
-        raise ValueError(
-            f"backend 'fast' trains PPO from scratch (--algo ppo --warm-start none), got --algo {algo} "
-            f"--warm-start {warm_start}"
-        )
+        return "fast" if fast else "sb3"
+    if name == "fast" and not fast:
+        pairs = ", ".join(f"--algo {a} --warm-start {w}" for a, w in FAST_LEARNERS)
+        raise ValueError(f"backend 'fast' trains {pairs}, got --algo {algo} --warm-start {warm_start}")
     return name
 
 
-def train_fast(objective, timesteps, seed, out, *, env_id=ENV_ID, workers=1, log_dir=None, **more) -> dict:
-    """PPO from scratch on the fast backend (:func:`agents.fast_ppo.train`;
-    ``timesteps`` None: its default budget; ``more``: other
-    :class:`agents.fast_ppo.Args` fields); returns the sidecar's metadata."""
-    from .fast_ppo import Args
-    from .fast_ppo import train as fast_train
+def train_fast(
+    objective, timesteps, seed, out, *, algo="ppo", env_id=ENV_ID, workers=1, log_dir=None, **more
+) -> dict:
+    """``algo`` from scratch on the fast backend (:func:`agents.fast_ppo.train`,
+    :func:`agents.fast_recurrent.train`; ``timesteps`` None: its default budget;
+    ``more``: other fields of its ``Args``); returns the sidecar's metadata."""
+    import importlib
 
-    args = Args(env_id=env_id, objective=objective, seed=seed, out=str(out), workers=workers, **more)
+    name = FAST_LEARNERS[algo, "none"]
+    learner = importlib.import_module(f".{name}", __package__)
+    args = learner.Args(env_id=env_id, objective=objective, seed=seed, out=str(out), workers=workers, **more)
     if timesteps is not None:
         args.total_timesteps = int(timesteps)
     if log_dir is not None and has("tensorboard"):
-        args.tensorboard = str(Path(log_dir) / "fast_ppo" / f"{env_id.replace('/', '-')}_seed{seed}")
+        args.tensorboard = str(Path(log_dir) / name / f"{env_id.replace('/', '-')}_seed{seed}")
     args.command = args.command or command_line("agents.train")
-    return fast_train(args)
+    return learner.train(args)
 
 
 def main(argv=None) -> int:
@@ -431,8 +438,8 @@ def main(argv=None) -> int:
     p.add_argument(
         "--backend",
         default="auto",
-        help="fast (agents.fast_ppo: PPO from scratch), sb3 (RL Zoo), or auto (default): "
-        "fast for --algo ppo --warm-start none, else sb3",
+        help="fast (agents.fast_ppo, agents.fast_recurrent: PPO and recurrent PPO from scratch), "
+        "sb3 (RL Zoo), or auto (default): fast where it has the learner, else sb3",
     )
     p.add_argument(
         "--workers", type=int, default=None, help="fast: processes stepping the envs (default 1: this one)"
@@ -476,8 +483,8 @@ def main(argv=None) -> int:
         ckpt = {} if args.checkpoint_freq is None else {"checkpoint_freq": args.checkpoint_freq}
         if backend == "fast":
             meta = train_fast(
-                args.objective, args.timesteps, args.seed, out, env_id=args.env, workers=workers,
-                log_dir=args.log_dir, **ckpt,
+                args.objective, args.timesteps, args.seed, out, algo=args.algo, env_id=args.env,
+                workers=workers, log_dir=args.log_dir, **ckpt,
             )  # fmt: skip
         else:
             meta = train(

@@ -194,6 +194,7 @@ def test_train_is_seeded_and_its_policy_loads_everywhere(tmp_path, algo, k):
 def test_memory_training_resumes_a_killed_run(tmp_path, algo, k):
     out = tmp_path / "p"
     argv = [sys.executable, "-m", "agents.train", "--algo", algo, "--warm-start", "none", "--env", BLIND]
+    argv += ["--backend", "sb3"]  # recurrent PPO would train on the fast backend
     argv += [*_tiny_configs(tmp_path, algo), "--frame-stack", str(k), "--out", str(out)]
     argv += ["--checkpoint-freq", "256", "--log-dir", str(tmp_path / "runs"), "--timesteps", "2048"]
     killed = _kill_after_first_checkpoint(argv, out)
@@ -211,7 +212,7 @@ def test_memory_training_resumes_a_killed_run(tmp_path, algo, k):
         (["--algo", "recurrent_ppo"], "--algo recurrent_ppo trains from scratch (--warm-start none)"),
         (["--algo", "ppo", "--frame-stack", "2", "--warm-start", "bc"], "got --warm-start bc"),
         (["--frame-stack", "2", "--warm-start", "none", "--backend", "fast"], "sb3 backend, not fast"),
-        (["--algo", "recurrent_ppo", "--warm-start", "none", "--backend", "fast"], "sb3 backend"),
+        (["--algo", "recurrent_ppo", "--frame-stack", "2", "--backend", "fast"], "trains from scratch"),
         (["--algo", "lstm"], "invalid choice: 'lstm'"),
     ],
 )
