@@ -50,6 +50,13 @@ def check_counts(**bounds) -> None:
         checks.whole(name, value, low)
 
 
+def check_choices(**choices) -> None:
+    """``ValueError`` naming the first ``name=(value, known)`` whose value is not one of ``known``."""
+    for name, (value, known) in choices.items():
+        if value not in known:
+            raise ValueError(f"unknown {name} {value!r}; choose from {', '.join(known)}")
+
+
 def has(module: str) -> bool:
     """Whether ``module`` (dotted names too) can be imported."""
     try:

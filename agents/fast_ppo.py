@@ -86,6 +86,7 @@ __all__ = [
     "STOP_RATIO",
 ]
 
+WARM_STARTS = ("none", "dagger")
 TARGET_SUCCESS, TARGET_RATIO = 0.99, 1.10
 """The quality a run from scratch is for: success >= 0.99, objective ratio <= 1.10 on 100 unseen episodes."""
 STOP_SUCCESS, STOP_RATIO = 0.995, 1.08
@@ -134,6 +135,16 @@ class Args:
     """the untrained policy's mean action (the actor's output bias): -0.6 grips lightly (20% of max_force)"""
     net_arch: tuple[int, ...] = (64, 64)
     """hidden layers of the actor and of the critic"""
+    warm_start: str = "none"
+    """none: from scratch; dagger: the actor starts as a clone of the optimal-force expert
+    (:func:`agents.imitation.clone_vector`: ``bc_states`` expert states, then ``bc_rounds`` DAgger
+    rounds of ``bc_round_states``, ``bc_epochs`` passes each), its normalization the clone's data's,
+    its ``log_std`` ``bc_log_std``; the critic starts untrained"""
+    bc_states: int = 20_000
+    bc_rounds: int = 3
+    bc_round_states: int = 10_000
+    bc_epochs: int = 30
+    bc_log_std: float = -2.0
     eval_freq: int = 20_000
     """env steps between evaluations"""
     eval_episodes: int = 100
@@ -165,11 +176,10 @@ def check_args(args: Args) -> Args:
     from graspgym.envs.shards import max_workers
     from graspgym.objectives import OBJECTIVES
 
-    from .cli import check_counts, check_env_id
+    from .cli import check_choices, check_counts, check_env_id
 
     check_env_id(args.env_id)
-    if args.objective not in OBJECTIVES:
-        raise ValueError(f"unknown objective {args.objective!r}; choose from {', '.join(OBJECTIVES)}")
+    check_choices(warm_start=(args.warm_start, WARM_STARTS), objective=(args.objective, OBJECTIVES))
     check_counts(
         seed=(args.seed, 0),
         total_timesteps=(args.total_timesteps, 1),
@@ -185,6 +195,10 @@ def check_args(args: Args) -> Args:
         eval_seed=(args.eval_seed, 0),
         checkpoint_freq=(args.checkpoint_freq, 0),
         torch_threads=(args.torch_threads, 1),
+        bc_states=(args.bc_states, 1),
+        bc_rounds=(args.bc_rounds, 0),
+        bc_round_states=(args.bc_round_states, 1),
+        bc_epochs=(args.bc_epochs, 1),
     )
     cores = max_workers()
     if args.workers > min(cores, args.num_envs):
@@ -656,6 +670,24 @@ def _evaluator(args: Args, act, eval_env, target):
     return evaluation, close
 
 
+def _clone_expert(args: Args, twin: TwinMLP, norm: RunningNorm) -> dict:
+    """The DAgger warm start (:class:`Args`' ``warm_start``) into the actor and ``norm``; its record."""
+    from gymnasium.vector import AutoresetMode
+
+    from .imitation import BCConfig, clone_vector
+
+    cfg = BCConfig(args.bc_states, args.bc_rounds, args.bc_round_states, args.bc_epochs)
+    venv = _make_env(args, args.num_envs, True, AutoresetMode.NEXT_STEP)  # one process: the experts read it
+    net, obs_norm, record = clone_vector(venv, cfg, args.net_arch, "tanh", seed=args.seed)
+    venv.close()
+    for w, b, (W, bias) in zip(twin.weights, twin.biases, net.layers()):
+        w[0].copy_(W.T)
+        b[0, 0].copy_(bias)
+    twin.log_std.fill_(args.bc_log_std)
+    norm.mean, norm.var, norm.count = obs_norm.mean, obs_norm.var, float(record["states"])
+    return record
+
+
 def _next(mark: int, every: int, step: int) -> int:
     """The first multiple of ``every`` after ``mark`` that is above ``step``."""
     return mark + every * max(1, math.ceil((step - mark + 1) / every))
@@ -664,7 +696,7 @@ def _next(mark: int, every: int, step: int) -> int:
 def new_run(args: Args) -> dict:
     """A run's counters: env steps, iterations, the next evaluation and checkpoint, the time spent."""
     run = {"step": 0, "iteration": 0, "next_eval": args.eval_freq, "next_ckpt": args.checkpoint_freq}
-    run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None)
+    run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None, bc=None)
     return run
 
 
@@ -751,7 +783,9 @@ def train(args: Args) -> dict:
     if (ckpt / "state.json").is_file():
         offset = _resume(ckpt, args, twin, adam, generator, keeper, norm, run)
     else:
-        keeper.evaluate(0)  # the untrained policy
+        if args.warm_start == "dagger":
+            run["bc"] = _clone_expert(args, twin, norm)
+        keeper.evaluate(0)  # the untrained policy (or the clone)
         run["stopped"] = keeper.done()
 
     def iteration(remaining: float) -> dict:
@@ -784,6 +818,7 @@ def train(args: Args) -> dict:
 
 def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) -> dict:
     """The sidecar's metadata (agents.train's keys, and the fast backend's)."""
+    bc = run.get("bc") or {"action_mse": [], "wall_time_s": 0.0, "states": 0}
     eval_cfg = {"freq": args.eval_freq, "episodes": args.eval_episodes, "seed": args.eval_seed}
     return {
         "algo": "ppo",
@@ -794,20 +829,20 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
         "env_kwargs": env_kwargs,
         "hyperparams": asdict(args),
         "normalize": True,
-        "warm_start": "none",
+        "warm_start": args.warm_start,
         "warm_start_config": {"eval": eval_cfg},
         "timesteps": run["step"],
         "total_timesteps": args.total_timesteps,
         "stopped_at_target": bool(run["stopped"]),
-        "bc_action_mse": [],
+        "bc_action_mse": bc["action_mse"],
         "best_step": keeper.best_step,
         "curve": keeper.curve,
         "eval": keeper.best,
         "train_wall_time_s": wall_time,
-        "bc_wall_time_s": 0.0,
-        "bc_env_steps": 0,
-        "rl_wall_time_s": wall_time,
-        "rl_env_steps_per_s": run["step"] / wall_time,
+        "bc_wall_time_s": bc["wall_time_s"],
+        "bc_env_steps": bc["states"],
+        "rl_wall_time_s": wall_time - bc["wall_time_s"],
+        "rl_env_steps_per_s": run["step"] / (wall_time - bc["wall_time_s"]),
         "time_breakdown_s": {**run["elapsed"], "evaluate": keeper.eval_time},
         "resumed_from": run["resumed_from"],
         "command": args.command,

@@ -38,6 +38,7 @@ __all__ = [
     "ObsNorm",
     "MLP",
     "fit_mlp",
+    "clone_vector",
 ]
 
 
@@ -310,3 +311,34 @@ def fit_mlp(
             loss_sum += float(th.mean(error.detach() ** 2)) * len(idx)
     net.eval()
     return loss_sum / n
+
+
+def clone_vector(venv, cfg: BCConfig, hidden, activation: str = "tanh", seed: int = 0) -> tuple:
+    """Behaviour cloning and DAgger of each sub-env's optimal-force expert on the native
+    vector env ``venv`` (``NEXT_STEP`` autoreset): ``cfg.expert_steps`` expert states, an
+    :class:`MLP` of ``hidden`` layers fitted by :func:`fit_mlp` on them (normalized by
+    :class:`ObsNorm` of the first round), then ``cfg.dagger_iterations`` rounds of
+    ``cfg.dagger_steps`` states under the learner mixed with the expert (``beta = 0.5^k``),
+    refitted on all states so far. Returns ``(net, norm, record)``, ``record`` the states,
+    each fit's error and the wall time."""
+    import time
+
+    from .expert import OptimalForceExpert
+
+    t0 = time.perf_counter()
+    experts = [OptimalForceExpert(venv.unwrapped.sub_env(i)) for i in range(venv.num_envs)]
+    n_obs, n_act = venv.single_observation_space.shape[0], venv.single_action_space.shape[0]
+    obs, acts, errors, net, norm = [], [], [], None, None
+    for k in range(cfg.dagger_iterations + 1):
+        act = None if net is None else (lambda o, net=net, norm=norm: net.act(norm(o)))
+        steps = cfg.expert_steps if k == 0 else cfg.dagger_steps
+        o, a = collect_vector(venv, experts, steps, act, 0.5**k, seed=seed + 100_000 * k)
+        obs.append(o), acts.append(a)
+        if net is None:
+            norm = ObsNorm(o)
+            th.manual_seed(seed)
+            net = MLP(n_obs, n_act, hidden, activation)
+        x, y = norm(np.concatenate(obs)), np.concatenate(acts)
+        errors.append(fit_mlp(net, x, y, cfg.epochs, cfg.batch_size, cfg.learning_rate, seed=seed + k))
+    record = {"states": int(len(x)), "action_mse": errors, "wall_time_s": time.perf_counter() - t0}
+    return net, norm, record

@@ -11,7 +11,9 @@ once 300 evaluation episodes reach success >= 0.995 and objective ratio <= 1.08,
 a margin above the target of 0.99 and 1.10 on unseen episodes, or at its
 budget, 250k env steps unless ``--timesteps``), and so does recurrent PPO
 from scratch (``--algo recurrent_ppo --warm-start none``,
-:mod:`agents.fast_recurrent`, in one process); everything else, and
+:mod:`agents.fast_recurrent`, in one process); with ``--backend fast``, PPO
+warm-started by DAgger too (the fast PPO's ``warm_start``: a vector-env clone
+of the expert, no SB3 zip); everything else, and
 ``--backend sb3``, on stable-baselines3 through RL Zoo, below. Both write the
 best evaluated policy in the safe format at ``--out``'s stem ``P``
 (:mod:`agents.safe_policy`) with the sidecar ``P.json`` (the learning curve,
@@ -390,18 +392,23 @@ def train(
 
 
 BACKENDS = ("auto", "fast", "sb3")
-FAST_LEARNERS = {("ppo", "none"): "fast_ppo", ("recurrent_ppo", "none"): "fast_recurrent"}
+FAST_LEARNERS = {
+    ("ppo", "none"): "fast_ppo",
+    ("ppo", "dagger"): "fast_ppo",
+    ("recurrent_ppo", "none"): "fast_recurrent",
+}
 """``(--algo, --warm-start) -> module`` of the fast backend"""
 
 
 def _backend(name: str, algo: str, warm_start: str) -> str:
     """``fast`` (:data:`FAST_LEARNERS`) or ``sb3`` (RL Zoo) for ``--backend name``:
-    ``auto`` is fast where it has a learner, SB3 otherwise."""
+    ``auto`` is fast where it has a learner from scratch, SB3 otherwise (so the
+    default, DAgger, warm-starts SB3's PPO and writes its zip beside the safe policy)."""
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
     fast = (algo, warm_start) in FAST_LEARNERS
     if name == "auto":
-        return "fast" if fast else "sb3"
+        return "fast" if fast and warm_start == "none" else "sb3"
     if name == "fast" and not fast:
         pairs = ", ".join(f"--algo {a} --warm-start {w}" for a, w in FAST_LEARNERS)
         raise ValueError(f"backend 'fast' trains {pairs}, got --algo {algo} --warm-start {warm_start}")
@@ -409,16 +416,25 @@ def _backend(name: str, algo: str, warm_start: str) -> str:
 
 
 def train_fast(
-    objective, timesteps, seed, out, *, algo="ppo", env_id=ENV_ID, workers=1, log_dir=None, **more
-) -> dict:
-    """``algo`` from scratch on the fast backend (:func:`agents.fast_ppo.train`,
+    objective, timesteps, seed, out, *, algo="ppo", warm_start="none", env_id=ENV_ID, workers=1, log_dir=None,
+    **more,
+) -> dict:  # fmt: skip
+    """``algo`` on the fast backend (:func:`agents.fast_ppo.train`,
     :func:`agents.fast_recurrent.train`; ``timesteps`` None: its default budget;
     ``more``: other fields of its ``Args``); returns the sidecar's metadata."""
     import importlib
 
-    name = FAST_LEARNERS[algo, "none"]
+    name = FAST_LEARNERS[algo, warm_start]
     learner = importlib.import_module(f".{name}", __package__)
-    args = learner.Args(env_id=env_id, objective=objective, seed=seed, out=str(out), workers=workers, **more)
+    args = learner.Args(
+        env_id=env_id,
+        objective=objective,
+        seed=seed,
+        out=str(out),
+        workers=workers,
+        warm_start=warm_start,
+        **more,
+    )
     if timesteps is not None:
         args.total_timesteps = int(timesteps)
     if log_dir is not None and has("tensorboard"):
@@ -483,8 +499,8 @@ def main(argv=None) -> int:
         ckpt = {} if args.checkpoint_freq is None else {"checkpoint_freq": args.checkpoint_freq}
         if backend == "fast":
             meta = train_fast(
-                args.objective, args.timesteps, args.seed, out, algo=args.algo, env_id=args.env,
-                workers=workers, log_dir=args.log_dir, **ckpt,
+                args.objective, args.timesteps, args.seed, out, algo=args.algo, warm_start=args.warm_start,
+                env_id=args.env, workers=workers, log_dir=args.log_dir, **ckpt,
             )  # fmt: skip
         else:
             meta = train(

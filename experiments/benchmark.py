@@ -113,7 +113,7 @@ TASKS = (
 CELLS = {
     # cell: (agents.train --algo, more agents.train arguments, --warm-start)
     "ppo-none": ("ppo", (), "none"),
-    "ppo-dagger": ("ppo", (), "dagger"),
+    "ppo-dagger": ("ppo", ("--backend", "fast"), "dagger"),
     "ppo_fs4-none": ("ppo", ("--frame-stack", "4"), "none"),
     "recurrent_ppo-none": ("recurrent_ppo", (), "none"),
     "sac-none": ("sac", (), "none"),

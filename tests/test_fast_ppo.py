@@ -206,3 +206,17 @@ def test_adam_is_torchs_adam():
         mine.step(1e-3 / (step + 1)), torchs.step()
     assert torch.allclose(theta, reference.detach(), rtol=0, atol=1e-6)
     assert (theta - start).abs().mean() > 5e-4  # it moved
+
+
+def test_the_dagger_warm_start_starts_from_a_clone_of_the_expert(tmp_path):
+    """The first evaluation (step 0) is the clone's: it holds more often than the untrained
+    actor, with forces nearer the optimum; the sidecar records the cloning."""
+    bc = dict(bc_states=16384, bc_rounds=1, bc_round_states=4096, bc_epochs=20)
+    tiny = dict(TINY, eval_episodes=5, early_stop=False, checkpoint_freq=0)
+    scratch = train(Args(total_timesteps=512, out=str(tmp_path / "s"), **tiny))
+    clone = train(Args(total_timesteps=512, warm_start="dagger", out=str(tmp_path / "d"), **tiny, **bc))
+    assert clone["warm_start"] == "dagger" and clone["bc_env_steps"] == 16384 + 4096
+    assert len(clone["bc_action_mse"]) == 2 and max(clone["bc_action_mse"]) < 0.01
+    first, untrained = clone["curve"][0], scratch["curve"][0]
+    assert first["success_rate"] > untrained["success_rate"], (first, untrained)
+    assert first["mean_objective_ratio"] < 0.6 * untrained["mean_objective_ratio"], (first, untrained)
