@@ -264,20 +264,22 @@ class TwinMLP:
 
     def forward(self, x) -> tuple[list, object]:
         """Both nets on the rows of ``x``: ``([x, h_1, ..., h_{L-1}], out)``, the inputs of
-        the layers (``x`` broadcast to ``(2, B, n_obs)``) and ``out`` of shape ``(2, B, n_act)``."""
+        the layers (``x`` of shape ``(B, n_obs)`` broadcast to ``(2, B, n_obs)``, or each net's
+        own rows, ``(2, B, n_obs)``) and ``out`` of shape ``(2, B, n_act)``."""
         import torch
 
-        hs = [x.expand(2, *x.shape)]
+        hs = [x if x.dim() == 3 else x.expand(2, *x.shape)]
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             z = torch.baddbmm(b, hs[-1], w)
             if i == len(self.weights) - 1:
                 return hs, z
             hs.append(z.tanh_())
 
-    def backward(self, hs: list, grad_out) -> None:
+    def backward(self, hs: list, grad_out, grad_input: bool = False):
         """``theta.grad``'s weights and biases from ``grad_out = dL/d out`` (``forward``'s
         ``hs``): ``dW_l = h_{l-1}^T dz_l``, ``db_l = sum_rows dz_l``,
-        ``dz_{l-1} = (dz_l W_l^T) (1 - h_{l-1}^2)``."""
+        ``dz_{l-1} = (dz_l W_l^T) (1 - h_{l-1}^2)``; with ``grad_input``, returns
+        ``dL/dx = dz_1 W_1^T`` of shape ``(2, B, n_obs)`` (each net's own)."""
         import torch
 
         dz = grad_out
@@ -288,6 +290,7 @@ class TwinMLP:
             if i:
                 dh = torch.bmm(dz, self.weights[i].transpose(1, 2))
                 dz = torch.addcmul(dh, dh * h, h, value=-1.0)
+        return torch.bmm(dz, self.weights[0].transpose(1, 2)) if grad_input else None
 
     def numpy_layers(self) -> list:
         """``[(W_l, b_l), ...]`` as numpy copies (:func:`_mlp_numpy`)."""
@@ -531,18 +534,21 @@ def _log_prob(twin: TwinMLP, x, a) -> tuple:
     return logp, hs, out, diff, z2, inv_var
 
 
-def ppo_gradient(twin: TwinMLP, minibatch: tuple, args: Args, ent_coef: float, ratio=None, loss=False):
+def ppo_gradient(
+    twin: TwinMLP, minibatch: tuple, args: Args, ent_coef: float, ratio=None, loss=False, grad_input=False
+):
     """The gradient of the PPO loss ``L`` on ``minibatch = (x, a, logp_old, A, R)`` of ``B``
     rows into ``twin.theta.grad``, by hand: with ``rho_b`` the probability ratio (written into
     ``ratio`` if given) and ``g_b = dL/d log pi(a_b) = -rho_b A_b [rho_b A_b <= clip(rho_b) A_b] / B``,
     ``dL/d mu_b = g_b (a_b - mu_b) / sigma^2``, ``dL/d V_b = 2 vf_coef (V_b - R_b) / B`` and
     ``dL/d log sigma = sum_b g_b ((a_b - mu_b)^2 / sigma^2 - 1) - ent_coef``, then
     :meth:`TwinMLP.backward`: autograd's gradient, ties of the ``min`` included.
-    Returns ``L`` (a float) with ``loss``, else None."""
+    Returns ``(L, dL/dx)``: ``L`` a float with ``loss``, else None; ``dL/dx`` with
+    ``grad_input`` (:meth:`TwinMLP.backward`), else None."""
     import torch
 
     x, a, logp_old, adv, ret = minibatch
-    B, n_act, eps, log_std = x.shape[0], a.shape[1], args.clip_coef, twin.log_std
+    B, n_act, eps, log_std = a.shape[0], a.shape[1], args.clip_coef, twin.log_std
     logp, hs, out, diff, z2, inv_var = _log_prob(twin, x, a)
     ratio = torch.exp(logp - logp_old, out=ratio)
     unclipped, clipped = ratio * adv, ratio.clamp(1 - eps, 1 + eps) * adv
@@ -557,8 +563,7 @@ def ppo_gradient(twin: TwinMLP, minibatch: tuple, args: Args, ent_coef: float, r
     torch.mul(diff.mul_(inv_var), g, out=grad_out[0])
     torch.mul(error, 2 * args.vf_coef / B, out=grad_out[1, :, 0])
     torch.sum(z2.sub_(1).mul_(g), 0, out=twin.grad_log_std).sub_(ent_coef)
-    twin.backward(hs, grad_out)
-    return value
+    return value, twin.backward(hs, grad_out, grad_input)
 
 
 def _update(twin: TwinMLP, adam: Adam, rollout: Rollout, args: Args, generator, remaining: float) -> dict:
@@ -593,7 +598,7 @@ def _update(twin: TwinMLP, adam: Adam, rollout: Rollout, args: Args, generator, 
             mb = slice(start, start + size)
             minibatch = (x_all[mb], act_all[mb], logp_all[mb], a_all[mb], ret_all[mb])
             last = epoch == E - 1 and start + size == n
-            loss = ppo_gradient(twin, minibatch, args, ent_coef, ratios[epoch, mb], loss=last)
+            loss = ppo_gradient(twin, minibatch, args, ent_coef, ratios[epoch, mb], loss=last)[0]
             scale = args.max_grad_norm / (float(grad.norm()) + 1e-6)
             if scale < 1:
                 grad.mul_(scale)

@@ -17,15 +17,17 @@ The cell (torch's ``nn.LSTM``, gates in its order ``i, f, g, o``)::
 
 with ``(h, c)`` zeroed where an episode starts (``s`` the logistic function).
 Rollouts run the cells in numpy, in this process; each rollout keeps the
-states it started from, and the update unrolls both cells over the
-rollout's ``num_steps`` again, from those states and with the same resets
-(truncated backpropagation through time), on minibatches of whole sub-envs
-(``num_envs / num_minibatches`` sequences each), then the PPO loss of
-:mod:`agents.fast_ppo` (advantages normalized per minibatch, the ratios
-against the policy at the update's start) by autograd and Adam. The safe
-policy holds the actor LSTM and its head (the format's ``recurrent`` entry),
-which :func:`agents.evaluate.vector_actor` steps: training evaluates the
-very policy it writes. On CPU with one torch thread the same arguments give
+states it started from, and the update runs both cells over the rollout's
+``num_steps`` again, from those states and with the same resets, on
+minibatches of whole sub-envs (``num_envs / num_minibatches`` sequences
+each), then the PPO loss of :mod:`agents.fast_ppo` (advantages normalized
+per minibatch, the ratios against the policy at the update's start). As the
+fast PPO writes its MLPs' gradient by hand (:class:`~agents.fast_ppo.TwinMLP`),
+this backend writes the cells' (:class:`TwinLSTM`: truncated
+backpropagation through time), both nets batched as one. The safe policy
+holds the actor LSTM and its head (the format's ``recurrent`` entry), which
+:func:`agents.evaluate.vector_actor` steps: training evaluates the very
+policy it writes. On CPU with one torch thread the same arguments give
 the same learning curve.
 """
 
@@ -73,102 +75,118 @@ def check_args(args: Args) -> Args:
     return args
 
 
-def _linear(n_in: int, n_out: int, gain: float):
-    import torch.nn as nn
+class TwinLSTM:
+    """The actor's and the critic's LSTM cells (module docstring) as one batched pair, as
+    :class:`agents.fast_ppo.TwinMLP` batches their heads: ``W_ih`` (2, n_obs, 4H), ``W_hh``
+    (2, H, 4H) and ``b`` (2, 1, 4H) (torch's ``b_ih + b_hh``), views of one flat float32
+    ``theta`` and their gradients views of ``theta.grad``; initialized as two ``nn.LSTM``. The
+    gradient is written by hand (:meth:`backward`, backpropagation through time): about ten
+    times faster than autograd through ``nn.LSTM`` on these sizes."""
 
-    layer = nn.Linear(n_in, n_out)
-    nn.init.orthogonal_(layer.weight, gain)
-    nn.init.zeros_(layer.bias)
-    return layer
-
-
-def _head(n_in: int, net_arch, n_out: int, out_gain: float):
-    import torch.nn as nn
-
-    sizes, modules = [n_in, *net_arch], []
-    for a, b in zip(sizes[:-1], sizes[1:]):
-        modules += [_linear(a, b, math.sqrt(2)), nn.Tanh()]
-    return nn.Sequential(*modules, _linear(sizes[-1], n_out, out_gain))
-
-
-def _module_base():
-    import torch.nn as nn
-
-    return nn.Module
-
-
-class RecurrentActorCritic(_module_base()):
-    """An actor LSTM and head (the mean action) and a critic LSTM and head (the
-    value), each head ``tanh`` MLPs initialized as SB3's (orthogonal, gains
-    ``sqrt(2)``, 0.01 on the actor's last layer and 1 on the critic's), the
-    actor's output bias ``action_init``; and the state-independent ``log_std``."""
-
-    def __init__(self, n_obs: int, n_act: int, args: Args):
+    def __init__(self, n_obs: int, hidden: int):
         import torch
         import torch.nn as nn
 
-        super().__init__()
-        self.actor_lstm, self.critic_lstm = nn.LSTM(n_obs, args.lstm_hidden), nn.LSTM(n_obs, args.lstm_hidden)
-        self.actor = _head(args.lstm_hidden, args.net_arch, n_act, 0.01)
-        self.critic = _head(args.lstm_hidden, args.net_arch, 1, 1.0)
+        shapes = [(2, n_obs, 4 * hidden), (2, hidden, 4 * hidden), (2, 1, 4 * hidden)]
+        numel = [math.prod(s) for s in shapes]
+        self.hidden, self.theta = hidden, torch.zeros(sum(numel))
+        self.theta.grad = torch.zeros_like(self.theta)
+        self.W_ih, self.W_hh, self.b = (t.view(s) for t, s in zip(self.theta.split(numel), shapes))
+        self.grads = [t.view(s) for t, s in zip(self.theta.grad.split(numel), shapes)]
         with torch.no_grad():
-            self.actor[-1].bias.fill_(float(args.action_init))
-        self.log_std = nn.Parameter(torch.full((n_act,), float(args.log_std_init)))
+            for k in range(2):
+                cell = nn.LSTM(n_obs, hidden)
+                self.W_ih[k], self.W_hh[k] = cell.weight_ih_l0.T, cell.weight_hh_l0.T
+                self.b[k, 0] = cell.bias_ih_l0 + cell.bias_hh_l0
 
-    @staticmethod
-    def unroll(lstm, x, starts, h, c, chunked: bool | None = None):
-        """The hidden states (T, B, H) of ``lstm`` over ``x`` (T, B, n_obs) from
-        ``(h, c)`` (B, H), zeroed before the steps where ``starts`` (T, B) is 1.
-        ``chunked``: one ``nn.LSTM`` call per stretch of steps without a start
-        (about 5 times faster than a step at a time where they are few); else
-        torch's cell a step at a time (faster from about 16 stretches); None:
-        whichever is faster."""
+    def forward(self, x, starts, h, c) -> tuple:
+        """Both cells over ``x`` (T, B, n_obs) from ``(h, c)`` (2, B, H), the states zeroed
+        before the steps where ``starts`` (T, B) is 1: the hidden states (2, T, B, H) and
+        what :meth:`backward` needs (the gates ``s(i), s(f), tanh(g), s(o)``, ``tanh(c)``,
+        the states each step starts from; time first, so that each step's are contiguous)."""
         import torch
 
         T, B = starts.shape
-        times = np.flatnonzero(starts[1:].numpy().any(1)) + 1
-        keep = (1.0 - starts).unsqueeze(-1)
-        if chunked or (chunked is None and len(times) < 16):
-            bounds, out, h, c = [0, *times.tolist(), T], [], h[None], c[None]
-            for a, b in zip(bounds[:-1], bounds[1:]):
-                y, (h, c) = lstm(x[a:b], (h * keep[a], c * keep[a]))
-                out.append(y)
-            return torch.cat(out)
-        weights, out = (lstm.weight_ih_l0, lstm.weight_hh_l0, lstm.bias_ih_l0, lstm.bias_hh_l0), []
+        H = self.hidden
+        zx = torch.matmul(x.unsqueeze(1), self.W_ih).add_(self.b)  # (T, 2, B, 4H)
+        keep = (1.0 - starts).view(T, 1, B, 1)
+        out, h_in, c_in, tanh_c = (x.new_empty(T, 2, B, H) for _ in range(4))
+        gates = x.new_empty(T, 2, B, 4 * H)
         for t in range(T):
-            h, c = torch._VF.lstm_cell(x[t], (h * keep[t], c * keep[t]), *weights)
-            out.append(h)
-        return torch.stack(out)
+            hp, cp = torch.mul(h, keep[t], out=h_in[t]), torch.mul(c, keep[t], out=c_in[t])
+            a = torch.baddbmm(zx[t], hp, self.W_hh, out=gates[t])
+            g = torch.tanh(a[..., 2 * H : 3 * H])
+            a.sigmoid_()[..., 2 * H : 3 * H] = g
+            c = torch.addcmul(a[..., :H] * g, cp, a[..., H : 2 * H])
+            h = torch.mul(a[..., 3 * H :], torch.tanh(c, out=tanh_c[t]), out=out[t])
+        return out.transpose(0, 1), (x, keep, h_in, c_in, gates, tanh_c)
+
+    def backward(self, cache: tuple, grad_h) -> None:
+        """``theta.grad`` from ``grad_h = dL/dh_t`` (2, T, B, H) (:meth:`forward`'s ``cache``),
+        backwards in time: ``dc = (dh o (1 - tanh^2 c) + dc_{t+1}``, the gates'
+        ``dz = (dc g i (1 - i), dc c_{t-1} f (1 - f), dc i (1 - g^2), dh tanh(c) o (1 - o))``,
+        then ``dh_{t-1} = dz W_hh^T`` and ``dc_{t-1} = dc f``, zeroed where the step started an
+        episode; ``dW_ih = x^T dz``, ``dW_hh = h_{t-1}^T dz``, ``db = sum dz``."""
+        import torch
+
+        x, keep, h_in, c_in, gates, tanh_c = cache
+        T, _, B, H = h_in.shape
+        dz_all, W_hh_T = torch.empty_like(gates), self.W_hh.transpose(1, 2)
+        dh, dc = grad_h.new_zeros(2, B, H), grad_h.new_zeros(2, B, H)
+        for t in reversed(range(T)):
+            a, tc, dz = gates[t], tanh_c[t], dz_all[t]
+            i, f, g, o = a[..., :H], a[..., H : 2 * H], a[..., 2 * H : 3 * H], a[..., 3 * H :]
+            dh = dh.add_(grad_h[:, t])
+            dc = torch.addcmul(dc, dh * o, tc.mul(tc).neg_().add_(1.0))
+            sig = a.mul(a.neg().add_(1.0))  # s (1 - s) of every gate (g's slot unused)
+            torch.mul(dc * g, sig[..., :H], out=dz[..., :H])
+            torch.mul(dc * c_in[t], sig[..., H : 2 * H], out=dz[..., H : 2 * H])
+            torch.mul(dc * i, g.mul(g).neg_().add_(1.0), out=dz[..., 2 * H : 3 * H])
+            torch.mul(dh * tc, sig[..., 3 * H :], out=dz[..., 3 * H :])
+            dh = torch.bmm(dz, W_hh_T).mul_(keep[t])
+            dc = dc.mul_(f).mul_(keep[t])
+        dz = dz_all.transpose(0, 1).reshape(2, T * B, 4 * H)
+        torch.matmul(x.reshape(T * B, -1).T, dz, out=self.grads[0])
+        torch.bmm(h_in.transpose(0, 1).reshape(2, T * B, H).transpose(1, 2), dz, out=self.grads[1])
+        torch.sum(dz, 1, keepdim=True, out=self.grads[2])
+
+    def state_dict(self, k: int) -> dict:
+        """Cell ``k`` (0 the actor's) as ``nn.LSTM``'s state dict (``b`` as ``bias_ih``)."""
+        return {
+            "weight_ih_l0": self.W_ih[k].T.contiguous(),
+            "weight_hh_l0": self.W_hh[k].T.contiguous(),
+            "bias_ih_l0": self.b[k, 0].clone(),
+            "bias_hh_l0": self.b.new_zeros(self.b.shape[2]),
+        }
+
+
+class RecurrentActorCritic:
+    """The actor and critic LSTMs (:class:`TwinLSTM`) and the ``tanh`` MLP heads on their
+    hidden states (:class:`agents.fast_ppo.TwinMLP`: initialized as SB3's, the actor's
+    output bias ``action_init``, the state-independent ``log_std``)."""
+
+    def __init__(self, n_obs: int, n_act: int, args: Args):
+        self.lstm = TwinLSTM(n_obs, args.lstm_hidden)
+        self.heads = fp.TwinMLP(args.lstm_hidden, n_act, args.net_arch, args.log_std_init, args.action_init)
+
+    @property
+    def thetas(self) -> tuple:
+        return self.lstm.theta, self.heads.theta
 
     def numpy_cells(self) -> tuple:
-        """``(actor, critic)``, each ``(W_ih^T, W_hh^T, b_ih + b_hh, head layers [(W^T, b)])``
-        as float32 numpy copies (:func:`_cell_numpy`, :func:`_head_numpy`)."""
-
-        def parts(lstm, head):
-            w = lambda t: t.detach().numpy().copy()  # noqa: E731
-            layers = [(w(m.weight).T.copy(), w(m.bias)) for m in head if hasattr(m, "weight")]
-            return (
-                w(lstm.weight_ih_l0).T.copy(),
-                w(lstm.weight_hh_l0).T.copy(),
-                w(lstm.bias_ih_l0 + lstm.bias_hh_l0),
-                layers,
-            )
-
-        return parts(self.actor_lstm, self.actor), parts(self.critic_lstm, self.critic)
+        """``(W_ih, W_hh, b, head layers)`` of both nets (stacked: net 0 the actor) as numpy
+        copies (:func:`_cells_numpy`, :func:`agents.fast_ppo._mlp_numpy`)."""
+        lstm = self.lstm
+        return (*(t.numpy().copy() for t in (lstm.W_ih, lstm.W_hh, lstm.b)), self.heads.numpy_layers())
 
     def policy(self, norm, low, high, n_obs: int, env_id: str, env_kwargs: dict) -> tuple[list, dict]:
         """The actor as :func:`agents.safe_policy.policy_parts`'s ``(layers, arguments)``."""
-        layers = [(m.weight, m.bias) for m in self.actor if hasattr(m, "weight")]
-        lstm = {
-            "hidden_size": self.actor_lstm.hidden_size,
-            "num_layers": 1,
-            "weights": self.actor_lstm.state_dict(),
-        }
+        lstm = {"hidden_size": self.lstm.hidden, "num_layers": 1, "weights": self.lstm.state_dict(0)}
         stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
-        return layers, dict(
+        return self.heads.actor_layers(), dict(
             algo="recurrent_ppo", activation="tanh", squash=False, action_low=low, action_high=high,
             obs_shape=(n_obs,), env_id=env_id, env_kwargs=env_kwargs, obs_norm=stats,
-            log_std=self.log_std.detach(), lstm=lstm,
+            log_std=self.heads.log_std, lstm=lstm,
         )  # fmt: skip
 
 
@@ -176,21 +194,14 @@ def _sigmoid(z: np.ndarray) -> np.ndarray:
     return 0.5 * (np.tanh(0.5 * z) + 1.0)
 
 
-def _cell_numpy(cell: tuple, x: np.ndarray, h: np.ndarray, c: np.ndarray) -> tuple:
-    """One step of the LSTM (module docstring) in numpy: the new ``(h, c)``."""
-    w_ih, w_hh, b = cell[:3]
-    H = h.shape[1]
+def _cells_numpy(cells: tuple, x: np.ndarray, h: np.ndarray, c: np.ndarray) -> tuple:
+    """One step of both LSTMs (module docstring) in numpy on ``x`` (N, n_obs) from ``(h, c)``
+    (2, N, H): the new ``(h, c)``."""
+    w_ih, w_hh, b = cells[:3]
+    H = h.shape[2]
     z = x @ w_ih + h @ w_hh + b
-    c = _sigmoid(z[:, H : 2 * H]) * c + _sigmoid(z[:, :H]) * np.tanh(z[:, 2 * H : 3 * H])
-    return _sigmoid(z[:, 3 * H :]) * np.tanh(c), c
-
-
-def _head_numpy(cell: tuple, h: np.ndarray) -> np.ndarray:
-    layers = cell[3]
-    for i, (w, b) in enumerate(layers):
-        h = h @ w + b
-        h = np.tanh(h) if i < len(layers) - 1 else h
-    return h
+    c = _sigmoid(z[..., H : 2 * H]) * c + _sigmoid(z[..., :H]) * np.tanh(z[..., 2 * H : 3 * H])
+    return _sigmoid(z[..., 3 * H :]) * np.tanh(c), c
 
 
 class Rollout:
@@ -206,9 +217,9 @@ class Rollout:
     def start(self, seed: int) -> None:
         self.raw, _ = self.envs.reset(seed=seed)
         self.norm.update(self.raw)
-        N, H = self.args.num_envs, self.args.lstm_hidden
-        self.state = [np.zeros((N, H), np.float32) for _ in range(4)]  # actor (h, c), critic (h, c)
-        self.first = np.ones(N, bool)
+        shape = (2, self.args.num_envs, self.args.lstm_hidden)
+        self.h, self.c = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+        self.first = np.ones(self.args.num_envs, bool)
 
     def collect(self) -> None:
         import torch
@@ -218,13 +229,12 @@ class Rollout:
         (n_act,) = env.single_action_space.shape
         low, high = env.single_action_space.low, env.single_action_space.high
         noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
-        actor, critic = self.model.numpy_cells()
-        log_std = self.model.log_std.detach().numpy().copy()
+        cells = self.model.numpy_cells()
+        log_std = self.model.heads.log_std.numpy().copy()
         std, const = np.exp(log_std), (log_std + 0.5 * math.log(2 * math.pi)).sum()
         stats, gamma, lam = self.norm.stats(), args.gamma, args.gae_lambda
-        self.initial = [torch.from_numpy(s.copy()) for s in self.state]
-        ha, ca, hc, cc = self.state
-        raw, first = self.raw, self.first
+        self.initial = torch.from_numpy(self.h.copy()), torch.from_numpy(self.c.copy())
+        h, c, raw, first = self.h, self.c, self.raw, self.first
         obs, starts = np.zeros((T, N, raw.shape[1]), np.float32), np.zeros((T, N), np.float32)
         actions, logp = np.zeros((T, N, n_act), np.float32), np.zeros((T, N), np.float32)
         values, rewards = np.zeros((T + 1, N), np.float32), np.zeros((T, N), np.float32)
@@ -232,29 +242,27 @@ class Rollout:
         for t in range(T):
             keep = (~first)[:, None].astype(np.float32)
             x = normalize(raw, *stats)
-            ha, ca = _cell_numpy(actor, x, ha * keep, ca * keep)
-            hc, cc = _cell_numpy(critic, x, hc * keep, cc * keep)
-            a = _head_numpy(actor, ha) + noise[t] * std
-            obs[t], starts[t], actions[t], values[t] = x, first, a, _head_numpy(critic, hc)[:, 0]
+            h, c = _cells_numpy(cells, x, h * keep, c * keep)
+            mu, value = fp._mlp_numpy(cells[3], h)
+            a = mu + noise[t] * std
+            obs[t], starts[t], actions[t], values[t] = x, first, a, value[:, 0]
             logp[t] = -0.5 * (noise[t] ** 2).sum(-1) - const
             raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
             rewards[t] = reward
             cut = trunc & ~term
-            if cut.any():  # bootstrap the time limit from the final observation, one more critic step
-                xf = normalize(info["final_obs"][cut], *stats)
-                hf, _ = _cell_numpy(critic, xf, hc[cut], cc[cut])
-                rewards[t, cut] += gamma * _head_numpy(critic, hf)[:, 0]
+            if cut.any():  # bootstrap the time limit from the final observation: one more step
+                hf, _ = _cells_numpy(cells, normalize(info["final_obs"][cut], *stats), h[:, cut], c[:, cut])
+                rewards[t, cut] += gamma * fp._mlp_numpy(cells[3], hf)[1, :, 0]
             first = term | trunc
             alive[t], raws[t] = ~first, raw
         keep = (~first)[:, None].astype(np.float32)
-        values[T] = _head_numpy(critic, _cell_numpy(critic, normalize(raw, *stats), hc * keep, cc * keep)[0])[
-            :, 0
-        ]
+        last_h = _cells_numpy(cells, normalize(raw, *stats), h * keep, c * keep)[0]
+        values[T] = fp._mlp_numpy(cells[3], last_h)[1, :, 0]
         advantages, last = np.zeros((T, N), np.float32), np.zeros(N, np.float32)
         for t in reversed(range(T)):
             delta = rewards[t] + gamma * values[t + 1] * alive[t] - values[t]
             last = advantages[t] = delta + gamma * lam * alive[t] * last
-        self.state, self.raw, self.first = [ha, ca, hc, cc], raw, first
+        self.h, self.c, self.raw, self.first = h, c, raw, first
         self.norm.update(raws.reshape(-1, raw.shape[1]))
         cat = {"obs": obs, "starts": starts, "actions": actions, "logp": logp}
         cat.update(advantages=advantages, returns=advantages + values[:T])
@@ -262,69 +270,74 @@ class Rollout:
             setattr(self, key, torch.from_numpy(value))
 
 
-def _evaluate_sequences(model: RecurrentActorCritic, rollout: Rollout, envs) -> tuple:
-    """``(log pi(a), V, entropy)`` over the rollout's sequences of sub-envs ``envs``."""
+def _update(model: RecurrentActorCritic, adams: tuple, rollout: Rollout, args: Args, generator, remaining):
+    """``update_epochs`` passes of Adam on the PPO loss of :mod:`agents.fast_ppo`
+    (:func:`agents.fast_ppo.ppo_gradient` on the heads, through the hidden states into
+    :meth:`TwinLSTM.backward`) over minibatches of whole sequences, the ratios against the
+    policy at the update's start, the gradient clipped to ``max_grad_norm`` over both nets;
+    the last loss and the fraction of clipped ratios."""
     import torch
 
-    x, starts = rollout.obs[:, envs], rollout.starts[:, envs]
-    ha, ca, hc, cc = (s[envs] for s in rollout.initial)
-    mu = model.actor(model.unroll(model.actor_lstm, x, starts, ha, ca))
-    value = model.critic(model.unroll(model.critic_lstm, x, starts, hc, cc))[..., 0]
-    log_std = model.log_std
-    z = (rollout.actions[:, envs] - mu) * torch.exp(-log_std)
-    logp = -0.5 * (z * z).sum(-1) - log_std.sum() - 0.5 * mu.shape[-1] * math.log(2 * math.pi)
-    entropy = log_std.sum() + 0.5 * mu.shape[-1] * math.log(2 * math.pi * math.e)
-    return logp, value, entropy
+    N, M, T = args.num_envs, args.num_minibatches, args.num_steps
+    lr, ent_coef, lstm, heads = (
+        args.learning_rate * remaining,
+        args.ent_coef * remaining,
+        model.lstm,
+        model.heads,
+    )
+    h0, c0 = rollout.initial
 
+    def sequences(envs) -> tuple:
+        x = rollout.obs[:, envs]
+        hidden, cache = lstm.forward(x, rollout.starts[:, envs], h0[:, envs], c0[:, envs])
+        rows = lambda v: v[:, envs].reshape(-1, *v.shape[2:])  # noqa: E731 - (T, b, ...) -> (T b, ...)
+        return hidden.reshape(2, -1, lstm.hidden), cache, rows
 
-def _update(model, optimizer, rollout: Rollout, args: Args, generator, remaining: float) -> dict:
-    """``update_epochs`` passes of Adam on the PPO loss of :mod:`agents.fast_ppo` over
-    minibatches of whole sequences; the last loss and the fraction of clipped ratios."""
-    import torch
-
-    N, M = args.num_envs, args.num_minibatches
-    lr, ent_coef = args.learning_rate * remaining, args.ent_coef * remaining
-    for group in optimizer.param_groups:
-        group["lr"] = lr
-    with torch.no_grad():
-        logp_prox = _evaluate_sequences(model, rollout, slice(None))[0]
+    everything = sequences(slice(None))
+    logp_prox = fp._log_prob(heads, everything[0], everything[2](rollout.actions))[0].view(T, N)
     weight = torch.exp(logp_prox - rollout.logp)  # decoupled PPO's weight (1 but for rounding here)
-    clipped, total = 0, 0
-    for _ in range(args.update_epochs):
+    clipped, total, loss = 0, 0, None
+    for epoch in range(args.update_epochs):
         order = torch.randperm(N, generator=generator)
-        for envs in order.reshape(M, N // M):
-            adv = rollout.advantages[:, envs]
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8) * weight[:, envs]
-            logp, value, entropy = _evaluate_sequences(model, rollout, envs)
-            ratio = torch.exp(logp - logp_prox[:, envs])
-            surrogate = -torch.minimum(ratio * adv, ratio.clamp(1 - args.clip_coef, 1 + args.clip_coef) * adv)
-            loss = surrogate.mean() + args.vf_coef * ((value - rollout.returns[:, envs]) ** 2).mean()
-            loss = loss - ent_coef * entropy
-            optimizer.zero_grad(set_to_none=False)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), args.max_grad_norm)
-            optimizer.step()
-            clipped += int(((ratio.detach() - 1).abs() > args.clip_coef).sum())
-            total += ratio.numel()
-    return {"loss": float(loss.detach()), "clip_fraction": clipped / total}
+        for k, envs in enumerate(order.reshape(M, N // M)):
+            features, cache, rows = sequences(envs)
+            adv = rows(rollout.advantages)
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8) * rows(weight)
+            minibatch = (features, rows(rollout.actions), rows(logp_prox), adv, rows(rollout.returns))
+            last = epoch == args.update_epochs - 1 and k == M - 1
+            ratio = torch.empty(len(adv))
+            loss, grad_h = fp.ppo_gradient(
+                heads, minibatch, args, ent_coef, ratio, loss=last, grad_input=True
+            )
+            lstm.backward(cache, grad_h.view(2, T, len(envs), lstm.hidden))
+            norm = math.sqrt(sum(float(theta.grad.square().sum()) for theta in model.thetas))
+            scale = args.max_grad_norm / (norm + 1e-6)
+            for theta, adam in zip(model.thetas, adams):
+                if scale < 1:
+                    theta.grad.mul_(scale)
+                adam.step(lr)
+            clipped += int(((ratio - 1).abs() > args.clip_coef).sum())
+            total += len(ratio)
+    return {"loss": loss, "clip_fraction": clipped / total}
 
 
-def _save_checkpoint(folder: Path, model, optimizer, generator, state: dict) -> None:
-    tensors, rest = checkpoint.optimizer_tensors("adam", optimizer)
-    tensors.update({f"model.{k}": v for k, v in model.state_dict().items()})
-    tensors["torch_generator"] = generator.get_state()
-    checkpoint.save(folder, tensors, {**state, "adam": rest})
+def _save_checkpoint(folder: Path, model: RecurrentActorCritic, adams: tuple, generator, state: dict) -> None:
+    tensors = {"torch_generator": generator.get_state()}
+    for name, theta, adam in zip(("lstm", "heads"), model.thetas, adams):
+        tensors.update({name: theta, f"{name}.adam.m": adam.m, f"{name}.adam.v": adam.v})
+    checkpoint.save(folder, tensors, {**state, "adam_step": adams[0].t})
 
 
-def _resume(folder: Path, args: Args, model, optimizer, generator, keeper, norm, run: dict) -> float:
+def _resume(folder: Path, args: Args, model, adams: tuple, generator, keeper, norm, run: dict) -> float:
+    """Load the checkpoint in ``folder`` into the run's state; the wall time it had taken."""
     tensors, state = checkpoint.load(folder)
     checkpoint.check_same_run(state["args"], fp._run_args(args), folder)
-    weights = {k[len("model.") :]: v for k, v in tensors.items() if k.startswith("model.")}
-    try:
-        model.load_state_dict(weights)
-    except RuntimeError:
-        raise ValueError(f"the checkpoint {folder} holds other networks: rerun with another --out") from None
-    checkpoint.load_optimizer("adam", optimizer, tensors, state["adam"])
+    for name, theta, adam in zip(("lstm", "heads"), model.thetas, adams):
+        if name not in tensors or tensors[name].shape != theta.shape:
+            raise ValueError(f"the checkpoint {folder} holds other networks: rerun with another --out")
+        theta.copy_(tensors[name])
+        adam.m.copy_(tensors[f"{name}.adam.m"]), adam.v.copy_(tensors[f"{name}.adam.v"])
+        adam.t = state["adam_step"]
     generator.set_state(tensors["torch_generator"])
     keeper.load(state["keeper"])
     norm.load(state["norm"])
@@ -346,7 +359,7 @@ def train(args: Args) -> dict:
     (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
     low, high = envs.single_action_space.low, envs.single_action_space.high
     model = RecurrentActorCritic(n_obs, n_act, args)
-    optimizer = torch.optim.Adam(model.parameters(), lr=args.learning_rate, eps=1e-5)
+    adams = tuple(fp.Adam(theta, eps=1e-5) for theta in model.thetas)
     norm = fp.RunningNorm(n_obs)
     rollout = Rollout(envs, model, norm, args, generator)
     stem, ckpt = policy_stem(args.out), checkpoint.checkpoint_dir(args.out)
@@ -385,7 +398,7 @@ def train(args: Args) -> dict:
     keeper = BestKeeper(evaluate, save_best, wall, target)
     run = fp.new_run(args)
     if (ckpt / "state.json").is_file():
-        offset = _resume(ckpt, args, model, optimizer, generator, keeper, norm, run)
+        offset = _resume(ckpt, args, model, adams, generator, keeper, norm, run)
     else:
         keeper.evaluate(0)
         run["stopped"] = keeper.done()
@@ -396,12 +409,13 @@ def train(args: Args) -> dict:
         t0 = time.perf_counter()
         rollout.collect()
         t1 = time.perf_counter()
-        stats = _update(model, optimizer, rollout, args, generator, remaining)
+        with torch.inference_mode():  # every gradient is written by hand
+            stats = _update(model, adams, rollout, args, generator, remaining)
         run["elapsed"]["collect"] += t1 - t0
         run["elapsed"]["update"] += time.perf_counter() - t1
-        return {**stats, "std": float(model.log_std.detach().exp().mean())}
+        return {**stats, "std": float(model.heads.log_std.exp().mean())}
 
-    save = lambda state: _save_checkpoint(ckpt, model, optimizer, generator, state)  # noqa: E731
+    save = lambda state: _save_checkpoint(ckpt, model, adams, generator, state)  # noqa: E731
     fp.iterate(args, run, keeper, norm, log, iteration, save)
     envs.close(), eval_env.close(), log.close(), close_evaluator()
     meta = {**fp._sidecar(args, run, keeper, wall(), env_kwargs), "algo": "recurrent_ppo"}

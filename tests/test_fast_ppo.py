@@ -137,10 +137,12 @@ def test_the_shipped_scratch_policy_is_the_default_commands_and_safe():
     assert m["success_rate"] >= TARGET_SUCCESS and m["mean_objective_ratio"] <= TARGET_RATIO
 
 
-def test_the_hand_written_gradient_is_autograds():
+@pytest.mark.parametrize("own_inputs", [False, True])
+def test_the_hand_written_gradient_is_autograds(own_inputs):
     """ppo_gradient's loss and gradient equal autograd's on the PPO loss written out with
     torch.distributions (the actor and the critic as two MLPs of the twin's weights), on a
-    minibatch with ratios inside and outside the clip range and an entropy bonus."""
+    minibatch with ratios inside and outside the clip range and an entropy bonus; with each
+    net's own inputs (the recurrent heads'), the gradient of the inputs too."""
     import torch
     from torch.distributions import Normal
 
@@ -153,12 +155,13 @@ def test_the_hand_written_gradient_is_autograds():
         twin.theta.add_(0.3 * torch.randn_like(twin.theta))  # the critic's unused columns too
     B, ent_coef = 64, 0.01
     x, a, adv, ret = torch.randn(B, 5), torch.randn(B, 3), torch.randn(B), torch.randn(B)
+    x = torch.randn(2, B, 5).requires_grad_() if own_inputs else x
     weights = [w.clone().requires_grad_() for w in twin.weights]
     biases = [b.clone().requires_grad_() for b in twin.biases]
     log_std = twin.log_std.clone().requires_grad_()
 
     def net(k):
-        h = x
+        h = x[k] if own_inputs else x
         for i, (w, b) in enumerate(zip(weights, biases)):
             h = h @ w[k] + b[k, 0]
             h = torch.tanh(h) if i < len(weights) - 1 else h
@@ -176,8 +179,12 @@ def test_the_hand_written_gradient_is_autograds():
     assert 0.2 < clipped < 0.8  # both sides of the clip
 
     ratio_out = torch.empty(B)
-    got = ppo_gradient(twin, (x, a, logp_old, adv, ret), args, ent_coef, ratio_out, loss=True)
+    minibatch = (x.detach() if own_inputs else x, a, logp_old, adv, ret)
+    got, dx = ppo_gradient(twin, minibatch, args, ent_coef, ratio_out, loss=True, grad_input=own_inputs)
     assert got == pytest.approx(float(loss.detach()), rel=1e-5)
+    assert (dx is None) != own_inputs
+    if own_inputs:
+        assert torch.allclose(dx, x.grad, rtol=1e-4, atol=1e-6), (dx - x.grad).abs().max()
     assert torch.allclose(ratio_out, ratio.detach(), rtol=1e-5)
     pairs = [(twin.grad_log_std, log_std.grad)]
     pairs += list(zip(twin.grad_weights, [w.grad for w in weights]))

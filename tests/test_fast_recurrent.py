@@ -1,5 +1,5 @@
-"""The fast recurrent PPO backend: its unrolled LSTM is torch's cell step by step
-(resets included), the numpy cell of the rollouts is torch's, a tiny run writes
+"""The fast recurrent PPO backend: its LSTMs and their hand-written gradient are
+torch's (resets included), the numpy cells of the rollouts are torch's, a tiny run writes
 the safe recurrent policy it evaluated, the same seed gives the same curve,
 and bad input names the argument."""
 
@@ -12,7 +12,7 @@ import torch
 
 import graspgym  # noqa: F401
 from agents.evaluate import evaluate_vector, vector_actor
-from agents.fast_recurrent import Args, RecurrentActorCritic, _cell_numpy, check_args, train
+from agents.fast_recurrent import Args, RecurrentActorCritic, TwinLSTM, _cells_numpy, check_args, train
 from agents.policies import load_policy
 
 TINY = dict(num_envs=8, num_steps=16, num_minibatches=2, update_epochs=2, eval_freq=256, eval_episodes=3)
@@ -28,36 +28,56 @@ def _reference(lstm, x, starts, h, c):
     return torch.stack(out)
 
 
-@pytest.mark.parametrize("chunked", [True, False])
-@pytest.mark.parametrize("rate", [0.0, 0.03, 0.3])
-def test_the_unrolled_lstm_is_torchs_step_by_step(chunked, rate):
+def _cells(twin: TwinLSTM) -> list:
+    cells = []
+    for k in range(2):
+        cell = torch.nn.LSTM(twin.W_ih.shape[1], twin.hidden)
+        cell.load_state_dict(twin.state_dict(k))
+        cells.append(cell)
+    return cells
+
+
+@pytest.mark.parametrize("rate", [0.0, 0.05, 0.4])
+def test_the_twin_lstm_and_its_gradient_are_torchs(rate):
+    """Forward: both cells are nn.LSTM step by step (resets included), from the state dicts
+    the safe format stores; backward: autograd's gradient of a loss of the hidden states."""
     g = torch.Generator().manual_seed(1)
-    T, B, n = 12, 5, 7
-    model = RecurrentActorCritic(n, 3, Args(lstm_hidden=6, net_arch=(4,)))
+    T, B, n, H = 9, 5, 7, 6
+    twin = TwinLSTM(n, H)
     x, h, c = (
         torch.randn(T, B, n, generator=g),
-        torch.randn(B, 6, generator=g),
-        torch.randn(B, 6, generator=g),
+        torch.randn(2, B, H, generator=g),
+        torch.randn(2, B, H, generator=g),
     )
     starts = (torch.rand(T, B, generator=g) < rate).float()
     starts[0, 1] = 1.0  # a sub-env whose first step starts an episode: its carried state is dropped
-    with torch.no_grad():
-        got = model.unroll(model.actor_lstm, x, starts, h, c, chunked=chunked)
-        want = _reference(model.actor_lstm, x, starts, h[None], c[None])
-    assert got.shape == (T, B, 6)
-    np.testing.assert_allclose(got.numpy(), want.numpy(), rtol=0, atol=1e-6)
+    weights = torch.randn(2, T, B, H, generator=g)  # the loss sum(weights * h)
+    got, cache = twin.forward(x, starts, h, c)
+    twin.backward(cache, weights)
+    for k, cell in enumerate(_cells(twin)):
+        want = _reference(cell, x, starts, h[k][None], c[k][None])
+        np.testing.assert_allclose(got[k].numpy(), want.detach().numpy(), rtol=0, atol=1e-6)
+        (weights[k] * want).sum().backward()
+        grads = {name: p.grad for name, p in cell.named_parameters()}
+        np.testing.assert_allclose(twin.grads[0][k].numpy(), grads["weight_ih_l0"].T.numpy(), atol=1e-5)
+        np.testing.assert_allclose(twin.grads[1][k].numpy(), grads["weight_hh_l0"].T.numpy(), atol=1e-5)
+        np.testing.assert_allclose(twin.grads[2][k, 0].numpy(), grads["bias_ih_l0"].numpy(), atol=1e-5)
 
 
-def test_the_rollouts_numpy_cell_is_torchs():
+def test_the_rollouts_numpy_cells_are_torchs():
     g = torch.Generator().manual_seed(2)
     model = RecurrentActorCritic(9, 3, Args(lstm_hidden=8, net_arch=(5,)))
-    x, h, c = torch.randn(4, 9, generator=g), torch.randn(4, 8, generator=g), torch.randn(4, 8, generator=g)
-    with torch.no_grad():
-        _, (h1, c1) = model.critic_lstm(x[None], (h[None], c[None]))
-    cell = model.numpy_cells()[1]
-    h2, c2 = _cell_numpy(cell, x.numpy(), h.numpy(), c.numpy())
-    np.testing.assert_allclose(h2, h1[0].numpy(), atol=1e-6)
-    np.testing.assert_allclose(c2, c1[0].numpy(), atol=1e-6)
+    x, h, c = (
+        torch.randn(4, 9, generator=g),
+        torch.randn(2, 4, 8, generator=g),
+        torch.randn(2, 4, 8, generator=g),
+    )
+    h2, c2 = _cells_numpy(model.numpy_cells(), x.numpy(), h.numpy(), c.numpy())
+    for k, cell in enumerate(_cells(model.lstm)):
+        with torch.no_grad():
+            _, (h1, c1) = cell(x[None], (h[k][None], c[k][None]))
+        np.testing.assert_allclose(h2[k], h1[0].numpy(), atol=1e-6)
+        np.testing.assert_allclose(c2[k], c1[0].numpy(), atol=1e-6)
 
 
 def _curve(meta):

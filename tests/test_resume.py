@@ -44,9 +44,10 @@ def _rerun(argv, out, total: int, killed: dict, every: int) -> dict:
     return meta
 
 
-def test_fast_backend_resumes_a_killed_run(tmp_path):
+@pytest.mark.parametrize("module", ["agents.fast_ppo", "agents.fast_recurrent"])
+def test_fast_backend_resumes_a_killed_run(tmp_path, module):
     out = tmp_path / "p"
-    argv = [sys.executable, "-m", "agents.fast_ppo", "--out", str(out), "--total-timesteps", "16384"]
+    argv = [sys.executable, "-m", module, "--out", str(out), "--total-timesteps", "16384"]
     argv += ["--checkpoint-freq", "1024", "--num-envs", "8", "--num-steps", "32", "--num-minibatches", "4"]
     argv += ["--update-epochs", "2", "--eval-freq", "2048", "--eval-episodes", "2"]
     killed = _kill_after_first_checkpoint(argv, out)
