@@ -113,3 +113,14 @@ def test_a_tiny_run_writes_the_recurrent_policy_it_evaluated_and_repeats(tmp_pat
 def test_check_args_names_the_argument(kwargs, name):
     with pytest.raises(ValueError, match=name):
         check_args(Args(**kwargs))
+
+
+def test_agents_train_routes_recurrent_ppo_from_scratch_here(tmp_path):
+    from agents.train import main
+
+    out = tmp_path / "p"
+    argv = ["--algo", "recurrent_ppo", "--warm-start", "none", "--env", "graspgym/ThreeFingerBlind-v0"]
+    assert main([*argv, "--timesteps", "20480", "--checkpoint-freq", "0", "--out", str(out)]) == 0
+    saved = json.loads(out.with_suffix(".json").read_text())
+    assert saved["backend"] == "fast" and saved["algo"] == "recurrent_ppo" and saved["timesteps"] == 20480
+    assert saved["policy"]["recurrent"]["cell"] == "lstm"
