@@ -9,7 +9,8 @@ ppo --warm-start none``) trains on the fast backend, :mod:`agents.fast_ppo`
 (PPO on the native vector env, ``--workers`` processes stepping it; it stops
 once 300 evaluation episodes reach success >= 0.995 and objective ratio <= 1.08,
 a margin above the target of 0.99 and 1.10 on unseen episodes, or at its
-budget, 250k env steps unless ``--timesteps``); everything else, and
+budget, 250k env steps unless ``--timesteps``), and so do SAC and TD3 from
+scratch, on :mod:`agents.fast_sac` (budget 300k); everything else, and
 ``--backend sb3``, on stable-baselines3 through RL Zoo, below. Both write the
 best evaluated policy in the safe format at ``--out``'s stem ``P``
 (:mod:`agents.safe_policy`) with the sidecar ``P.json`` (the learning curve,
@@ -387,37 +388,43 @@ def train(
 
 
 BACKENDS = ("auto", "fast", "sb3")
+FAST_ALGOS = ("ppo", "sac", "td3")
 
 
 def _backend(name: str, algo: str, warm_start: str) -> str:
-    """``fast`` (:mod:`agents.fast_ppo`) or ``sb3`` (RL Zoo) for ``--backend name``:
-    ``auto`` is fast for PPO from scratch, SB3 otherwise."""
+    """``fast`` (:mod:`agents.fast_ppo`, :mod:`agents.fast_sac`) or ``sb3`` (RL Zoo) for
+    ``--backend name``: ``auto`` is fast for PPO, SAC and TD3 from scratch, SB3 otherwise."""
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; choose from {', '.join(BACKENDS)}")
+    fast = algo in FAST_ALGOS and warm_start == "none"
     if name == "auto":
-        return "fast" if (algo, warm_start) == ("ppo", "none") else "sb3"
-    if name == "fast" and (algo, warm_start) != ("ppo", "none"):
+        return "fast" if fast else "sb3"
+    if name == "fast" and not fast:
         raise ValueError(
-            f"backend 'fast' trains PPO from scratch (--algo ppo --warm-start none), got --algo {algo} "
-            f"--warm-start {warm_start}"
+            f"backend 'fast' trains {', '.join(FAST_ALGOS)} from scratch (--warm-start none), "
+            f"got --algo {algo} --warm-start {warm_start}"
         )
     return name
 
 
-def train_fast(objective, timesteps, seed, out, *, env_id=ENV_ID, workers=1, log_dir=None, **more) -> dict:
-    """PPO from scratch on the fast backend (:func:`agents.fast_ppo.train`;
-    ``timesteps`` None: its default budget; ``more``: other
-    :class:`agents.fast_ppo.Args` fields); returns the sidecar's metadata."""
-    from .fast_ppo import Args
-    from .fast_ppo import train as fast_train
+def train_fast(
+    objective, timesteps, seed, out, *, algo="ppo", env_id=ENV_ID, workers=1, log_dir=None, **more
+) -> dict:
+    """``algo`` from scratch on the fast backend (:func:`agents.fast_ppo.train`, SAC and TD3
+    :func:`agents.fast_sac.train`; ``timesteps`` None: its default budget; ``more``: other
+    fields of its ``Args``); returns the sidecar's metadata."""
+    from . import fast_ppo, fast_sac
 
-    args = Args(env_id=env_id, objective=objective, seed=seed, out=str(out), workers=workers, **more)
+    module, extra = (fast_ppo, {}) if algo == "ppo" else (fast_sac, {"algo": algo})
+    args = module.Args(
+        env_id=env_id, objective=objective, seed=seed, out=str(out), workers=workers, **extra, **more
+    )
     if timesteps is not None:
         args.total_timesteps = int(timesteps)
     if log_dir is not None and has("tensorboard"):
-        args.tensorboard = str(Path(log_dir) / "fast_ppo" / f"{env_id.replace('/', '-')}_seed{seed}")
+        args.tensorboard = str(Path(log_dir) / f"fast_{algo}" / f"{env_id.replace('/', '-')}_seed{seed}")
     args.command = args.command or command_line("agents.train")
-    return fast_train(args)
+    return module.train(args)
 
 
 def main(argv=None) -> int:
@@ -425,14 +432,19 @@ def main(argv=None) -> int:
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--objective", choices=OBJECTIVES, default="norm")
     p.add_argument("--env", default=ENV_ID, help=f"Gymnasium id (default {ENV_ID})")
-    p.add_argument("--timesteps", type=int, default=None, help="RL steps (default: the entry's / fast: 250k)")
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="RL steps (default: the entry's / fast: 250k PPO, 300k SAC, TD3)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="policy stem (default: experiments/policies/<objective>)")
     p.add_argument(
         "--backend",
         default="auto",
-        help="fast (agents.fast_ppo: PPO from scratch), sb3 (RL Zoo), or auto (default): "
-        "fast for --algo ppo --warm-start none, else sb3",
+        help="fast (agents.fast_ppo, agents.fast_sac: PPO, SAC, TD3 from scratch), sb3 (RL Zoo), or auto "
+        "(default): fast for --warm-start none with --algo ppo, sac or td3, else sb3",
     )
     p.add_argument(
         "--workers", type=int, default=None, help="fast: processes stepping the envs (default 1: this one)"
@@ -476,8 +488,8 @@ def main(argv=None) -> int:
         ckpt = {} if args.checkpoint_freq is None else {"checkpoint_freq": args.checkpoint_freq}
         if backend == "fast":
             meta = train_fast(
-                args.objective, args.timesteps, args.seed, out, env_id=args.env, workers=workers,
-                log_dir=args.log_dir, **ckpt,
+                args.objective, args.timesteps, args.seed, out, algo=args.algo, env_id=args.env,
+                workers=workers, log_dir=args.log_dir, **ckpt,
             )  # fmt: skip
         else:
             meta = train(

@@ -17,8 +17,8 @@ On the nominal task and each variant (:data:`TASKS`), norm criterion:
    interval, force norm and objective ratio with bootstrap 95% intervals.
 2. **Learned cells** (:data:`CELLS`): each algorithm trained by ``python -m
    agents.train`` for its budget (:data:`BUDGETS`: PPO family 1M env steps,
-   SAC/TD3 300k; PPO from scratch on the fast learner, which stops early at
-   its target) on ``--seeds`` training seeds (default 5), each seed's best
+   SAC/TD3 300k; PPO, SAC and TD3 from scratch on the fast learners, which stop
+   early at their target) on ``--seeds`` training seeds (default 5), each seed's best
    policy evaluated on the frontier's episodes. Per cell, over the seeds:
    the interquartile mean (IQM) with a 95% stratified-bootstrap interval of
    success, force norm, objective ratio and the normalized return
@@ -128,7 +128,7 @@ BUDGETS = {"ppo": 1_000_000, "ppo_fs4": 1_000_000, "recurrent_ppo": 1_000_000, "
 SEEDS = 5
 QUICK = {
     "cells": ("ppo-none", "sac-none"),
-    "budgets": {"ppo": 20_000, "ppo_fs4": 20_000, "recurrent_ppo": 4096, "sac": 600, "td3": 600},
+    "budgets": {"ppo": 20_000, "ppo_fs4": 20_000, "recurrent_ppo": 4096, "sac": 10_000, "td3": 10_000},
     "seeds": 2,
     "episodes": 50,
     "robust_episodes": 20,

@@ -55,7 +55,7 @@ def test_the_training_command_is_agents_train_with_the_cells_arguments(bench, tm
     text = " ".join(cmd)
     assert "--algo ppo --frame-stack 4 --warm-start none" in text and "--timesteps 1000000 --seed 3" in text
     unit = {"kind": "seed", "task": BLIND, "cell": "sac-none", "seed": 0}
-    assert "--timesteps 600" in " ".join(
+    assert "--timesteps 10000" in " ".join(
         bench._train_command(unit, bench.Settings.make(True), tmp_path, tmp_path)
     )
 

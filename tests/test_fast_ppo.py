@@ -71,7 +71,7 @@ def test_overlapped_collection_gives_the_same_curve_twice_and_lags_one_update(tm
         (["--workers", "0"], "workers must be a whole number >= 1, got 0"),
         (["--workers", str(max_workers() + 1)], "workers must be at most min(cores, num_envs)"),
         (["--timesteps", "1000"], "total_timesteps must reach an evaluation"),
-        (["--backend", "fast", "--algo", "sac"], "backend 'fast' trains PPO from scratch"),
+        (["--backend", "fast", "--warm-start", "bc"], "backend 'fast' trains ppo, sac, td3 from scratch"),
         (["--backend", "sb3", "--workers", "2"], "--workers is the fast backend's"),
         (["--conf-file", "x.yml"], "configure the sb3 backend"),
     ],
