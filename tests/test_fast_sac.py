@@ -3,6 +3,7 @@ formulas on the same networks, its gradient step is each loss's own gradient, a
 tiny run writes the policy it evaluated, and the same seed gives the same run."""
 
 import json
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -265,3 +266,29 @@ def test_sac_from_scratch_holds_most_unseen_episodes_by_300k(tmp_path):
     venv = gym.make_vec(ENV_ID, 100, objective="norm")
     m = evaluate_vector(vector_actor(policy), venv, seed=50_000)
     assert meta["timesteps"] == 300_000 and m["success_rate"] >= 0.9, m
+
+
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
+    """SIGKILLed after its first checkpoint and rerun, a run continues from it (the replay
+    buffer and the temperature with it) to the same step count, no evaluation lost or repeated."""
+    from agents.checkpoint import checkpoint_dir
+    from tests.test_resume import _kill_after_first_checkpoint, _rerun
+
+    out = tmp_path / "p"
+    argv = [sys.executable, "-m", "agents.fast_sac", "--out", str(out), "--total-timesteps", "6144"]
+    argv += [
+        "--checkpoint-freq",
+        "2048",
+        "--num-envs",
+        "16",
+        "--gradient-steps",
+        "1",
+        "--learning-starts",
+        "256",
+    ]
+    argv += ["--batch-size", "32", "--net-arch", "16", "16", "--eval-freq", "1024", "--eval-episodes", "2"]
+    killed = _kill_after_first_checkpoint(argv, out)
+    assert 2048 <= killed["step"] < 6144 and killed["replay"]["size"] == killed["step"]
+    meta = _rerun(argv, out, 6144, killed, 1024)
+    assert meta["resumed_from"] == killed["step"] and not checkpoint_dir(out).with_suffix(".tmp").exists()
+    assert [p["step"] for p in meta["curve"]] == list(range(0, 6145, 1024))  # none lost or repeated
