@@ -56,7 +56,9 @@ process, interleaved). sbx is the faster learner, by about 1.3x; this file is
 kept because it needs nothing beyond torch (sbx brings JAX, jaxlib, flax,
 optax and a TensorFlow Probability nightly), checkpoints its replay buffer
 without pickles (:mod:`agents.checkpoint`), and makes the benchmark's 300k
-env steps in 3 to 3.5 minutes here while it learns.
+env steps in 3 to 3.5 minutes here while it learns: 100 of 100 unseen
+episodes held at objective ratio 1.41 (SB3 ``SAC`` as RL Zoo runs it: 24
+minutes, 99 at 3.29; TD3 here: 100 at 2.34).
 
 Evaluation, the best snapshot, the stop at a confirmed target and the sidecar
 are :mod:`agents.fast_ppo`'s (``eval_freq``, ``eval_episodes``,
@@ -213,8 +215,10 @@ def _check_values(args: Args) -> None:
     for name in ("learning_rate", "tau", "ent_coef_init"):
         if not getattr(args, name) > 0:
             raise ValueError(f"{name} must be > 0, got {getattr(args, name)}")
-    if not 0 <= args.gamma <= 1 or args.tau > 1:
-        raise ValueError(f"gamma and tau must be in [0, 1], got {args.gamma} and {args.tau}")
+    if not 0 <= args.gamma <= 1:
+        raise ValueError(f"gamma must be in [0, 1], got {args.gamma}")
+    if args.tau > 1:
+        raise ValueError(f"tau must be in (0, 1], got {args.tau}")
     for name in ("action_noise", "target_policy_noise", "target_noise_clip"):
         if getattr(args, name) < 0:
             raise ValueError(f"{name} must be >= 0, got {getattr(args, name)}")

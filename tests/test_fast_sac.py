@@ -3,6 +3,7 @@ formulas on the same networks, its gradient step is each loss's own gradient, a
 tiny run writes the policy it evaluated, and the same seed gives the same run."""
 
 import json
+import re
 import sys
 
 import gymnasium as gym
@@ -217,12 +218,13 @@ def test_check_args_names_the_argument():
         ({"algo": "ppo"}, "unknown algo 'ppo' for the fast off-policy backend"),
         ({"total_timesteps": 1000}, "total_timesteps must reach an evaluation of a trained policy"),
         ({"gradient_steps": 0}, "gradient_steps must be a whole number >= 1"),
-        ({"gamma": 1.5}, "gamma and tau must be in [0, 1]"),
+        ({"gamma": 1.5}, "gamma must be in [0, 1]"),
+        ({"tau": 2.0}, "tau must be in (0, 1]"),
         ({"net_arch": ()}, "net_arch must be"),
         ({"objective": "nope"}, "unknown objective"),
         ({"env_id": "graspgym/Nope-v0"}, "unknown env id"),
     ):
-        with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        with pytest.raises(ValueError, match=re.escape(message)):
             check_args(Args(**kwargs))
 
 
