@@ -834,7 +834,7 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
         "env_kwargs": env_kwargs,
         "hyperparams": asdict(args),
         "normalize": True,
-        "warm_start": args.warm_start,
+        "warm_start": getattr(args, "warm_start", "none"),  # the off-policy learners: from scratch
         "warm_start_config": {"eval": eval_cfg},
         "timesteps": run["step"],
         "total_timesteps": args.total_timesteps,

@@ -9,9 +9,10 @@ ppo --warm-start none``) trains on the fast backend, :mod:`agents.fast_ppo`
 (PPO on the native vector env, ``--workers`` processes stepping it; it stops
 once 300 evaluation episodes reach success >= 0.995 and objective ratio <= 1.08,
 a margin above the target of 0.99 and 1.10 on unseen episodes, or at its
-budget, 250k env steps unless ``--timesteps``), and so does recurrent PPO
+budget, 250k env steps unless ``--timesteps``), and so do recurrent PPO
 from scratch (``--algo recurrent_ppo --warm-start none``,
-:mod:`agents.fast_recurrent`, in one process); with ``--backend fast``, PPO
+:mod:`agents.fast_recurrent`, in one process) and SAC and TD3 from scratch
+(:mod:`agents.fast_sac`, budget 300k); with ``--backend fast``, PPO
 warm-started by DAgger too (the fast PPO's ``warm_start``: a vector-env clone
 of the expert, no SB3 zip); everything else, and
 ``--backend sb3``, on stable-baselines3 through RL Zoo, below. Both write the
@@ -396,6 +397,8 @@ FAST_LEARNERS = {
     ("ppo", "none"): "fast_ppo",
     ("ppo", "dagger"): "fast_ppo",
     ("recurrent_ppo", "none"): "fast_recurrent",
+    ("sac", "none"): "fast_sac",
+    ("td3", "none"): "fast_sac",
 }
 """``(--algo, --warm-start) -> module`` of the fast backend"""
 
@@ -420,8 +423,9 @@ def train_fast(
     **more,
 ) -> dict:  # fmt: skip
     """``algo`` on the fast backend (:func:`agents.fast_ppo.train`,
-    :func:`agents.fast_recurrent.train`; ``timesteps`` None: its default budget;
-    ``more``: other fields of its ``Args``); returns the sidecar's metadata."""
+    :func:`agents.fast_recurrent.train`, SAC and TD3 :func:`agents.fast_sac.train`;
+    ``timesteps`` None: its default budget; ``more``: other fields of its ``Args``);
+    returns the sidecar's metadata."""
     import importlib
 
     name = FAST_LEARNERS[algo, warm_start]
@@ -432,7 +436,7 @@ def train_fast(
         seed=seed,
         out=str(out),
         workers=workers,
-        warm_start=warm_start,
+        **({"algo": algo} if name == "fast_sac" else {"warm_start": warm_start}),
         **more,
     )
     if timesteps is not None:
@@ -448,14 +452,19 @@ def main(argv=None) -> int:
     p.add_argument("--algo", choices=ALGOS, default="ppo")
     p.add_argument("--objective", choices=OBJECTIVES, default="norm")
     p.add_argument("--env", default=ENV_ID, help=f"Gymnasium id (default {ENV_ID})")
-    p.add_argument("--timesteps", type=int, default=None, help="RL steps (default: the entry's / fast: 250k)")
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="RL steps (default: the entry's / fast: 250k PPO, 300k SAC, TD3)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="policy stem (default: experiments/policies/<objective>)")
     p.add_argument(
         "--backend",
         default="auto",
-        help="fast (agents.fast_ppo, agents.fast_recurrent: PPO and recurrent PPO from scratch), "
-        "sb3 (RL Zoo), or auto (default): fast where it has the learner, else sb3",
+        help="fast (agents.fast_ppo, agents.fast_recurrent, agents.fast_sac: PPO, recurrent PPO, SAC "
+        "and TD3 from scratch), sb3 (RL Zoo), or auto (default): fast where it has the learner, else sb3",
     )
     p.add_argument(
         "--workers", type=int, default=None, help="fast: processes stepping the envs (default 1: this one)"
