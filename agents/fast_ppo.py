@@ -134,6 +134,9 @@ class Args:
     """the untrained policy's mean action (the actor's output bias): -0.6 grips lightly (20% of max_force)"""
     net_arch: tuple[int, ...] = (64, 64)
     """hidden layers of the actor and of the critic"""
+    frame_stack: int = 1
+    """act on the k newest observations ``[o_{t-k+1}, ..., o_t]``, zeros before an episode's first
+    (:mod:`agents.memory`; 1: the newest alone)"""
     eval_freq: int = 20_000
     """env steps between evaluations"""
     eval_episodes: int = 100
@@ -185,6 +188,7 @@ def check_args(args: Args) -> Args:
         eval_seed=(args.eval_seed, 0),
         checkpoint_freq=(args.checkpoint_freq, 0),
         torch_threads=(args.torch_threads, 1),
+        frame_stack=(args.frame_stack, 1),
     )
     cores = max_workers()
     if args.workers > min(cores, args.num_envs):
@@ -399,17 +403,22 @@ def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw):
+def _collect_shard(
+    env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw, k: int = 1
+):
     """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them, and
     ``raw`` and ``noise[t]`` their rows) under the Gaussian policy ``policy = (layers, log_std)``
-    (:func:`_mlp_numpy`) on observations normalized by ``stats``:
+    (:func:`_mlp_numpy`) on observations stacked ``k`` deep (``raw``: the stacks to act on;
+    :class:`agents.memory.FrameStack`, restarted where an episode ends) and normalized by ``stats``:
     ``a_t = mu(x_t) + exp(log_std) noise_t`` and its log-probability, the raw observations
     stepped to and the last ones, and GAE (``gae = (gamma, lambda)``) on the critic's
     ``V(x_t)`` and the rewards (a truncated episode's with ``gamma V(x_final)`` added):
     ``A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}``, ``delta_t = r_t + gamma (1 - d_t) V_{t+1} - V_t``,
     and the returns ``A_t + V_t``. Every sub-env's are its own, so the shards' concatenated
     are the whole env's."""
-    (layers, log_std), (gamma, lam) = policy, gae
+    from .memory import FrameStack
+
+    (layers, log_std), (gamma, lam), frames = policy, gae, FrameStack(k, raw)
     low, high = env.single_action_space.low, env.single_action_space.high
     T, n = noise.shape[:2]
     values = np.zeros((T + 1, n), np.float32)  # V(x_0), ..., V(x_T)
@@ -421,14 +430,16 @@ def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, nois
         x = normalize(raw, *stats)
         mu, value = _mlp_numpy(layers, x)
         a = mu + noise[t] * std
-        raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
+        obs, reward, term, trunc, info = env.step(np.clip(a, low, high))
         rewards[t] = reward
         cut = trunc & ~term
         if cut.any():  # bootstrap the time limit from the final observation
-            rewards[t, cut] += gamma * _mlp_numpy(layers, normalize(info["final_obs"][cut], *stats))[1, :, 0]
+            final = frames.peek(info["final_obs"][cut], cut)
+            rewards[t, cut] += gamma * _mlp_numpy(layers, normalize(final, *stats))[1, :, 0]
         out["obs"][t], out["actions"][t], values[t] = x, a, value[:, 0]
         out["logp"][t] = -0.5 * (noise[t] ** 2).sum(-1) - const
-        alive[t], out["raw"][t] = ~(term | trunc), raw
+        alive[t] = ~(term | trunc)
+        raw = out["raw"][t] = frames.push(obs, term | trunc)
     values[T] = _mlp_numpy(layers, normalize(raw, *stats))[1, :, 0]
     advantages, last = np.zeros((T, n), np.float32), np.zeros(n, np.float32)
     for t in reversed(range(T)):
@@ -453,9 +464,11 @@ class Rollout:
         self.raw, self.pending = None, None  # the raw observations to act on next (None: reset first)
 
     def start(self, seed: int) -> None:
+        from .memory import FrameStack
+
         raw, _ = self.envs.reset(seed=seed)
-        self.norm.update(raw)
-        self.raw = raw
+        self.raw = FrameStack(self.args.frame_stack).push(raw)
+        self.norm.update(self.raw)
 
     def launch(self) -> None:
         """Start the next rollout under the current policy now (it runs here at once without workers)."""
@@ -468,6 +481,7 @@ class Rollout:
         noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
         policy = (self.twin.numpy_layers(), self.twin.log_std.numpy().copy())
         call = [policy, self.norm.stats(), noise, (self.args.gamma, self.args.gae_lambda), self.raw]
+        call.append(self.args.frame_stack)
         if self.sharded:  # each shard gets its rows of the noise and of the observations
             call[2] = PerShard(noise[:, start:stop] for start, stop in self.envs.bounds)
             call[4] = PerShard(self.raw[start:stop] for start, stop in self.envs.bounds)
@@ -607,8 +621,9 @@ class _Scalars:
             self.writer.close()
 
 
-def _evaluator(args: Args, act, eval_env, target):
-    """``evaluation() -> metrics`` of ``act``, and ``close()`` for the envs it made.
+def _evaluator(args: Args, actor, eval_env, target):
+    """``evaluation() -> metrics`` of the policy ``actor()`` makes (a fresh ``act`` per run of
+    episodes, its frame stack empty), and ``close()`` for the envs it made.
 
     Without a target: ``eval_episodes`` episodes from ``eval_seed`` (on
     ``eval_env``). Under one, up to three stages of episodes from
@@ -632,7 +647,7 @@ def _evaluator(args: Args, act, eval_env, target):
 
     made, seed = [], args.eval_seed
     if target is None:
-        return (lambda: evaluate_vector(act, eval_env, seed)), lambda: None
+        return (lambda: evaluate_vector(actor(), eval_env, seed)), lambda: None
     n_screen, n_confirm = args.screen_episodes, args.confirm_episodes
     screen_env = stage(n_screen) if 0 < n_screen < args.eval_episodes else None
     confirm_env = None  # made at the first confirmation
@@ -640,13 +655,13 @@ def _evaluator(args: Args, act, eval_env, target):
     def evaluation() -> dict:
         nonlocal confirm_env
         if screen_env is not None:
-            m = evaluate_vector(act, screen_env, seed)
+            m = evaluate_vector(actor(), screen_env, seed)
             if m["success_rate"] < target[0] - 1.5 / n_screen or m["mean_objective_ratio"] > 1.1 * target[1]:
                 return m
-        m = evaluate_vector(act, eval_env, seed)
+        m = evaluate_vector(actor(), eval_env, seed)
         if n_confirm > args.eval_episodes and reached(m, (target[0] - 0.02, target[1])):
             confirm_env = confirm_env or stage(n_confirm)
-            m = evaluate_vector(act, confirm_env, seed)
+            m = evaluate_vector(actor(), confirm_env, seed)
         return m
 
     def close() -> None:
@@ -676,7 +691,8 @@ def train(args: Args) -> dict:
     generator = torch.Generator().manual_seed(args.seed)
     envs = _make_env(args, args.num_envs, False, AutoresetMode.SAME_STEP)
     eval_env = _make_env(args, args.eval_episodes, True, AutoresetMode.NEXT_STEP)
-    (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
+    (n_raw,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
+    n_obs = n_raw * args.frame_stack  # the policy's input: the stack
     low, high = envs.single_action_space.low, envs.single_action_space.high
     twin = TwinMLP(n_obs, n_act, args.net_arch, args.log_std_init, args.action_init)
     adam = Adam(twin.theta, eps=1e-5)
@@ -693,21 +709,30 @@ def train(args: Args) -> dict:
     def wall() -> float:
         return offset + time.perf_counter() - t_start
 
-    def act_deterministic(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return np.clip(twin.act(torch.as_tensor(norm(obs))).numpy(), low, high)
+    def actor():
+        """``act(obs)`` of the deterministic policy for episodes starting at its first call."""
+        from .memory import FrameStack
+
+        stack = FrameStack(args.frame_stack)
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return np.clip(twin.act(torch.as_tensor(norm(stack.push(obs)))).numpy(), low, high)
+
+        return act
 
     def save_best() -> None:
         layers = twin.actor_layers()
         stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
         write_policy(
             stem, layers, algo="ppo", activation="tanh", squash=False, action_low=low, action_high=high,
-            obs_shape=(n_obs,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=stats,
-            log_std=twin.log_std, meta={"algo": "ppo", "backend": "fast", "env_id": args.env_id},
+            obs_shape=(n_raw,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=stats,
+            log_std=twin.log_std, frame_stack=args.frame_stack,
+            meta={"algo": "ppo", "backend": "fast", "env_id": args.env_id},
         )  # fmt: skip
 
     target = (args.target_success, args.target_ratio) if args.early_stop else None
-    evaluation, close_evaluator = _evaluator(args, act_deterministic, eval_env, target)
+    evaluation, close_evaluator = _evaluator(args, actor, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
     run = {"step": 0, "iteration": 0, "next_eval": args.eval_freq, "next_ckpt": args.checkpoint_freq}
     run.update(stopped=False, elapsed={"collect": 0.0, "update": 0.0}, resumed_from=None)
@@ -760,6 +785,7 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
         "env_kwargs": env_kwargs,
         "hyperparams": asdict(args),
         "normalize": True,
+        "frame_stack": args.frame_stack,
         "warm_start": "none",
         "warm_start_config": {"eval": eval_cfg},
         "timesteps": run["step"],

@@ -21,9 +21,15 @@ it. Callers pass the returned state back on the next step
 (:func:`agents.evaluate.evaluate` does); :func:`agents.evaluate.vector_actor` does it for a vector
 evaluation's ``act(observations)``.
 
+The fast backend (:mod:`agents.fast_ppo`, ``--algo ppo --warm-start none``)
+trains frame-stacked policies too: its rollouts push each step's
+observations on a :class:`FrameStack` (``episode_start`` where an episode
+ended, so the reset observation starts a new stack of zeros) and normalize
+``s_t`` with running statistics of its ``k d`` entries, as above.
+
 Neither memory combines with the expert warm starts (BC and DAgger fit the
-policy on single observations) or the fast backend (plain PPO on single
-observations): :func:`check` says so in one line.
+policy on single observations), nor the recurrent one with the fast backend
+(plain PPO): :func:`check` says so in one line.
 """
 
 from __future__ import annotations
@@ -36,9 +42,9 @@ RECURRENT_ALGOS = ("recurrent_ppo",)
 
 
 def check(algo: str, warm_start: str, frame_stack, backend: str) -> str:
-    """The backend for ``algo`` with ``frame_stack`` (``"sb3"`` whenever memory is
-    asked for, else ``backend``); ``ValueError`` for a stack below 1 or memory with
-    a warm start or the fast backend."""
+    """The backend for ``algo`` with ``frame_stack``: ``backend`` without memory or for
+    a frame-stacked ``ppo`` (the fast backend stacks too), else ``"sb3"``; ``ValueError``
+    for a stack below 1, memory with a warm start, or another memory on the fast backend."""
     if isinstance(frame_stack, bool) or not isinstance(frame_stack, (int, np.integer)) or frame_stack < 1:
         raise ValueError(f"--frame-stack must be a whole number >= 1 (1: no stack), got {frame_stack!r}")
     memory = [f"--frame-stack {frame_stack}"] * (frame_stack > 1) + [f"--algo {algo}"] * (
@@ -51,6 +57,8 @@ def check(algo: str, warm_start: str, frame_stack, backend: str) -> str:
             f"{' '.join(memory)} trains from scratch (--warm-start none), got --warm-start {warm_start} "
             "(BC and DAgger clone the expert on single observations)"
         )
+    if algo == "ppo":  # a frame stack alone: both backends
+        return backend
     if backend == "fast":
         raise ValueError(f"{' '.join(memory)} trains on the sb3 backend, not fast (plain PPO)")
     return "sb3"
@@ -58,12 +66,20 @@ def check(algo: str, warm_start: str, frame_stack, backend: str) -> str:
 
 class FrameStack:
     """The newest ``k`` observations of each row, oldest first, zeros before an
-    episode's first (module docstring): ``push(obs, episode_start)``."""
+    episode's first (module docstring): ``push(obs, episode_start)``; ``stack``
+    (shape (n, k d)) continues stacks already pushed."""
 
-    def __init__(self, k: int):
+    def __init__(self, k: int, stack: np.ndarray | None = None):
         if k < 1:
             raise ValueError(f"frame stack must be >= 1, got {k}")
-        self.k, self._stack = int(k), None
+        self.k, self._stack = int(k), None if stack is None or k == 1 else np.array(stack)
+
+    def peek(self, obs: np.ndarray, rows=slice(None)) -> np.ndarray:
+        """The stacks of ``rows`` with ``obs`` (shape (len(rows), d)) appended, as
+        ``push`` would give them where no episode starts; the stack unchanged."""
+        if self.k == 1:
+            return obs
+        return np.concatenate([self._stack[rows, obs.shape[-1] :], obs], axis=-1)
 
     def push(self, obs: np.ndarray, episode_start=None) -> np.ndarray:
         """Append ``obs`` (shape (d,) or (n, d)) after zeroing the rows whose

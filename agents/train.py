@@ -54,7 +54,8 @@ Memory (:mod:`agents.memory`): ``--algo recurrent_ppo`` (sb3-contrib's
 RecurrentPPO, RL Zoo's ``ppo_lstm``, ``rlzoo_recurrent_ppo.yml``) and
 ``--frame-stack k`` (any algorithm: the ``k`` newest observations, SB3's
 ``VecFrameStack`` under ``VecNormalize``) train from scratch on the sb3
-backend; the sidecar's ``frame_stack`` and the safe policy carry them.
+backend, a frame-stacked PPO from scratch on the fast one by default; the
+sidecar's ``frame_stack`` and the safe policy carry them.
 """
 
 from __future__ import annotations
@@ -456,7 +457,7 @@ def main(argv=None) -> int:
         "--frame-stack",
         type=int,
         default=1,
-        help="act on the K newest observations (default 1: the newest; K > 1: sb3 backend, from scratch)",
+        help="act on the K newest observations (default 1: the newest; K > 1: from scratch)",
     )
     args = p.parse_args(argv)
     out = args.out or f"experiments/policies/{args.objective}"
@@ -477,7 +478,7 @@ def main(argv=None) -> int:
         if backend == "fast":
             meta = train_fast(
                 args.objective, args.timesteps, args.seed, out, env_id=args.env, workers=workers,
-                log_dir=args.log_dir, **ckpt,
+                log_dir=args.log_dir, frame_stack=args.frame_stack, **ckpt,
             )  # fmt: skip
         else:
             meta = train(

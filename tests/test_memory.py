@@ -194,7 +194,7 @@ def test_train_is_seeded_and_its_policy_loads_everywhere(tmp_path, algo, k):
 def test_memory_training_resumes_a_killed_run(tmp_path, algo, k):
     out = tmp_path / "p"
     argv = [sys.executable, "-m", "agents.train", "--algo", algo, "--warm-start", "none", "--env", BLIND]
-    argv += [*_tiny_configs(tmp_path, algo), "--frame-stack", str(k), "--out", str(out)]
+    argv += [*_tiny_configs(tmp_path, algo), "--frame-stack", str(k), "--out", str(out), "--backend", "sb3"]
     argv += ["--checkpoint-freq", "256", "--log-dir", str(tmp_path / "runs"), "--timesteps", "2048"]
     killed = _kill_after_first_checkpoint(argv, out)
     meta = _rerun(argv, out, 2048, killed, 512)
@@ -210,7 +210,6 @@ def test_memory_training_resumes_a_killed_run(tmp_path, algo, k):
         (["--frame-stack", "two"], "invalid int value"),
         (["--algo", "recurrent_ppo"], "--algo recurrent_ppo trains from scratch (--warm-start none)"),
         (["--algo", "ppo", "--frame-stack", "2", "--warm-start", "bc"], "got --warm-start bc"),
-        (["--frame-stack", "2", "--warm-start", "none", "--backend", "fast"], "sb3 backend, not fast"),
         (["--algo", "recurrent_ppo", "--warm-start", "none", "--backend", "fast"], "sb3 backend"),
         (["--algo", "lstm"], "invalid choice: 'lstm'"),
     ],
