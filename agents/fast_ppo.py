@@ -34,6 +34,10 @@ the forces are about 4.5 times the optimum, where the quality cost
 plateau (seeds 1 and 2 had not reached the target after 200k steps from
 the middle; from -0.6, seeds 0, 1 and 2 stop at 141k, 162k, 141k).
 
+Each env id starts from its :data:`PRESETS` entry (:func:`preset_args`; arguments given
+to ``agents.train``, and those the command line sets to other than their defaults,
+override it): ThreeFingerUncertain-v0 trains wider networks on a larger drop penalty.
+
 Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
 (:func:`agents.evaluate.evaluate_vector`: the paper's measures; its first
@@ -67,7 +71,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +81,8 @@ from .safe_policy import normalize
 
 __all__ = [
     "Args",
+    "PRESETS",
+    "preset_args",
     "train",
     "check_args",
     "main",
@@ -161,6 +167,27 @@ class Args:
     """torch's intra-op threads (1: the same curve for the same seed)"""
     command: str = ""
     """recorded in the sidecar"""
+
+
+PRESETS: dict[str, dict] = {
+    "graspgym/ThreeFingerUncertain-v0": {
+        "net_arch": (128, 128),
+        "env_kwargs": {"reward_weights": {"pose": 0.1, "quality": 0.7, "drop": 3.0}},
+    },
+}
+"""Per env id, the :class:`Args` fields that differ from the defaults (:func:`preset_args`).
+Uncertain hides each episode's friction and mass and pays for less effort, so a learner
+squeezes as little as it dares, and its drops are rare and hard to learn (at the moments
+the optimal forces switch fingers): with (64, 64) and the env's drop penalty, seeds 0-2 do not
+hold 300 of 300 evaluation episodes within 500k env steps; with (128, 128) and a drop penalty 3
+times the env's (``reward_weights``: the training reward only; success, forces and ratios are
+the env's own) all three do, at 180k-420k steps (with (128, 128) alone one of three). A frame
+stack of 2 or 4 observations does not help there (1 and 1 of 3 with the same)."""
+
+
+def preset_args(env_id: str = Args.env_id, **fields) -> Args:
+    """:class:`Args` for ``env_id``: its :data:`PRESETS` entry over the defaults, ``fields`` over both."""
+    return Args(env_id=env_id, **{**PRESETS.get(env_id, {}), **fields})
 
 
 def check_args(args: Args) -> Args:
@@ -806,13 +833,20 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
     }
 
 
-def main(argv=None) -> int:
+def cli_args(argv=None) -> Args:
+    """:class:`Args` from the command line, the env id's preset in the fields it leaves at their defaults."""
     import tyro
 
+    args, defaults = tyro.cli(Args, args=argv, description=__doc__.split("\n")[0]), Args()
+    preset = PRESETS.get(args.env_id, {})
+    return replace(args, **{k: v for k, v in preset.items() if getattr(args, k) == getattr(defaults, k)})
+
+
+def main(argv=None) -> int:
     from .cli import command_line, fail
 
     prog = "python -m agents.fast_ppo"
-    args = tyro.cli(Args, args=argv, description=__doc__.split("\n")[0])
+    args = cli_args(argv)
     args.command = args.command or command_line("agents.fast_ppo")
     try:
         meta = train(args)

@@ -406,13 +406,13 @@ def _backend(name: str, algo: str, warm_start: str) -> str:
 
 
 def train_fast(objective, timesteps, seed, out, *, env_id=ENV_ID, workers=1, log_dir=None, **more) -> dict:
-    """PPO from scratch on the fast backend (:func:`agents.fast_ppo.train`;
-    ``timesteps`` None: its default budget; ``more``: other
-    :class:`agents.fast_ppo.Args` fields); returns the sidecar's metadata."""
-    from .fast_ppo import Args
+    """PPO from scratch on the fast backend (:func:`agents.fast_ppo.train`, ``env_id``'s
+    preset: :func:`agents.fast_ppo.preset_args`; ``timesteps`` None: its default budget;
+    ``more``: other :class:`agents.fast_ppo.Args` fields); returns the sidecar's metadata."""
+    from .fast_ppo import preset_args
     from .fast_ppo import train as fast_train
 
-    args = Args(env_id=env_id, objective=objective, seed=seed, out=str(out), workers=workers, **more)
+    args = preset_args(env_id, objective=objective, seed=seed, out=str(out), workers=workers, **more)
     if timesteps is not None:
         args.total_timesteps = int(timesteps)
     if log_dir is not None and has("tensorboard"):

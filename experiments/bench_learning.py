@@ -37,10 +37,12 @@ In one run, so that ratios within it count:
    mean action and evaluation, stopped at 0.99 and 1.10 on 100 episodes
    from seed 1000, runs ``--sb3-seeds`` seeds for comparison
    (``--sb3-budget`` env steps at most);
-4. **variants**: the fast path on Blind, Delay and Uncertain
-   (``--variant-budget`` env steps, 500k: Uncertain needs more than 250k),
-   stopped at the expert's success rate on the stopping rule's 300 episodes
-   and counted when it matches the expert's on the check's 100.
+4. **variants**: the default command on Blind, Delay and Uncertain (each
+   with its preset, :data:`agents.fast_ppo.PRESETS`) for ``--variant-seeds``
+   training seeds (3), ``--variant-budget`` env steps (500k: Uncertain needs
+   more than 250k), stopped at the expert's success rate on the stopping
+   rule's 300 episodes and counted when it matches the expert's on the
+   check's 100.
 
 Writes ``bench_learning.json`` and ``bench_learning.md`` under ``--out``
 (``experiments/results/learning``), the trained policies under ``--work``
@@ -437,6 +439,7 @@ def _bad_input(args, budget: int, eval_freq: int) -> str | None:
             f"--sb3-budget must reach an evaluation (>= 20000), got {args.sb3_budget}",
         ),
         (args.seeds < 1, f"--seeds must be >= 1, got {args.seeds}"),
+        (args.variant_seeds < 1, f"--variant-seeds must be >= 1, got {args.variant_seeds}"),
         (args.rounds < 1, f"--rounds must be >= 1, got {args.rounds}"),
         (args.sb3_seeds < 0, f"--sb3-seeds must be >= 0, got {args.sb3_seeds}"),
         (sbx is not None and not Path(sbx).is_file(), f"--sbx-python: no file {sbx}"),
@@ -556,6 +559,7 @@ def main(argv=None) -> int:
     )
     p.add_argument("--sb3-budget", type=int, default=300_000)
     p.add_argument("--variant-budget", type=int, default=500_000, help="env steps per variant training")
+    p.add_argument("--variant-seeds", type=int, default=3, help="training seeds per variant (default 3)")
     p.add_argument("--quick", action="store_true", help="short measurements (a smoke run)")
     p.add_argument("--rounds", type=int, default=3, help="rounds of the throughput part (default 3)")
     p.add_argument("--sbx-python", default=None, help="python of a venv with sbx-rl and graspgym")
@@ -599,9 +603,8 @@ def main(argv=None) -> int:
             # the expert's success rate on the stopping rule's 300 episodes and on the check's 100
             stop = {"target_success": expert_success(env_id, 300, 1000), "target_ratio": float("inf")}
             goal = (expert_success(env_id, 100, 0), float("inf"))
-            runs = fast_quality(env_id, 1, args.variant_budget, 1, work, goal, stop)
-            runs[0]["stop_target"] = stop
-            results["variants"][env_id] = {"target": goal, "runs": runs}
+            runs = fast_quality(env_id, args.variant_seeds, args.variant_budget, 1, work, goal, stop)
+            results["variants"][env_id] = {"target": goal, "stop_target": stop, "runs": runs}
     results["wall_time_s"] = time.perf_counter() - t0
     (out / "bench_learning.json").write_text(json.dumps(results, indent=2, default=float))
     (out / "bench_learning.md").write_text(markdown(results))

@@ -31,6 +31,7 @@ def _bench():
         (["--variant-budget", "1000"], "--variant-budget must reach an evaluation"),
         (["--sbx-python", "/no/such/python"], "--sbx-python: no file"),
         (["--rounds", "0"], "--rounds must be >= 1, got 0"),
+        (["--variant-seeds", "0"], "--variant-seeds must be >= 1, got 0"),
     ],
 )
 def test_bad_input_is_one_line_and_status_2(argv, message, capsys, tmp_path):

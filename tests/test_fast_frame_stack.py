@@ -94,3 +94,27 @@ def test_train_routes_a_frame_stacked_ppo_from_scratch_to_the_fast_backend():
 def test_frame_stack_below_one_names_the_argument():
     with pytest.raises(ValueError, match="frame_stack must be a whole number >= 1, got 0"):
         train(Args(frame_stack=0, **TINY))
+
+
+def test_the_env_ids_preset_is_the_default_and_arguments_override_it(tmp_path):
+    """Uncertain's preset (PRESETS) reaches agents.train's fast path and the fast CLI; what
+    the caller gives wins, and other ids keep Args' defaults."""
+    from agents.fast_ppo import PRESETS, cli_args, preset_args
+    from agents.train import train_fast
+
+    preset = PRESETS[UNCERTAIN]
+    assert preset_args(UNCERTAIN).net_arch == preset["net_arch"] != Args().net_arch
+    assert (
+        preset_args(UNCERTAIN, net_arch=(16,)).net_arch == (16,) and preset_args().net_arch == Args().net_arch
+    )
+    assert cli_args(["--env-id", UNCERTAIN]).env_kwargs == preset["env_kwargs"]
+    assert cli_args(["--env-id", UNCERTAIN, "--net-arch", "32"]).net_arch == (32,)
+    assert cli_args([]) == Args()
+    tiny = {k: v for k, v in TINY.items() if k != "eval_episodes"}
+    meta = train_fast("norm", 512, 0, tmp_path / "p", env_id=UNCERTAIN, eval_episodes=2, **tiny)
+    assert tuple(meta["hyperparams"]["net_arch"]) == preset["net_arch"]
+    drop = preset["env_kwargs"]["reward_weights"]["drop"]
+    spec = json.loads((tmp_path / "p.json").read_text())["policy"]
+    assert (
+        meta["env_kwargs"]["reward_weights"]["drop"] == drop == spec["env_kwargs"]["reward_weights"]["drop"]
+    )
