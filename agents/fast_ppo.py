@@ -36,7 +36,7 @@ the middle; from -0.6, seeds 0, 1 and 2 stop at 141k, 162k, 141k).
 
 Each env id starts from its :data:`PRESETS` entry (:func:`preset_args`; arguments given
 to ``agents.train``, and those the command line sets to other than their defaults,
-override it): ThreeFingerUncertain-v0 trains wider networks on a larger drop penalty.
+override it): ThreeFingerUncertain-v0 trains wider networks on a larger batch and drop penalty.
 
 Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
@@ -172,17 +172,21 @@ class Args:
 PRESETS: dict[str, dict] = {
     "graspgym/ThreeFingerUncertain-v0": {
         "net_arch": (128, 128),
+        "num_envs": 128,
         "env_kwargs": {"reward_weights": {"pose": 0.1, "quality": 0.7, "drop": 3.0}},
     },
 }
 """Per env id, the :class:`Args` fields that differ from the defaults (:func:`preset_args`).
+
 Uncertain hides each episode's friction and mass and pays for less effort, so a learner
-squeezes as little as it dares, and its drops are rare and hard to learn (at the moments
-the optimal forces switch fingers): with (64, 64) and the env's drop penalty, seeds 0-2 do not
-hold 300 of 300 evaluation episodes within 500k env steps; with (128, 128) and a drop penalty 3
-times the env's (``reward_weights``: the training reward only; success, forces and ratios are
-the env's own) all three do, at 180k-420k steps (with (128, 128) alone one of three). A frame
-stack of 2 or 4 observations does not help there (1 and 1 of 3 with the same)."""
+squeezes as little as it dares; its drops are rare, where the optimal forces switch
+fingers or the object creeps out at low friction. Stopped at 300 of 300 evaluation
+episodes held within 500k env steps and checked on 100 unseen ones (seeds 0-2): the
+defaults stop 0 of 3, a frame stack of 4 too, (128, 128) networks 1 of 3; with a drop
+penalty 3 times the env's (``reward_weights``: the training reward alone; success, forces
+and ratios are the env's) they stop 3 of 3, 2 of them holding the 100 unseen episodes;
+with a batch of 128 sub-envs x 32 steps as well, 3 of 3 hold them (seeds 0-5: 5 stop, 4
+hold them; 256 sub-envs: 6 stop, 1 holds them). Frame stacks of 2 or 4 do not help."""
 
 
 def preset_args(env_id: str = Args.env_id, **fields) -> Args:
