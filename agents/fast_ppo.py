@@ -34,6 +34,10 @@ the forces are about 4.5 times the optimum, where the quality cost
 plateau (seeds 1 and 2 had not reached the target after 200k steps from
 the middle; from -0.6, seeds 0, 1 and 2 stop at 141k, 162k, 141k).
 
+Each env id starts from its :data:`PRESETS` entry (:func:`preset_args`; arguments given
+to ``agents.train``, and those the command line sets to other than their defaults,
+override it): ThreeFingerUncertain-v0 trains wider networks on a larger batch and drop penalty.
+
 Every ``eval_freq`` env steps the deterministic policy (``clip(mu(x))``) is
 evaluated on ``eval_episodes`` episodes from ``eval_seed`` side by side
 (:func:`agents.evaluate.evaluate_vector`: the paper's measures; its first
@@ -67,7 +71,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -77,6 +81,8 @@ from .safe_policy import normalize
 
 __all__ = [
     "Args",
+    "PRESETS",
+    "preset_args",
     "train",
     "check_args",
     "main",
@@ -145,6 +151,9 @@ class Args:
     bc_round_states: int = 10_000
     bc_epochs: int = 30
     bc_log_std: float = -2.0
+    frame_stack: int = 1
+    """act on the k newest observations ``[o_{t-k+1}, ..., o_t]``, zeros before an episode's first
+    (:mod:`agents.memory`; 1: the newest alone)"""
     eval_freq: int = 20_000
     """env steps between evaluations"""
     eval_episodes: int = 100
@@ -169,6 +178,31 @@ class Args:
     """torch's intra-op threads (1: the same curve for the same seed)"""
     command: str = ""
     """recorded in the sidecar"""
+
+
+PRESETS: dict[str, dict] = {
+    "graspgym/ThreeFingerUncertain-v0": {
+        "net_arch": (128, 128),
+        "num_envs": 128,
+        "env_kwargs": {"reward_weights": {"pose": 0.1, "quality": 0.7, "drop": 3.0}},
+    },
+}
+"""Per env id, the :class:`Args` fields that differ from the defaults (:func:`preset_args`).
+
+Uncertain hides each episode's friction and mass and pays for less effort, so a learner
+squeezes as little as it dares; its drops are rare, where the optimal forces switch
+fingers or the object creeps out at low friction. Stopped at 300 of 300 evaluation
+episodes held within 500k env steps and checked on 100 unseen ones (seeds 0-2): the
+defaults stop 0 of 3, a frame stack of 4 too, (128, 128) networks 1 of 3; with a drop
+penalty 3 times the env's (``reward_weights``: the training reward alone; success, forces
+and ratios are the env's) they stop 3 of 3, 2 of them holding the 100 unseen episodes;
+with a batch of 128 sub-envs x 32 steps as well, 3 of 3 hold them (seeds 0-5: 5 stop, 4
+hold them; 256 sub-envs: 6 stop, 1 holds them). Frame stacks of 2 or 4 do not help."""
+
+
+def preset_args(env_id: str = Args.env_id, **fields) -> Args:
+    """:class:`Args` for ``env_id``: its :data:`PRESETS` entry over the defaults, ``fields`` over both."""
+    return Args(env_id=env_id, **{**PRESETS.get(env_id, {}), **fields})
 
 
 def check_args(args: Args) -> Args:
@@ -199,7 +233,12 @@ def check_args(args: Args) -> Args:
         bc_rounds=(args.bc_rounds, 0),
         bc_round_states=(args.bc_round_states, 1),
         bc_epochs=(args.bc_epochs, 1),
+        frame_stack=(args.frame_stack, 1),
     )
+    if args.warm_start != "none" and args.frame_stack != 1:
+        raise ValueError(
+            f"frame_stack must be 1 with warm_start {args.warm_start!r} (the clone acts on one observation)"
+        )
     cores = max_workers()
     if args.workers > min(cores, args.num_envs):
         raise ValueError(
@@ -416,17 +455,22 @@ def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
     return x
 
 
-def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw):
+def _collect_shard(
+    env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw, k: int = 1
+):
     """``len(noise)`` steps of sub-envs ``start..stop-1`` (``env`` holds just them, and
     ``raw`` and ``noise[t]`` their rows) under the Gaussian policy ``policy = (layers, log_std)``
-    (:func:`_mlp_numpy`) on observations normalized by ``stats``:
+    (:func:`_mlp_numpy`) on observations stacked ``k`` deep (``raw``: the stacks to act on;
+    :class:`agents.memory.FrameStack`, restarted where an episode ends) and normalized by ``stats``:
     ``a_t = mu(x_t) + exp(log_std) noise_t`` and its log-probability, the raw observations
     stepped to and the last ones, and GAE (``gae = (gamma, lambda)``) on the critic's
     ``V(x_t)`` and the rewards (a truncated episode's with ``gamma V(x_final)`` added):
     ``A_t = delta_t + gamma lambda (1 - d_t) A_{t+1}``, ``delta_t = r_t + gamma (1 - d_t) V_{t+1} - V_t``,
     and the returns ``A_t + V_t``. Every sub-env's are its own, so the shards' concatenated
     are the whole env's."""
-    (layers, log_std), (gamma, lam) = policy, gae
+    from .memory import FrameStack
+
+    (layers, log_std), (gamma, lam), frames = policy, gae, FrameStack(k, raw)
     low, high = env.single_action_space.low, env.single_action_space.high
     T, n = noise.shape[:2]
     values = np.zeros((T + 1, n), np.float32)  # V(x_0), ..., V(x_T)
@@ -438,14 +482,16 @@ def _collect_shard(env, start: int, stop: int, policy: tuple, stats: tuple, nois
         x = normalize(raw, *stats)
         mu, value = _mlp_numpy(layers, x)
         a = mu + noise[t] * std
-        raw, reward, term, trunc, info = env.step(np.clip(a, low, high))
+        obs, reward, term, trunc, info = env.step(np.clip(a, low, high))
         rewards[t] = reward
         cut = trunc & ~term
         if cut.any():  # bootstrap the time limit from the final observation
-            rewards[t, cut] += gamma * _mlp_numpy(layers, normalize(info["final_obs"][cut], *stats))[1, :, 0]
+            final = frames.peek(info["final_obs"][cut], cut)
+            rewards[t, cut] += gamma * _mlp_numpy(layers, normalize(final, *stats))[1, :, 0]
         out["obs"][t], out["actions"][t], values[t] = x, a, value[:, 0]
         out["logp"][t] = -0.5 * (noise[t] ** 2).sum(-1) - const
-        alive[t], out["raw"][t] = ~(term | trunc), raw
+        alive[t] = ~(term | trunc)
+        raw = out["raw"][t] = frames.push(obs, term | trunc)
     values[T] = _mlp_numpy(layers, normalize(raw, *stats))[1, :, 0]
     advantages, last = np.zeros((T, n), np.float32), np.zeros(n, np.float32)
     for t in reversed(range(T)):
@@ -470,9 +516,11 @@ class Rollout:
         self.raw, self.pending = None, None  # the raw observations to act on next (None: reset first)
 
     def start(self, seed: int) -> None:
+        from .memory import FrameStack
+
         raw, _ = self.envs.reset(seed=seed)
-        self.norm.update(raw)
-        self.raw = raw
+        self.raw = FrameStack(self.args.frame_stack).push(raw)
+        self.norm.update(self.raw)
 
     def launch(self) -> None:
         """Start the next rollout under the current policy now (it runs here at once without workers)."""
@@ -485,6 +533,7 @@ class Rollout:
         noise = torch.randn((T, N, n_act), generator=self.generator).numpy()
         policy = (self.twin.numpy_layers(), self.twin.log_std.numpy().copy())
         call = [policy, self.norm.stats(), noise, (self.args.gamma, self.args.gae_lambda), self.raw]
+        call.append(self.args.frame_stack)
         if self.sharded:  # each shard gets its rows of the noise and of the observations
             call[2] = PerShard(noise[:, start:stop] for start, stop in self.envs.bounds)
             call[4] = PerShard(self.raw[start:stop] for start, stop in self.envs.bounds)
@@ -626,8 +675,9 @@ class _Scalars:
             self.writer.close()
 
 
-def _evaluator(args: Args, act, eval_env, target):
-    """``evaluation() -> metrics`` of ``act``, and ``close()`` for the envs it made.
+def _evaluator(args: Args, actor, eval_env, target):
+    """``evaluation() -> metrics`` of the policy ``actor()`` makes (a fresh ``act`` per run of
+    episodes, its frame stack empty), and ``close()`` for the envs it made.
 
     Without a target: ``eval_episodes`` episodes from ``eval_seed`` (on
     ``eval_env``). Under one, up to three stages of episodes from
@@ -651,7 +701,7 @@ def _evaluator(args: Args, act, eval_env, target):
 
     made, seed = [], args.eval_seed
     if target is None:
-        return (lambda: evaluate_vector(act, eval_env, seed)), lambda: None
+        return (lambda: evaluate_vector(actor(), eval_env, seed)), lambda: None
     n_screen, n_confirm = args.screen_episodes, args.confirm_episodes
     screen_env = stage(n_screen) if 0 < n_screen < args.eval_episodes else None
     confirm_env = None  # made at the first confirmation
@@ -659,13 +709,13 @@ def _evaluator(args: Args, act, eval_env, target):
     def evaluation() -> dict:
         nonlocal confirm_env
         if screen_env is not None:
-            m = evaluate_vector(act, screen_env, seed)
+            m = evaluate_vector(actor(), screen_env, seed)
             if m["success_rate"] < target[0] - 1.5 / n_screen or m["mean_objective_ratio"] > 1.1 * target[1]:
                 return m
-        m = evaluate_vector(act, eval_env, seed)
+        m = evaluate_vector(actor(), eval_env, seed)
         if n_confirm > args.eval_episodes and reached(m, (target[0] - 0.02, target[1])):
             confirm_env = confirm_env or stage(n_confirm)
-            m = evaluate_vector(act, confirm_env, seed)
+            m = evaluate_vector(actor(), confirm_env, seed)
         return m
 
     def close() -> None:
@@ -752,7 +802,8 @@ def train(args: Args) -> dict:
     check_args(args)
     t_start = time.perf_counter()
     generator, envs, eval_env = setup(args)
-    (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
+    (n_raw,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
+    n_obs = n_raw * args.frame_stack  # the policy's input: the stack
     low, high = envs.single_action_space.low, envs.single_action_space.high
     twin = TwinMLP(n_obs, n_act, args.net_arch, args.log_std_init, args.action_init)
     adam = Adam(twin.theta, eps=1e-5)
@@ -768,21 +819,30 @@ def train(args: Args) -> dict:
     def wall() -> float:
         return offset + time.perf_counter() - t_start
 
-    def act_deterministic(obs: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return np.clip(twin.act(torch.as_tensor(norm(obs))).numpy(), low, high)
+    def actor():
+        """``act(obs)`` of the deterministic policy for episodes starting at its first call."""
+        from .memory import FrameStack
+
+        stack = FrameStack(args.frame_stack)
+
+        def act(obs: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return np.clip(twin.act(torch.as_tensor(norm(stack.push(obs)))).numpy(), low, high)
+
+        return act
 
     def save_best() -> None:
         layers = twin.actor_layers()
         stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
         write_policy(
             stem, layers, algo="ppo", activation="tanh", squash=False, action_low=low, action_high=high,
-            obs_shape=(n_obs,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=stats,
-            log_std=twin.log_std, meta={"algo": "ppo", "backend": "fast", "env_id": args.env_id},
+            obs_shape=(n_raw,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=stats,
+            log_std=twin.log_std, frame_stack=args.frame_stack,
+            meta={"algo": "ppo", "backend": "fast", "env_id": args.env_id},
         )  # fmt: skip
 
     target = (args.target_success, args.target_ratio) if args.early_stop else None
-    evaluation, close_evaluator = _evaluator(args, act_deterministic, eval_env, target)
+    evaluation, close_evaluator = _evaluator(args, actor, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
     run = new_run(args)
     if (ckpt / "state.json").is_file():
@@ -834,7 +894,8 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
         "env_kwargs": env_kwargs,
         "hyperparams": asdict(args),
         "normalize": True,
-        "warm_start": getattr(args, "warm_start", "none"),  # the off-policy learners: from scratch
+        "frame_stack": getattr(args, "frame_stack", 1),  # the off-policy learners: no stack,
+        "warm_start": getattr(args, "warm_start", "none"),  # from scratch
         "warm_start_config": {"eval": eval_cfg},
         "timesteps": run["step"],
         "total_timesteps": args.total_timesteps,
@@ -854,14 +915,24 @@ def _sidecar(args: Args, run: dict, keeper, wall_time: float, env_kwargs: dict) 
     }
 
 
-def cli(module: str, doc: str, args_type, train, argv=None) -> int:
-    """``python -m agents.<module>`` (``doc`` its docstring): ``train`` on the ``args_type`` read by
-    tyro; one line at the end."""
+def cli_args(argv=None, args_type=None, doc: str = __doc__, presets: dict | None = None):
+    """``args_type`` (default :class:`Args`) from the command line ``argv`` (``doc`` the module's
+    docstring), the env id's entry of ``presets`` (default :data:`PRESETS`) in the fields it
+    leaves at their defaults."""
     import tyro
 
+    args_type = args_type or Args
+    args, defaults = tyro.cli(args_type, args=argv, description=doc.split("\n")[0]), args_type()
+    preset = (PRESETS if presets is None else presets).get(args.env_id, {})
+    return replace(args, **{k: v for k, v in preset.items() if getattr(args, k) == getattr(defaults, k)})
+
+
+def cli(module: str, doc: str, args_type, train, argv=None, presets: dict | None = None) -> int:
+    """``python -m agents.<module>`` (``doc`` its docstring): ``train`` on the ``args_type`` read
+    by :func:`cli_args`; one line at the end."""
     from .cli import command_line, fail
 
-    args = tyro.cli(args_type, args=argv, description=doc.split("\n")[0])
+    args = cli_args(argv, args_type, doc, presets)
     args.command = args.command or command_line(f"agents.{module}")
     try:
         meta = train(args)

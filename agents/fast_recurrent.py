@@ -68,6 +68,10 @@ def check_args(args: Args) -> Args:
     if args.num_envs % args.num_minibatches:
         n, m = args.num_envs, args.num_minibatches
         raise ValueError(f"num_minibatches must divide num_envs = {n} (whole sequences), got {m}")
+    if args.frame_stack != 1:
+        raise ValueError(
+            f"frame_stack must be 1 for the recurrent backend (its LSTM remembers), got {args.frame_stack}"
+        )
     if args.workers != 1 or args.overlap:
         raise ValueError(
             "the recurrent backend collects in this process: workers must be 1, without --overlap"
@@ -374,12 +378,10 @@ def train(args: Args) -> dict:
     def actor() -> tuple[list, dict]:
         return model.policy(norm, low, high, n_obs, args.env_id, env_kwargs)
 
-    def act_deterministic(obs: np.ndarray) -> np.ndarray:
-        """The policy's actions, from zero states on an evaluation's first step: the stages of an
-        evaluation (:func:`agents.fast_ppo._evaluator`) each run once, on envs of different sizes."""
-        if len(obs) != act_deterministic.rows:
-            act_deterministic.act, act_deterministic.rows = vector_actor(act_deterministic.policy), len(obs)
-        return act_deterministic.act(obs)
+    def act_deterministic():
+        """``act(obs)`` of the policy as written, from zero states (a fresh one per run of episodes)."""
+        layers, spec = actor()
+        return vector_actor(SafePolicy(*policy_parts(layers, **spec)))
 
     def save_best() -> None:
         layers, spec = actor()
@@ -389,13 +391,7 @@ def train(args: Args) -> dict:
 
     target = (args.target_success, args.target_ratio) if args.early_stop else None
     evaluation, close_evaluator = fp._evaluator(args, act_deterministic, eval_env, target)
-
-    def evaluate() -> dict:  # the policy as written
-        layers, spec = actor()
-        act_deterministic.policy, act_deterministic.rows = SafePolicy(*policy_parts(layers, **spec)), None
-        return evaluation()
-
-    keeper = BestKeeper(evaluate, save_best, wall, target)
+    keeper = BestKeeper(evaluation, save_best, wall, target)
     run = fp.new_run(args)
     if (ckpt / "state.json").is_file():
         offset = _resume(ckpt, args, model, adams, generator, keeper, norm, run)
@@ -424,7 +420,7 @@ def train(args: Args) -> dict:
 
 
 def main(argv=None) -> int:
-    return fp.cli("fast_recurrent", __doc__, Args, train, argv)
+    return fp.cli("fast_recurrent", __doc__, Args, train, argv, presets={})
 
 
 if __name__ == "__main__":

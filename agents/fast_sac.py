@@ -573,6 +573,18 @@ def _run_args(args: Args) -> dict:
 
 
 # -- training -------------------------------------------------------------------------------
+def _deterministic(layers: list, norm: RunningNorm, to_env):
+    """``act(obs)`` of the deterministic policy ``tanh(pi(x))`` of ``layers`` on ``norm``-alized
+    observations, in the env's units (``to_env``): what :func:`agents.fast_ppo._evaluator` runs."""
+    import torch
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return to_env(torch.tanh(_act_layers(layers, torch.as_tensor(norm(obs)))).numpy())
+
+    return act
+
+
 def train(args: Args) -> dict:
     """Train (or resume) SAC or TD3 by ``args``; write the policy and sidecar; return the sidecar."""
     import torch
@@ -605,10 +617,8 @@ def train(args: Args) -> dict:
     def to_env(a: np.ndarray) -> np.ndarray:
         return low + (a + 1.0) * 0.5 * (high - low)
 
-    def act_deterministic(obs: np.ndarray) -> np.ndarray:
-        layers = learner.actor_layers()
-        with torch.no_grad():
-            return to_env(torch.tanh(_act_layers(layers, torch.as_tensor(norm(obs)))).numpy())
+    def act_deterministic():
+        return _deterministic(learner.actor_layers(), norm, to_env)
 
     def save_best() -> None:
         stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
@@ -695,7 +705,7 @@ def _resume(
 def main(argv=None) -> int:
     from .fast_ppo import cli
 
-    return cli("fast_sac", __doc__, Args, train, argv)
+    return cli("fast_sac", __doc__, Args, train, argv, presets={})
 
 
 if __name__ == "__main__":

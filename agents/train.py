@@ -59,8 +59,8 @@ Memory (:mod:`agents.memory`): ``--algo recurrent_ppo`` (the fast backend's
 LSTM policy, or with ``--backend sb3`` sb3-contrib's RecurrentPPO, RL Zoo's
 ``ppo_lstm``, ``rlzoo_recurrent_ppo.yml``) and ``--frame-stack k`` (any
 algorithm: the ``k`` newest observations, SB3's ``VecFrameStack`` under
-``VecNormalize``; the sb3 backend) train from scratch; the sidecar's
-``frame_stack`` and the safe policy carry them.
+``VecNormalize``; PPO's on the fast backend by default) train from scratch;
+the sidecar's ``frame_stack`` and the safe policy carry them.
 """
 
 from __future__ import annotations
@@ -422,23 +422,21 @@ def train_fast(
     objective, timesteps, seed, out, *, algo="ppo", warm_start="none", env_id=ENV_ID, workers=1, log_dir=None,
     **more,
 ) -> dict:  # fmt: skip
-    """``algo`` on the fast backend (:func:`agents.fast_ppo.train`,
-    :func:`agents.fast_recurrent.train`, SAC and TD3 :func:`agents.fast_sac.train`;
-    ``timesteps`` None: its default budget; ``more``: other fields of its ``Args``);
-    returns the sidecar's metadata."""
+    """``algo`` on the fast backend (:func:`agents.fast_ppo.train` from ``env_id``'s preset,
+    :func:`agents.fast_ppo.preset_args`; :func:`agents.fast_recurrent.train`; SAC and TD3
+    :func:`agents.fast_sac.train`; ``timesteps`` None: its default budget; ``more``: other
+    fields of its ``Args``); returns the sidecar's metadata."""
     import importlib
 
     name = FAST_LEARNERS[algo, warm_start]
     learner = importlib.import_module(f".{name}", __package__)
-    args = learner.Args(
-        env_id=env_id,
-        objective=objective,
-        seed=seed,
-        out=str(out),
-        workers=workers,
-        **({"algo": algo} if name == "fast_sac" else {"warm_start": warm_start}),
-        **more,
+    own = {"algo": algo} if name == "fast_sac" else {"warm_start": warm_start}
+    make = (
+        learner.preset_args
+        if name == "fast_ppo"
+        else (lambda env_id, **fields: learner.Args(env_id=env_id, **fields))
     )
+    args = make(env_id, objective=objective, seed=seed, out=str(out), workers=workers, **own, **more)
     if timesteps is not None:
         args.total_timesteps = int(timesteps)
     if log_dir is not None and has("tensorboard"):
@@ -488,7 +486,7 @@ def main(argv=None) -> int:
         "--frame-stack",
         type=int,
         default=1,
-        help="act on the K newest observations (default 1: the newest; K > 1: sb3 backend, from scratch)",
+        help="act on the K newest observations (default 1: the newest; K > 1: from scratch)",
     )
     args = p.parse_args(argv)
     out = args.out or f"experiments/policies/{args.objective}"
@@ -510,6 +508,7 @@ def main(argv=None) -> int:
             meta = train_fast(
                 args.objective, args.timesteps, args.seed, out, algo=args.algo, warm_start=args.warm_start,
                 env_id=args.env, workers=workers, log_dir=args.log_dir, **ckpt,
+                **({"frame_stack": args.frame_stack} if args.frame_stack > 1 else {}),
             )  # fmt: skip
         else:
             meta = train(
