@@ -427,11 +427,7 @@ def _resume(folder: Path, args: Args, twin: TwinMLP, adam: Adam, generator, keep
     twin.theta.copy_(tensors["theta"])
     adam.m.copy_(tensors["adam.m"]), adam.v.copy_(tensors["adam.v"])
     adam.t = state["adam_step"]
-    generator.set_state(tensors["torch_generator"])
-    keeper.load(state["keeper"])
-    norm.load(state["norm"])
-    run.update({k: state[k] for k in run if k != "resumed_from"}, resumed_from=state["step"])
-    return state["wall_time_s"]
+    return restore_run(tensors, state, generator, keeper, norm, run)
 
 
 # -- training -------------------------------------------------------------------------------
@@ -767,17 +763,40 @@ def iterate(args: Args, run: dict, keeper, norm: RunningNorm, log, iteration, sa
         scalars = iteration(remaining)
         run["step"] += batch
         run["iteration"] += 1
-        step, end = run["step"], run["step"] >= args.total_timesteps
-        log("train", {**scalars, "lr": args.learning_rate * remaining}, step)
-        if step >= run["next_eval"] or end:
-            run["next_eval"] = _next(run["next_eval"], args.eval_freq, step)
-            m = keeper.evaluate(step)
-            run["stopped"] = keeper.done()
-            log("eval", {k: m[k] for k in ("success_rate", "mean_objective_ratio")}, step)
-        if args.checkpoint_freq and (step >= run["next_ckpt"] or run["stopped"] or end):
-            run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
-            state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
-            save_checkpoint({**state, "wall_time_s": keeper.clock()})
+        log("train", {**scalars, "lr": args.learning_rate * remaining}, run["step"])
+        milestones(args, run, keeper, log, lambda: save_checkpoint(checkpoint_state(args, run, keeper, norm)))
+
+
+def milestones(args, run: dict, keeper, log, save_checkpoint) -> None:
+    """After an iteration that brought ``run["step"]`` env steps: the evaluation every
+    ``eval_freq`` env steps and at the end (``run["stopped"]`` once one reaches the target),
+    and ``save_checkpoint()`` every ``checkpoint_freq``, at a stop and at the end."""
+    step = run["step"]
+    end = step >= args.total_timesteps
+    if step >= run["next_eval"] or end:
+        run["next_eval"] = _next(run["next_eval"], args.eval_freq, step)
+        m = keeper.evaluate(step)
+        run["stopped"] = keeper.done()
+        log("eval", {k: m[k] for k in ("success_rate", "mean_objective_ratio")}, step)
+    if args.checkpoint_freq and (step >= run["next_ckpt"] or run["stopped"] or end):
+        run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
+        save_checkpoint()
+
+
+def checkpoint_state(args, run: dict, keeper, norm: RunningNorm) -> dict:
+    """A checkpoint's JSON state: the run's counters, arguments, learning curve, normalization, wall time."""
+    state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state()}
+    return {**state, "wall_time_s": keeper.clock()}
+
+
+def restore_run(tensors: dict, state: dict, generator, keeper, norm: RunningNorm, run: dict) -> float:
+    """What every checkpoint holds back into the run (the generator, the curve, the
+    normalization, the counters); the wall time the run had taken."""
+    generator.set_state(tensors["torch_generator"])
+    keeper.load(state["keeper"])
+    norm.load(state["norm"])
+    run.update({k: state[k] for k in run if k != "resumed_from"}, resumed_from=state["step"])
+    return state["wall_time_s"]
 
 
 def setup(args: Args) -> tuple:

@@ -342,11 +342,7 @@ def _resume(folder: Path, args: Args, model, adams: tuple, generator, keeper, no
         theta.copy_(tensors[name])
         adam.m.copy_(tensors[f"{name}.adam.m"]), adam.v.copy_(tensors[f"{name}.adam.v"])
         adam.t = state["adam_step"]
-    generator.set_state(tensors["torch_generator"])
-    keeper.load(state["keeper"])
-    norm.load(state["norm"])
-    run.update({k: state[k] for k in run if k != "resumed_from"}, resumed_from=state["step"])
-    return state["wall_time_s"]
+    return fp.restore_run(tensors, state, generator, keeper, norm, run)
 
 
 def train(args: Args) -> dict:

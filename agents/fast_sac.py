@@ -77,13 +77,25 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import checkpoint
-from .fast_ppo import STOP_RATIO, STOP_SUCCESS, RunningNorm, _evaluator, _make_env, _next, _Scalars, _sidecar
+from .fast_ppo import (
+    STOP_RATIO,
+    STOP_SUCCESS,
+    RunningNorm,
+    _evaluator,
+    _make_env,
+    _run_args,
+    _Scalars,
+    _sidecar,
+    checkpoint_state,
+    milestones,
+    restore_run,
+)
 
 __all__ = ["Args", "ALGOS", "train", "check_args", "main", "TwinQ", "sac_losses", "td3_losses"]
 
@@ -568,10 +580,6 @@ def _vector_step(envs, learner: Learner, replay: Replay, norm: RunningNorm, raw,
 
 
 # -- checkpoints ------------------------------------------------------------------------------
-def _run_args(args: Args) -> dict:
-    return {k: v for k, v in asdict(args).items() if k not in ("command", "tensorboard")}
-
-
 # -- training -------------------------------------------------------------------------------
 def _deterministic(layers: list, norm: RunningNorm, to_env):
     """``act(obs)`` of the deterministic policy ``tanh(pi(x))`` of ``layers`` on ``norm``-alized
@@ -651,14 +659,8 @@ def train(args: Args) -> dict:
         step, end = run["step"], run["step"] >= args.total_timesteps
         if losses and (run["vector_steps"] % 100 == 0 or end):
             log("train", {**{k: float(v) for k, v in losses.items()}, "alpha": learner.alpha()}, step)
-        if step >= run["next_eval"] or end:
-            run["next_eval"] = _next(run["next_eval"], args.eval_freq, step)
-            m = keeper.evaluate(step)
-            run["stopped"] = keeper.done()
-            log("eval", {k: m[k] for k in ("success_rate", "mean_objective_ratio")}, step)
-        if args.checkpoint_freq and (step >= run["next_ckpt"] or run["stopped"] or end):
-            run["next_ckpt"] = _next(run["next_ckpt"], args.checkpoint_freq, step)
-            _save_checkpoint(ckpt, args, learner, replay, generator, keeper, norm, run, wall())
+        save = lambda: _save_checkpoint(ckpt, args, learner, replay, generator, keeper, norm, run)  # noqa: E731
+        milestones(args, run, keeper, log, save)
     envs.close(), eval_env.close(), log.close(), close_evaluator()
     meta = {**_sidecar(args, run, keeper, wall(), env_kwargs), "algo": args.algo}
     meta["alpha"] = learner.alpha() if args.algo == "sac" else None
@@ -666,13 +668,11 @@ def train(args: Args) -> dict:
     return meta
 
 
-def _save_checkpoint(
-    folder: Path, args, learner: Learner, replay: Replay, generator, keeper, norm, run, wall_s
-):
+def _save_checkpoint(folder: Path, args, learner: Learner, replay: Replay, generator, keeper, norm, run):
     tensors, optim = learner.tensors()
     buffer, buffer_state = replay.state()
-    state = {**run, "args": _run_args(args), "keeper": keeper.state(), "norm": norm.state(), "optim": optim}
-    state.update(replay=buffer_state, updates=learner.steps, wall_time_s=wall_s)
+    state = {**checkpoint_state(args, run, keeper, norm), "optim": optim}
+    state.update(replay=buffer_state, updates=learner.steps)
     checkpoint.save(folder, {**tensors, **buffer, "torch_generator": generator.get_state()}, state)
 
 
@@ -695,11 +695,7 @@ def _resume(
         ) from None
     learner.steps = state["updates"]
     replay.load(tensors, state["replay"])
-    generator.set_state(tensors["torch_generator"])
-    keeper.load(state["keeper"])
-    norm.load(state["norm"])
-    run.update({k: state[k] for k in run if k != "resumed_from"}, resumed_from=state["step"])
-    return state["wall_time_s"]
+    return restore_run(tensors, state, generator, keeper, norm, run)
 
 
 def main(argv=None) -> int:
