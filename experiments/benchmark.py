@@ -58,7 +58,9 @@ Resumable cell by cell: every unit (a task's frontier, its random baseline,
 one training seed of one cell, the expert under the conditions) writes its
 own JSON under ``runs/`` (atomically, when finished) and a rerun skips the
 finished ones; a training seed killed midway resumes from its checkpoint
-(``agents.train``'s). Then everything is aggregated into ``summary.json``,
+(``agents.train``'s). Then everything is aggregated into ``summary.json``
+(every task and cell with finished seeds in ``--out``, so a run of some cells
+adds to the results of the others),
 ``benchmark.md``, the figures (``frontier_<task>.png``, ``curves_<task>.png``,
 ``profiles.png``) and the docs page ``--docs`` (written from
 ``summary.json``). ``--ray-address ADDR`` runs the training seeds as Ray
@@ -383,8 +385,19 @@ def run_benchmark(
     ran, skipped = run_units(
         out, plan(tasks, cells, seeds), settings, ray_address, trust_pickle, log, command
     )
-    summary = aggregate(out, tasks, cells, settings, docs, command)
+    done_tasks, done_cells = finished(out)
+    tasks = [t for t in TASKS if t in tasks or t in done_tasks] + [t for t in tasks if t not in TASKS]
+    cells = [c for c in CELLS if c in cells or c in done_cells]
+    summary = aggregate(out, tuple(tasks), tuple(cells), settings, docs, command)
     return {"ran": ran, "skipped": skipped, "summary": str(summary)}
+
+
+def finished(out: Path) -> tuple[set, set]:
+    """The tasks (of :data:`TASKS`) and cells with finished training seeds in ``out``: the
+    summary covers them too, so a run of some cells adds to the others' results."""
+    slugs = {_slug(t): t for t in TASKS}
+    done = [p.parent for p in Path(out).glob("runs/*/*/seed*.json")]
+    return {slugs[d.parent.name] for d in done if d.parent.name in slugs}, {d.name for d in done} & set(CELLS)
 
 
 def run_units(out: Path, units, settings, ray_address=None, trust_pickle=False, log=print, command=None):
@@ -637,6 +650,9 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, co
     ]
     if oracle_commands:
         summary["oracle_command"] = max(set(oracle_commands), key=oracle_commands.count)
+    seed_commands = [json.loads(p.read_text()).get("command") for p in out.glob("runs/*/*/seed*.json")]
+    seed_commands = [c for c in seed_commands if c and c != summary["command"]]
+    summary["other_commands"] = sorted(set(seed_commands), key=lambda c: (-seed_commands.count(c), c))
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))
     (out / "benchmark.md").write_text(render_page(summary, out, images_from=out))
@@ -835,8 +851,9 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
         "budget (higher success, lower force; 0.5 is a tie). Expert settings: design friction `mu_d` "
         "(the friction the solver assumes) and the knobs that differ from the default (PD natural "
         "frequency and damping, the wrench estimator's smoothing, the estimate in place of the sensor). "
-        f"Measured by `{summary.get('command', 'python experiments/benchmark.py')}`; this page is "
-        "written from its `summary.json`.",
+        f"Measured by `{summary.get('command', 'python experiments/benchmark.py')}`"
+        + "".join(f" and `{c}`" for c in summary.get("other_commands", []))
+        + "; this page is written from its `summary.json`.",
         "",
     ]
     lines += _winnable_section(summary)

@@ -146,6 +146,18 @@ def test_tiny_benchmark_writes_the_schema_and_a_rerun_skips_finished_units(bench
     other = bench.Settings.make(**{**TINY, "episodes": 9})
     with pytest.raises(bench.SettingsMismatch, match="another --out"):
         bench.run_benchmark(tmp_path / "out", **{**kwargs, "settings": other})
+    # another cell's finished seed in --out: a run of ppo-none alone keeps it in the summary
+    seed = json.loads((out / "runs" / "ThreeFingerBlind-v0" / "ppo-none" / "seed0.json").read_text())
+    bench._write_atomic(
+        out / "runs" / "ThreeFingerBlind-v0" / "td3-none" / "seed0.json", {**seed, "cell": "td3-none"}
+    )
+    assert bench.finished(out) == ({BLIND}, {"ppo-none", "td3-none"})
+    fourth = bench.run_benchmark(tmp_path / "out", **kwargs)
+    assert not fourth["ran"]
+    assert set(json.loads(Path(fourth["summary"]).read_text())["tasks"][BLIND]["cells"]) == {
+        "ppo-none",
+        "td3-none",
+    }
 
 
 @pytest.mark.long
