@@ -103,7 +103,10 @@ episodes themselves, 2 of 3 seeds miss them on 100 unseen ones)."""
 
 
 @dataclass
-class Args:
+class RunArgs:
+    """What a run of every fast learner has: its task and seed, evaluations and stopping rule,
+    checkpoints and files (each learner's :class:`Args` adds its own)."""
+
     env_id: str = "graspgym/ThreeFinger-v0"
     """Gymnasium id of a graspgym env"""
     objective: str = "norm"
@@ -112,6 +115,34 @@ class Args:
     """more env arguments (JSON on the command line)"""
     seed: int = 0
     """seeds torch, the sampler and the envs (sub-env i: seed + i)"""
+    eval_freq: int = 20_000
+    """env steps between evaluations"""
+    eval_episodes: int = 100
+    screen_episodes: int = 20
+    """under a target, run these first episodes first and the rest only if they come close (0: off)"""
+    confirm_episodes: int = 300
+    """under a target, an evaluation reaching it is confirmed on this many episodes from eval_seed before
+    the run stops (0 or at most eval_episodes: no confirmation)"""
+    eval_seed: int = 1000
+    """first evaluation episode seed (the final check uses others)"""
+    target_success: float = STOP_SUCCESS
+    target_ratio: float = STOP_RATIO
+    """stop at a confirmed evaluation with success >= target_success and objective ratio <= target_ratio"""
+    early_stop: bool = True
+    checkpoint_freq: int = 100_000
+    """env steps between checkpoints (0: none)"""
+    out: str = "runs/fast/policy"
+    """the policy's stem (P.safetensors, P.json; P.checkpoint/)"""
+    tensorboard: str | None = None
+    """TensorBoard log directory (none by default)"""
+    torch_threads: int = 1
+    """torch's intra-op threads (1: the same curve for the same seed)"""
+    command: str = ""
+    """recorded in the sidecar"""
+
+
+@dataclass
+class Args(RunArgs):
     total_timesteps: int = 250_000
     """env steps budget (the learning rate decays to 0 over it)"""
     num_envs: int = 64
@@ -154,30 +185,8 @@ class Args:
     frame_stack: int = 1
     """act on the k newest observations ``[o_{t-k+1}, ..., o_t]``, zeros before an episode's first
     (:mod:`agents.memory`; 1: the newest alone)"""
-    eval_freq: int = 20_000
-    """env steps between evaluations"""
-    eval_episodes: int = 100
-    screen_episodes: int = 20
-    """under a target, run these first episodes first and the rest only if they come close (0: off)"""
-    confirm_episodes: int = 300
-    """under a target, an evaluation reaching it is confirmed on this many episodes from eval_seed before
-    the run stops (0 or at most eval_episodes: no confirmation)"""
-    eval_seed: int = 1000
-    """first evaluation episode seed (the final check uses others)"""
-    target_success: float = STOP_SUCCESS
-    target_ratio: float = STOP_RATIO
-    """stop at a confirmed evaluation with success >= target_success and objective ratio <= target_ratio"""
-    early_stop: bool = True
-    checkpoint_freq: int = 100_000
-    """env steps between checkpoints (0: none)"""
     out: str = "runs/fast_ppo/policy"
     """the policy's stem (P.safetensors, P.json; P.checkpoint/)"""
-    tensorboard: str | None = None
-    """TensorBoard log directory (none by default)"""
-    torch_threads: int = 1
-    """torch's intra-op threads (1: the same curve for the same seed)"""
-    command: str = ""
-    """recorded in the sidecar"""
 
 
 PRESETS: dict[str, dict] = {

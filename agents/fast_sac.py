@@ -77,15 +77,14 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from . import checkpoint
 from .fast_ppo import (
-    STOP_RATIO,
-    STOP_SUCCESS,
+    RunArgs,
     RunningNorm,
     _evaluator,
     _make_env,
@@ -105,17 +104,9 @@ LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
 
 @dataclass
-class Args:
+class Args(RunArgs):
     algo: str = "sac"
     """sac or td3"""
-    env_id: str = "graspgym/ThreeFinger-v0"
-    """Gymnasium id of a graspgym env"""
-    objective: str = "norm"
-    """the env's criterion"""
-    env_kwargs: dict = field(default_factory=dict)
-    """more env arguments (JSON on the command line)"""
-    seed: int = 0
-    """seeds torch, the sampler and the envs (sub-env i: seed + i)"""
     total_timesteps: int = 300_000
     """env steps budget"""
     num_envs: int = 32
@@ -147,29 +138,8 @@ class Args:
     """TD3: critic steps per actor step"""
     target_policy_noise: float = 0.2
     target_noise_clip: float = 0.5
-    eval_freq: int = 20_000
-    """env steps between evaluations"""
-    eval_episodes: int = 100
-    screen_episodes: int = 20
-    """under a target, run these first episodes first and the rest only if they come close (0: off)"""
-    confirm_episodes: int = 300
-    """under a target, an evaluation reaching it is confirmed on this many episodes before the run stops"""
-    eval_seed: int = 1000
-    """first evaluation episode seed (the final check uses others)"""
-    target_success: float = STOP_SUCCESS
-    target_ratio: float = STOP_RATIO
-    """stop at a confirmed evaluation with success >= target_success and objective ratio <= target_ratio"""
-    early_stop: bool = True
-    checkpoint_freq: int = 100_000
-    """env steps between checkpoints (0: none)"""
     out: str = "runs/fast_sac/policy"
     """the policy's stem (P.safetensors, P.json; P.checkpoint/)"""
-    tensorboard: str | None = None
-    """TensorBoard log directory (none by default)"""
-    torch_threads: int = 1
-    """torch's intra-op threads (1: the same curve for the same seed)"""
-    command: str = ""
-    """recorded in the sidecar"""
 
     overlap = False  # not a field: agents.fast_ppo's env maker asks (no collection runs ahead here)
 
