@@ -404,6 +404,10 @@ class RunningNorm:
         """``(mean, var, epsilon, clip)``: what :func:`agents.safe_policy.normalize` takes."""
         return self.mean, self.var, self.epsilon, self.clip
 
+    def spec(self) -> dict:
+        """The ``obs_norm`` entry of :func:`agents.safe_policy.write_policy`."""
+        return {"mean": self.mean, "var": self.var, "epsilon": self.epsilon, "clip": self.clip}
+
     def state(self) -> dict:
         return {"mean": self.mean.tolist(), "var": self.var.tolist(), "count": self.count}
 
@@ -460,6 +464,19 @@ def _mlp_numpy(layers: list, x: np.ndarray) -> np.ndarray:
     return x
 
 
+def gae_advantages(
+    rewards: np.ndarray, values: np.ndarray, alive: np.ndarray, gamma: float, lam: float
+) -> np.ndarray:
+    """Advantages (T, n) by GAE from ``rewards`` and ``alive`` (T, n) and ``values`` (T + 1, n):
+    ``A_t = delta_t + gamma lambda alive_t A_{t+1}``, ``delta_t = r_t + gamma alive_t V_{t+1} - V_t``."""
+    T, n = rewards.shape
+    advantages, last = np.zeros((T, n), np.float32), np.zeros(n, np.float32)
+    for t in reversed(range(T)):
+        delta = rewards[t] + gamma * values[t + 1] * alive[t] - values[t]
+        last = advantages[t] = delta + gamma * lam * alive[t] * last
+    return advantages
+
+
 def _collect_shard(
     env, start: int, stop: int, policy: tuple, stats: tuple, noise, gae: tuple, raw, k: int = 1
 ):
@@ -498,10 +515,7 @@ def _collect_shard(
         alive[t] = ~(term | trunc)
         raw = out["raw"][t] = frames.push(obs, term | trunc)
     values[T] = _mlp_numpy(layers, normalize(raw, *stats))[1, :, 0]
-    advantages, last = np.zeros((T, n), np.float32), np.zeros(n, np.float32)
-    for t in reversed(range(T)):
-        delta = rewards[t] + gamma * values[t + 1] * alive[t] - values[t]
-        last = advantages[t] = delta + gamma * lam * alive[t] * last
+    advantages = gae_advantages(rewards, values, alive, gamma, lam)
     out.update(advantages=advantages, returns=advantages + values[:T], last_raw=raw)
     return out
 
@@ -861,10 +875,9 @@ def train(args: Args) -> dict:
 
     def save_best() -> None:
         layers = twin.actor_layers()
-        stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
         write_policy(
             stem, layers, algo="ppo", activation="tanh", squash=False, action_low=low, action_high=high,
-            obs_shape=(n_raw,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=stats,
+            obs_shape=(n_raw,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=norm.spec(),
             log_std=twin.log_std, frame_stack=args.frame_stack,
             meta={"algo": "ppo", "backend": "fast", "env_id": args.env_id},
         )  # fmt: skip

@@ -186,10 +186,9 @@ class RecurrentActorCritic:
     def policy(self, norm, low, high, n_obs: int, env_id: str, env_kwargs: dict) -> tuple[list, dict]:
         """The actor as :func:`agents.safe_policy.policy_parts`'s ``(layers, arguments)``."""
         lstm = {"hidden_size": self.lstm.hidden, "num_layers": 1, "weights": self.lstm.state_dict(0)}
-        stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
         return self.heads.actor_layers(), dict(
             algo="recurrent_ppo", activation="tanh", squash=False, action_low=low, action_high=high,
-            obs_shape=(n_obs,), env_id=env_id, env_kwargs=env_kwargs, obs_norm=stats,
+            obs_shape=(n_obs,), env_id=env_id, env_kwargs=env_kwargs, obs_norm=norm.spec(),
             log_std=self.heads.log_std, lstm=lstm,
         )  # fmt: skip
 
@@ -262,10 +261,7 @@ class Rollout:
         keep = (~first)[:, None].astype(np.float32)
         last_h = _cells_numpy(cells, normalize(raw, *stats), h * keep, c * keep)[0]
         values[T] = fp._mlp_numpy(cells[3], last_h)[1, :, 0]
-        advantages, last = np.zeros((T, N), np.float32), np.zeros(N, np.float32)
-        for t in reversed(range(T)):
-            delta = rewards[t] + gamma * values[t + 1] * alive[t] - values[t]
-            last = advantages[t] = delta + gamma * lam * alive[t] * last
+        advantages = fp.gae_advantages(rewards, values, alive, gamma, lam)
         self.h, self.c, self.raw, self.first = h, c, raw, first
         self.norm.update(raws.reshape(-1, raw.shape[1]))
         cat = {"obs": obs, "starts": starts, "actions": actions, "logp": logp}

@@ -599,11 +599,10 @@ def train(args: Args) -> dict:
         return _deterministic(learner.actor_layers(), norm, to_env)
 
     def save_best() -> None:
-        stats = {"mean": norm.mean, "var": norm.var, "epsilon": norm.epsilon, "clip": norm.clip}
         write_policy(
             stem, learner.actor_layers(), algo=args.algo, activation="relu", squash=True, action_low=low,
-            action_high=high, obs_shape=(n_obs,), env_id=args.env_id, env_kwargs=env_kwargs, obs_norm=stats,
-            meta={"algo": args.algo, "backend": "fast", "env_id": args.env_id},
+            action_high=high, obs_shape=(n_obs,), env_id=args.env_id, env_kwargs=env_kwargs,
+            obs_norm=norm.spec(), meta={"algo": args.algo, "backend": "fast", "env_id": args.env_id},
         )  # fmt: skip
 
     target = (args.target_success, args.target_ratio) if args.early_stop else None
