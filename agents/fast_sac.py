@@ -68,7 +68,9 @@ Every ``checkpoint_freq`` env steps the whole training state (networks,
 Adam's moments, the temperature, the replay buffer, the statistics, the
 generator) goes to ``P.checkpoint/``; the same command resumes from it with
 new episodes (seeded ``seed + 7919 * vector steps``) and ends at the same
-step count. On CPU with one torch thread the same arguments give the same
+step count. A finished run's checkpoint (the budget spent or the target
+reached) keeps no replay buffer: nothing learns from it again, and the
+benchmark's 40 runs would otherwise leave 50 MB each. On CPU with one torch thread the same arguments give the same
 learning curve.
 """
 
@@ -491,12 +493,11 @@ class Replay:
         x = torch.cat([self.obs[idx], self.next_obs[idx]]).sub_(mean).div_(std).clamp_(-clip, clip)
         return x[:batch_size], self.actions[idx], self.rewards[idx], x[batch_size:], self.terminated[idx]
 
-    def state(self) -> tuple[dict, dict]:
-        names = ("obs", "next_obs", "actions", "rewards", "terminated")
-        return {f"replay.{k}": v[: self.size] for k, v in zip(names, self._fields())}, {
-            "pos": self.pos,
-            "size": self.size,
-        }
+    def state(self, keep: bool = True) -> tuple[dict, dict]:
+        """The buffer's tensors and counters (``keep=False``: an empty buffer's)."""
+        names, size = ("obs", "next_obs", "actions", "rewards", "terminated"), self.size if keep else 0
+        tensors = {f"replay.{k}": v[:size] for k, v in zip(names, self._fields())}
+        return tensors, {"pos": self.pos if keep else 0, "size": size}
 
     def load(self, tensors: dict, state: dict) -> None:
         names = ("obs", "next_obs", "actions", "rewards", "terminated")
@@ -639,7 +640,7 @@ def train(args: Args) -> dict:
 
 def _save_checkpoint(folder: Path, args, learner: Learner, replay: Replay, generator, keeper, norm, run):
     tensors, optim = learner.tensors()
-    buffer, buffer_state = replay.state()
+    buffer, buffer_state = replay.state(keep=not (run["stopped"] or run["step"] >= args.total_timesteps))
     state = {**checkpoint_state(args, run, keeper, norm), "optim": optim}
     state.update(replay=buffer_state, updates=learner.steps)
     checkpoint.save(folder, {**tensors, **buffer, "torch_generator": generator.get_state()}, state)

@@ -200,10 +200,16 @@ def test_same_seed_gives_the_same_curve_twice_and_on_two_workers(tmp_path):
 
 
 def test_a_finished_run_resumes_to_nothing_left_from_its_checkpoint(tmp_path):
-    """The checkpoint (networks, Adam, temperature, replay buffer) loads back: the rerun
-    of a finished run resumes at its end and keeps its curve and policy."""
+    """The checkpoint (networks, Adam, temperature) loads back: the rerun of a finished
+    run resumes at its end and keeps its curve and policy; the finished checkpoint keeps
+    no replay buffer (nothing learns from it again)."""
+    from agents.checkpoint import checkpoint_dir, load
+
     args = dict(TINY, checkpoint_freq=128)
     first = train(Args(total_timesteps=256, seed=1, out=str(tmp_path / "p"), **args))
+    tensors, state = load(checkpoint_dir(tmp_path / "p"))
+    assert state["step"] == 256 and state["replay"] == {"pos": 0, "size": 0}
+    assert all(v.shape[0] == 0 for k, v in tensors.items() if k.startswith("replay."))
     before = load_file(str(tmp_path / "p.safetensors"))
     again = train(Args(total_timesteps=256, seed=1, out=str(tmp_path / "p"), **args))
     assert again["resumed_from"] == 256 and _curve(again) == _curve(first)
