@@ -70,8 +70,8 @@ generator) goes to ``P.checkpoint/``; the same command resumes from it with
 new episodes (seeded ``seed + 7919 * vector steps``) and ends at the same
 step count. A finished run's checkpoint (the budget spent or the target
 reached) keeps no replay buffer: nothing learns from it again, and the
-benchmark's 40 runs would otherwise leave 50 MB each. On CPU with one torch thread the same arguments give the same
-learning curve.
+benchmark's 40 runs would otherwise leave 50 MB each. On CPU with one
+torch thread the same arguments give the same learning curve.
 """
 
 from __future__ import annotations
