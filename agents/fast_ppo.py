@@ -209,9 +209,11 @@ with a batch of 128 sub-envs x 32 steps as well, 3 of 3 hold them (seeds 0-5: 5 
 hold them; 256 sub-envs: 6 stop, 1 holds them). Frame stacks of 2 or 4 do not help."""
 
 
-def preset_args(env_id: str = Args.env_id, **fields) -> Args:
-    """:class:`Args` for ``env_id``: its :data:`PRESETS` entry over the defaults, ``fields`` over both."""
-    return Args(env_id=env_id, **{**PRESETS.get(env_id, {}), **fields})
+def preset_args(env_id: str = Args.env_id, args_type=None, presets: dict | None = None, **fields):
+    """``args_type`` (default :class:`Args`) for ``env_id``: its entry of ``presets`` (default
+    :data:`PRESETS`, the learner module's own) over the defaults, ``fields`` over both."""
+    preset = (PRESETS if presets is None else presets).get(env_id, {})
+    return (args_type or Args)(env_id=env_id, **{**preset, **fields})
 
 
 def check_args(args: Args) -> Args:

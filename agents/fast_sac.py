@@ -98,11 +98,13 @@ from .fast_ppo import (
     restore_run,
 )
 
-__all__ = ["Args", "ALGOS", "train", "check_args", "main", "TwinQ", "sac_losses", "td3_losses"]
+__all__ = ["Args", "ALGOS", "PRESETS", "train", "check_args", "main", "TwinQ", "sac_losses", "td3_losses"]
 
 ALGOS = ("sac", "td3")
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 """SB3's clamp of the SAC actor's ``log sigma``"""
+PRESETS: dict[str, dict] = {}
+"""Per env id, the :class:`Args` fields that differ from the defaults (none yet)."""
 
 
 @dataclass
@@ -671,7 +673,7 @@ def _resume(
 def main(argv=None) -> int:
     from .fast_ppo import cli
 
-    return cli("fast_sac", __doc__, Args, train, argv, presets={})
+    return cli("fast_sac", __doc__, Args, train, argv, presets=PRESETS)
 
 
 if __name__ == "__main__":

@@ -422,21 +422,20 @@ def train_fast(
     objective, timesteps, seed, out, *, algo="ppo", warm_start="none", env_id=ENV_ID, workers=1, log_dir=None,
     **more,
 ) -> dict:  # fmt: skip
-    """``algo`` on the fast backend (:func:`agents.fast_ppo.train` from ``env_id``'s preset,
-    :func:`agents.fast_ppo.preset_args`; :func:`agents.fast_recurrent.train`; SAC and TD3
-    :func:`agents.fast_sac.train`; ``timesteps`` None: its default budget; ``more``: other
-    fields of its ``Args``); returns the sidecar's metadata."""
+    """``algo`` on the fast backend (:data:`FAST_LEARNERS`: :func:`agents.fast_ppo.train`,
+    :func:`agents.fast_recurrent.train`, SAC and TD3 :func:`agents.fast_sac.train`), each from
+    its module's ``PRESETS`` entry for ``env_id`` (:func:`agents.fast_ppo.preset_args`);
+    ``timesteps`` None: its default budget; ``more``: other fields of its ``Args``; returns
+    the sidecar's metadata."""
     import importlib
 
     name = FAST_LEARNERS[algo, warm_start]
     learner = importlib.import_module(f".{name}", __package__)
+    from .fast_ppo import preset_args
+
     own = {"algo": algo} if name == "fast_sac" else {"warm_start": warm_start}
-    make = (
-        learner.preset_args
-        if name == "fast_ppo"
-        else (lambda env_id, **fields: learner.Args(env_id=env_id, **fields))
-    )
-    args = make(env_id, objective=objective, seed=seed, out=str(out), workers=workers, **own, **more)
+    fields = dict(objective=objective, seed=seed, out=str(out), workers=workers, **own, **more)
+    args = preset_args(env_id, learner.Args, learner.PRESETS, **fields)
     if timesteps is not None:
         args.total_timesteps = int(timesteps)
     if log_dir is not None and has("tensorboard"):

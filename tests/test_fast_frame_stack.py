@@ -119,3 +119,21 @@ def test_the_env_ids_preset_is_the_default_and_arguments_override_it(tmp_path):
     assert (
         meta["env_kwargs"]["reward_weights"]["drop"] == drop == spec["env_kwargs"]["reward_weights"]["drop"]
     )
+
+
+@pytest.mark.parametrize("algo, module", [("sac", "fast_sac"), ("recurrent_ppo", "fast_recurrent")])
+def test_every_fast_learner_starts_from_its_own_modules_preset(monkeypatch, tmp_path, algo, module):
+    """agents.train's fast path reads the learner module's PRESETS, not fast_ppo's: a preset
+    put there reaches the learner's Args, and fast_ppo's Uncertain entry does not."""
+    import importlib
+
+    from agents.train import train_fast
+
+    learner = importlib.import_module(f"agents.{module}")
+    seen = {}
+    monkeypatch.setattr(learner, "train", lambda args: seen.setdefault("args", args))
+    monkeypatch.setitem(learner.PRESETS, UNCERTAIN, {"net_arch": (24, 24)})
+    train_fast("norm", 1000, 0, tmp_path / "p", algo=algo, env_id=UNCERTAIN)
+    args = seen["args"]
+    assert isinstance(args, learner.Args) and args.net_arch == (24, 24) and args.env_kwargs == {}
+    assert args.total_timesteps == 1000 and args.env_id == UNCERTAIN
