@@ -1,7 +1,7 @@
 """The learning benchmark: learned policies against the expert's whole frontier.
 
     python experiments/benchmark.py                        # the full run (hours)
-    python experiments/benchmark.py --quick                # the smoke run (<= 10 min; benchmark_quick/)
+    python experiments/benchmark.py --quick                # the smoke run (benchmark_quick/, no docs page)
     python experiments/benchmark.py --task graspgym/ThreeFingerBlind-v0 --algo ppo --seeds 5
     python experiments/benchmark.py --cell ppo-none        # one cell (--cell, --algo repeatable)
     python experiments/benchmark.py --ray-address auto     # the training cells as Ray tasks
@@ -1009,7 +1009,11 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation episode seed")
     p.add_argument("--quick", action="store_true", help="the smoke run: tiny budgets, two cells, 2 seeds")
     p.add_argument("--ray-address", default=None, help="run the training seeds as Ray tasks (local: here)")
-    p.add_argument("--docs", default="docs/benchmark.md", help="the docs page to write ('' for none)")
+    p.add_argument(
+        "--docs",
+        default=None,
+        help="the docs page to write ('' for none; default docs/benchmark.md, none for --quick)",
+    )
     p.add_argument(
         "--oracle-only",
         action="store_true",
@@ -1020,6 +1024,8 @@ def main(argv=None) -> int:
         "--trust-pickle", action="store_true", help="load trained models that exist only as pickles"
     )
     args = p.parse_args(argv)
+    if args.docs is None:  # a smoke run leaves the docs' page of the full run alone
+        args.docs = "" if args.quick else "docs/benchmark.md"
 
     seeds = args.seeds if args.seeds is not None else (QUICK["seeds"] if args.quick else SEEDS)
     cells = [c for c in (QUICK["cells"] if args.quick else CELLS)]

@@ -77,6 +77,28 @@ def test_bad_arguments_are_one_line_and_status_2(bench, capsys, tmp_path, argv, 
     assert not any(tmp_path.iterdir())  # nothing ran
 
 
+@pytest.mark.parametrize(
+    "argv, docs",
+    [
+        ([], "docs/benchmark.md"),
+        (["--quick"], None),
+        (["--quick", "--docs", "q.md"], "q.md"),
+        (["--docs", ""], None),
+    ],
+)
+def test_only_the_full_run_writes_the_docs_page_by_default(bench, monkeypatch, tmp_path, argv, docs):
+    """``--quick`` is a smoke run: it leaves docs/benchmark.md (the full run's page) alone."""
+    seen = {}
+
+    def fake_run(out, tasks, cells, seeds, settings, ray_address, docs, *rest, **kw):
+        seen["docs"] = docs
+        return {"ran": [], "skipped": [], "summary": "s"}
+
+    monkeypatch.setattr(bench, "run_benchmark", fake_run)
+    assert bench.main(["--out", str(tmp_path), *argv]) == 0
+    assert seen["docs"] == docs
+
+
 def test_the_headline_names_the_best_setting_and_the_undominated_cells(bench):
     summary = json.loads((ROOT / "experiments/results/benchmark_quick/summary.json").read_text())
     table = bench.headline(summary).splitlines()
