@@ -101,6 +101,7 @@ __all__ = [
     "run_unit",
     "run_benchmark",
     "run_units",
+    "run_cost",
     "run_oracles",
     "aggregate",
     "render_page",
@@ -653,6 +654,7 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, co
     seed_commands = [json.loads(p.read_text()).get("command") for p in out.glob("runs/*/*/seed*.json")]
     seed_commands = [c for c in seed_commands if c and c != summary["command"]]
     summary["other_commands"] = sorted(set(seed_commands), key=lambda c: (-seed_commands.count(c), c))
+    summary["cost"] = run_cost(out, tuple(summary["tasks"]))
     path = out / "summary.json"
     path.write_text(json.dumps(summary, indent=1))
     (out / "benchmark.md").write_text(render_page(summary, out, images_from=out))
@@ -661,6 +663,54 @@ def aggregate(out, tasks=TASKS, cells=tuple(CELLS), settings=None, docs=None, co
         Path(docs).parent.mkdir(parents=True, exist_ok=True)
         Path(docs).write_text(render_page(summary, out, images_from=Path(docs).parent, title=True))
     return path
+
+
+def run_cost(out: Path, tasks=TASKS, workers: int = 2) -> dict:
+    """What the finished units of ``tasks`` in ``out`` cost: their wall times (each unit's own
+    ``wall_time_s``, training and evaluation) in all and per kind or cell, and the makespan of
+    the same units on ``workers`` processes, longest first onto the least loaded (the Graham
+    bound: at most 4/3 of the best schedule's)."""
+    slugs = {_slug(t) for t in tasks}
+    units = [json.loads(p.read_text()) for p in sorted(out.glob("runs/*/**/*.json"))]
+    units = [u for u in units if _slug(u["task"]) in slugs]
+    groups: dict[str, list[float]] = {}
+    for u in units:
+        groups.setdefault(u.get("cell") or u["kind"], []).append(u["wall_time_s"])
+    loads = [0.0] * workers
+    for t in sorted((u["wall_time_s"] for u in units), reverse=True):
+        loads[loads.index(min(loads))] += t
+    return {
+        "units": len(units),
+        "wall_time_s": float(sum(u["wall_time_s"] for u in units)),
+        "workers": workers,
+        "makespan_s": float(max(loads)),
+        "by": {
+            k: {"units": len(v), "wall_time_s": float(sum(v)), "median_s": float(np.median(v))}
+            for k, v in groups.items()
+        },
+    }
+
+
+def _cost_section(summary: dict) -> list[str]:
+    """The page's account of what the run cost (:func:`run_cost`)."""
+    c = summary.get("cost")
+    if not c or not c["units"]:
+        return []
+    lines = [
+        "## Cost",
+        "",
+        f"The {c['units']} finished units took {c['wall_time_s'] / 3600:.2f} h of wall time in all, each "
+        "timed by itself (a training seed: its training and evaluation, one torch thread). Scheduled "
+        f"longest first onto {c['workers']} processes (within 4/3 of the best schedule), they take "
+        f"{c['makespan_s'] / 3600:.2f} h: the full run on {c['workers']} cores at the measured unit "
+        "times (`--ray-address local` runs the training seeds as Ray tasks there).",
+        "",
+        "| unit | count | median [s] | total [h] |",
+        "|---|---|---|---|",
+    ]
+    for k, v in sorted(c["by"].items(), key=lambda kv: -kv[1]["wall_time_s"]):
+        lines.append(f"| {k} | {v['units']} | {v['median_s']:.0f} | {v['wall_time_s'] / 3600:.2f} |")
+    return [*lines, ""]
 
 
 # -- figures and the page ------------------------------------------------------------------
@@ -865,6 +915,7 @@ def render_page(summary: dict, out: Path, images_from: Path, title: bool = False
             nr = _fmt_ci(a["normalized_return_iqm"], a["normalized_return_ci"], "{:.2f}")
             lines.append(f"| {cell} | {a['tasks']} | {nr} |")
         lines += ["", img(summary["figures"]["performance profiles"]), ""]
+    lines += _cost_section(summary)
     return "\n".join(lines)
 
 

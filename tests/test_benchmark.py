@@ -10,6 +10,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 BLIND = "graspgym/ThreeFingerBlind-v0"
+NOMINAL = "graspgym/ThreeFinger-v0"
 FRONTIER_KEYS = {"design_friction", "success", "success_ci", "force_norm", "force_norm_ci", "objective_ratio"}
 CELL_KEYS = {
     "algo", "warm_start", "seeds", "env_steps", "success_iqm", "success_ci", "force_norm_iqm",
@@ -196,6 +197,26 @@ def test_a_seed_run_as_a_ray_task_equals_the_local_run(bench, tmp_path):
         ray.shutdown()
     assert remote["result"]["eval"] == local["result"]["eval"]
     assert remote["result"]["robustness"] == local["result"]["robustness"]
+
+
+def test_the_cost_sums_the_units_and_schedules_them_longest_first(bench, tmp_path):
+    """Five units of 3, 3, 2, 2 and 2 s: 12 s in all; longest first on 2 processes the loads
+    go 3/3, 5/3, 5/5, 7/5, so 7 s (the best schedule: 6 s; Graham's bound 4/3 holds)."""
+    times = {"frontier": 3.0, "ppo-none/seed0": 3.0, "ppo-none/seed1": 2.0, "sac-none/seed0": 2.0}
+    for name, t in times.items():
+        cell = name.split("/")[0] if "/" in name else None
+        unit = {"kind": "seed" if cell else name, "task": BLIND, "cell": cell, "wall_time_s": t}
+        bench._write_atomic(tmp_path / "runs" / "ThreeFingerBlind-v0" / f"{name}.json", unit)
+    other = {"kind": "random", "task": BLIND, "wall_time_s": 2.0}
+    bench._write_atomic(tmp_path / "runs" / "ThreeFingerBlind-v0" / "random.json", other)
+    bench._write_atomic(tmp_path / "runs" / "ThreeFinger-v0" / "random.json", {**other, "task": NOMINAL})
+    cost = bench.run_cost(tmp_path, (BLIND,))
+    assert cost["units"] == 5 and cost["wall_time_s"] == 12.0 and cost["makespan_s"] == 7.0
+    assert cost["by"]["ppo-none"] == {"units": 2, "wall_time_s": 5.0, "median_s": 2.5}
+    assert set(cost["by"]) == {"frontier", "random", "ppo-none", "sac-none"}
+    assert bench.run_cost(tmp_path, (BLIND, NOMINAL))["units"] == 6
+    page = "\n".join(bench._cost_section({"cost": cost}))
+    assert "The 5 finished units took 0.00 h" in page and "| ppo-none | 2 | 2 | 0.00 |" in page
 
 
 WINNABLE_KEYS = {"oracle", "force_ratio", "verdict", "evidence", "expert_best", "not_beaten"}
