@@ -850,26 +850,31 @@ def _bound(e: dict) -> str:
 
 
 def headline(summary: dict) -> str:
-    """README's table: per task, success / force norm [N] of the expert at its default, of its best
-    setting, and of every cell (IQM over its seeds), with the setting that dominates the cell; and
-    the oracles' bounds (force of an expert told what the task hides over the expert's best)."""
-    cells = list(dict.fromkeys(c for e in summary["tasks"].values() for c in e["cells"]))
-    tasks = summary["tasks"].values()
-    seeds = {c: max(e["cells"][c]["seeds"] for e in tasks if c in e["cells"]) for c in cells}
-    head = ["task", "expert default", "expert best setting"] + [f"{c} (IQM, {seeds[c]} seeds)" for c in cells]
-    oracles = any(e.get("winnable") for e in tasks)
-    head += ["oracle bound"] * oracles
-    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
-    for task, e in summary["tasks"].items():
-        d, b = e["expert_default"], best_point(e["expert_frontier"])
-        row = [task.split("/")[-1], f"{d['success']:.2f} / {d['force_norm']:.2f}"]
-        row.append(f"{b['success']:.2f} / {b['force_norm']:.2f} at {_fmt_setting(frontier.setting_of(b))}")
-        for c in cells:
-            x = e["cells"].get(c)
-            won = "" if x is None else ", dominated" if x["dominated_by"] else ", not dominated"
-            row.append("-" if x is None else f"{x['success_iqm']:.2f} / {x['force_norm_iqm']:.2f}{won}")
-        row += [_bound(e)] * oracles
-        lines.append("| " + " | ".join(row) + " |")
+    """README's table, a column per task: success / force norm [N] of the expert at its default,
+    of its best setting, and of every cell (IQM over its seeds), with whether an expert setting
+    dominates the cell; and the oracles' bounds (force of an expert told what the task hides
+    over the expert's best)."""
+    entries = summary["tasks"]
+    cells = list(dict.fromkeys(c for e in entries.values() for c in e["cells"]))
+    seeds = {c: max(e["cells"][c]["seeds"] for e in entries.values() if c in e["cells"]) for c in cells}
+
+    def best(e):
+        b = best_point(e["expert_frontier"])
+        return f"{b['success']:.2f} / {b['force_norm']:.2f} at {_fmt_setting(frontier.setting_of(b))}"
+
+    def cell(e, c):
+        x = e["cells"].get(c)
+        if x is None:
+            return "-"
+        won = ", dominated" if x["dominated_by"] else ", not dominated"
+        return f"{x['success_iqm']:.2f} / {x['force_norm_iqm']:.2f}{won}"
+
+    rows = [("expert default", lambda e: f"{e['expert_default']['success']:.2f} / "
+             f"{e['expert_default']['force_norm']:.2f}"), ("expert best setting", best)]  # fmt: skip
+    rows += [(f"{c} (IQM, {seeds[c]} seeds)", lambda e, c=c: cell(e, c)) for c in cells]
+    rows += [("oracle bound", _bound)] * any(e.get("winnable") for e in entries.values())
+    lines = ["| | " + " | ".join(t.split("/")[-1] for t in entries) + " |", "|---" * (1 + len(entries)) + "|"]
+    lines += ["| " + " | ".join([name, *(f(e) for e in entries.values())]) + " |" for name, f in rows]
     return "\n".join(lines) + "\n"
 
 

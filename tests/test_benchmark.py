@@ -100,15 +100,29 @@ def test_only_the_full_run_writes_the_docs_page_by_default(bench, monkeypatch, t
     assert seen["docs"] == docs
 
 
+def _columns(table: list[str], label: str) -> list[str]:
+    """The per-task entries of the headline's row ``label``."""
+    (row,) = [r for r in table if r.startswith(f"| {label} |")]
+    return [c.strip() for c in row.strip(" |").split("|")][1:]
+
+
 def test_the_headline_names_the_best_setting_and_the_undominated_cells(bench):
     summary = json.loads((ROOT / "experiments/results/benchmark_quick/summary.json").read_text())
     table = bench.headline(summary).splitlines()
-    assert len(table) == 2 + len(summary["tasks"])
-    for row, entry in zip(table[2:], summary["tasks"].values()):
+    tasks = [t.split("/")[-1] for t in summary["tasks"]]
+    assert [c.strip() for c in table[0].strip(" |").split("|")] == tasks
+    cells = list(dict.fromkeys(c for e in summary["tasks"].values() for c in e["cells"]))
+    assert len(table) == 2 + 2 + len(cells) + any(e.get("winnable") for e in summary["tasks"].values())
+    for col, entry in zip(_columns(table, "expert best setting"), summary["tasks"].values()):
         best = max(entry["expert_frontier"], key=lambda p: (p["success"], -p["force_norm"]))
-        cols = [c.strip() for c in row.strip("|").split("|")]
-        assert cols[2].startswith(f"{best['success']:.2f} / {best['force_norm']:.2f} at mu_d ")
-        for col, cell in zip(cols[3:], entry["cells"].values()):
+        assert col.startswith(f"{best['success']:.2f} / {best['force_norm']:.2f} at mu_d ")
+    for name in cells:
+        seeds = max(e["cells"][name]["seeds"] for e in summary["tasks"].values() if name in e["cells"])
+        for col, entry in zip(_columns(table, f"{name} (IQM, {seeds} seeds)"), summary["tasks"].values()):
+            cell = entry["cells"].get(name)
+            if cell is None:
+                assert col == "-"
+                continue
             assert col.startswith(f"{cell['success_iqm']:.2f} / {cell['force_norm_iqm']:.2f}")
             assert col.endswith(", dominated" if cell["dominated_by"] else ", not dominated")
 
@@ -116,9 +130,8 @@ def test_the_headline_names_the_best_setting_and_the_undominated_cells(bench):
 def test_the_headline_states_each_oracles_verdict(bench):
     summary = json.loads((ROOT / "experiments/results/benchmark/summary.json").read_text())
     table = bench.headline(summary).splitlines()
-    assert table[0].rstrip(" |").endswith("oracle bound")
-    for row, entry in zip(table[2:], summary["tasks"].values()):
-        bound = row.strip(" |").split("|")[-1].strip()
+    assert table[-1].startswith("| oracle bound |")
+    for bound, entry in zip(_columns(table, "oracle bound"), summary["tasks"].values()):
         verdicts = [w for w in (entry.get("winnable"), entry.get("lagged_oracle", {}).get("winnable")) if w]
         assert bound.count("told ") == len(verdicts) and (bound == "-") == (not verdicts)
         for w in verdicts:
