@@ -69,6 +69,9 @@ the same ``agents.train`` command, so the results equal a local run's (the
 nodes need this checkout and ``--out`` at the same paths, e.g. a shared
 file system, and the same packages).
 Models and logs go under ``models/`` and ``logs/`` (not results).
+``summary.json``'s ``cost`` (:func:`run_cost`) adds up the finished units'
+own wall times and schedules them longest first on two processes: the
+full run's time on this 2-core machine.
 """
 
 from __future__ import annotations
