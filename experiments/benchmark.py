@@ -133,6 +133,8 @@ ALGORITHMS = tuple(dict.fromkeys(c.split("-")[0] for c in CELLS))
 BUDGETS = {"ppo": 1_000_000, "ppo_fs4": 1_000_000, "recurrent_ppo": 1_000_000, "sac": 300_000, "td3": 300_000}
 """RL env steps per training seed"""
 SEEDS = 5
+EPISODES, ROBUST_EPISODES = 200, 100
+"""evaluation episodes of every expert setting and policy, and under each robustness condition"""
 QUICK = {
     "cells": ("ppo-none", "sac-none"),
     "budgets": {"ppo": 20_000, "ppo_fs4": 20_000, "recurrent_ppo": 20_000, "sac": 10_000, "td3": 10_000},
@@ -168,8 +170,8 @@ class Settings(dict):
         q = QUICK if quick else {}
         return cls(
             quick=bool(quick),
-            episodes=int(episodes or q.get("episodes", 200)),
-            robust_episodes=int(robust_episodes or q.get("robust_episodes", 200)),
+            episodes=int(episodes or q.get("episodes", EPISODES)),
+            robust_episodes=int(robust_episodes or q.get("robust_episodes", ROBUST_EPISODES)),
             eval_seed=int(seed),
             budgets=dict(budgets or q.get("budgets", BUDGETS)),
             factors=list(q.get("factors", frontier.FACTORS)),
@@ -1063,8 +1065,13 @@ def main(argv=None) -> int:
     p.add_argument("--algo", action="append", help=f"algorithm (repeatable): {', '.join(ALGORITHMS)}")
     p.add_argument("--cell", action="append", help=f"cell (repeatable): {', '.join(CELLS)}")
     p.add_argument("--seeds", type=int, default=None, help=f"training seeds per cell (default {SEEDS})")
-    p.add_argument("--episodes", type=int, default=None, help="evaluation episodes (default 200)")
-    p.add_argument("--robust-episodes", type=int, default=None, help="episodes per condition (default 200)")
+    p.add_argument("--episodes", type=int, default=None, help=f"evaluation episodes (default {EPISODES})")
+    p.add_argument(
+        "--robust-episodes",
+        type=int,
+        default=None,
+        help=f"episodes per condition (default {ROBUST_EPISODES})",
+    )
     p.add_argument("--seed", type=int, default=EVAL_SEED, help="first evaluation episode seed")
     p.add_argument("--quick", action="store_true", help="the smoke run: tiny budgets, two cells, 2 seeds")
     p.add_argument("--ray-address", default=None, help="run the training seeds as Ray tasks (local: here)")
