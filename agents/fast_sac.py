@@ -89,13 +89,13 @@ from .fast_ppo import (
     RunArgs,
     RunningNorm,
     _evaluator,
-    _make_env,
     _run_args,
     _Scalars,
     _sidecar,
     checkpoint_state,
     milestones,
     restore_run,
+    setup,
 )
 
 __all__ = ["Args", "ALGOS", "PRESETS", "train", "check_args", "main", "TwinQ", "sac_losses", "td3_losses"]
@@ -568,19 +568,12 @@ def _deterministic(layers: list, norm: RunningNorm, to_env):
 
 def train(args: Args) -> dict:
     """Train (or resume) SAC or TD3 by ``args``; write the policy and sidecar; return the sidecar."""
-    import torch
-    from gymnasium.vector import AutoresetMode
-
     from .best import BestKeeper
     from .safe_policy import policy_stem, write_policy, write_sidecar
 
     check_args(args)
     t_start = time.perf_counter()
-    torch.set_num_threads(args.torch_threads)
-    torch.manual_seed(args.seed)
-    generator = torch.Generator().manual_seed(args.seed)
-    envs = _make_env(args, args.num_envs, False, AutoresetMode.SAME_STEP)
-    eval_env = _make_env(args, args.eval_episodes, True, AutoresetMode.NEXT_STEP)
+    generator, envs, eval_env = setup(args)
     (n_obs,), (n_act,) = envs.single_observation_space.shape, envs.single_action_space.shape
     low, high = envs.single_action_space.low, envs.single_action_space.high
     learner = Learner(n_obs, n_act, args, generator)
