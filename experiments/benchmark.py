@@ -863,19 +863,21 @@ def headline(summary: dict) -> str:
     cells = list(dict.fromkeys(c for e in entries.values() for c in e["cells"]))
     seeds = {c: max(e["cells"][c]["seeds"] for e in entries.values() if c in e["cells"]) for c in cells}
 
+    def point(e, success="success", force="force_norm"):
+        return f"{e[success]:.2f} / {e[force]:.2f}"
+
     def best(e):
         b = best_point(e["expert_frontier"])
-        return f"{b['success']:.2f} / {b['force_norm']:.2f} at {_fmt_setting(frontier.setting_of(b))}"
+        return f"{point(b)} at {_fmt_setting(frontier.setting_of(b))}"
 
     def cell(e, c):
         x = e["cells"].get(c)
         if x is None:
             return "-"
         won = ", dominated" if x["dominated_by"] else ", not dominated"
-        return f"{x['success_iqm']:.2f} / {x['force_norm_iqm']:.2f}{won}"
+        return point(x, "success_iqm", "force_norm_iqm") + won
 
-    rows = [("expert default", lambda e: f"{e['expert_default']['success']:.2f} / "
-             f"{e['expert_default']['force_norm']:.2f}"), ("expert best setting", best)]  # fmt: skip
+    rows = [("expert default", lambda e: point(e["expert_default"])), ("expert best setting", best)]
     rows += [(f"{c} (IQM, {seeds[c]} seeds)", lambda e, c=c: cell(e, c)) for c in cells]
     rows += [("oracle bound", _bound)] * any(e.get("winnable") for e in entries.values())
     lines = ["| | " + " | ".join(t.split("/")[-1] for t in entries) + " |", "|---" * (1 + len(entries)) + "|"]
