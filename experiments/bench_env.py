@@ -19,9 +19,18 @@ run:
   as steps per second, and each figure's share of it;
 * ``RandomGrasp-v0``: the native vector env x64 (a new level every
   episode: the process's caches of levels and their solvers are emptied
-  before each round, as training on unlimited levels meets them), and the
-  median time of one single-env ``reset()`` with a new level and with a
-  level seen before;
+  before each round, as training on unlimited levels meets them) with
+  random actions, and again holding the optimum (each action commands the
+  env's own residual base, the optimal forces for the sensed wrench: no
+  policy's cost, episodes as long as a grasp that holds makes them, as
+  training meets them once a policy holds); ThreeFinger-v0 x64 holding the
+  optimum beside it;
+* single-env ``reset()`` times (medians): RandomGrasp-v0 with a new level
+  and with a level seen before, and beside them what a new level's reset
+  costs at the least: ThreeFinger-v0's reset (no level: the same MDP
+  bookkeeping, world reset and first optimum from a warmed-up solver) and
+  a level's draw alone (:func:`graspgym.envs.levels.draw_level`, its
+  generator included);
 * SB3 rollout collection: ``PPO("MlpPolicy")`` collecting 16 envs' rollouts
   (``collect_rollouts``, the policy acting) through
   :class:`agents.vec_env.SB3VecEnv` over the native vector env and through
@@ -77,7 +86,8 @@ def single(env_id: str, cfg: Config) -> float:
     return sps
 
 
-def vector(n: int, cfg: Config, mode: str | None = None, env_id: str = ENV_ID) -> float:
+def vector(n: int, cfg: Config, mode: str | None = None, env_id: str = ENV_ID, hold: bool = False) -> float:
+    """Steps per second of ``n`` sub-envs, random actions or (``hold``) the optimum commanded."""
     kwargs = {} if mode is None else {"vectorization_mode": mode}
     if env_id == RANDOM_ID:  # every level new, in every round (module docstring)
         level_solver.cache_clear()
@@ -87,30 +97,36 @@ def vector(n: int, cfg: Config, mode: str | None = None, env_id: str = ENV_ID) -
     venv.action_space.seed(cfg.seed)
     steps = max(cfg.steps // n, 20)
     actions = [venv.action_space.sample() for _ in range(steps)]
+    if hold:  # the action that commands the residual base (the optimum for the sensed wrench)
+        core = venv.unwrapped.core
+        actions = [None] * steps
     for a in actions[:3]:  # first calls compile and allocate
-        venv.step(a)
+        venv.step(core.force_to_action(core.base, core.base) if hold else a)
     t0 = time.perf_counter()
     for a in actions:
-        venv.step(a)  # autoreset: ended sub-envs restart on their next step
+        # autoreset: ended sub-envs restart on their next step
+        venv.step(core.force_to_action(core.base, core.base) if hold else a)
     sps = steps * n / (time.perf_counter() - t0)
     venv.close()
     return sps
 
 
 def level_resets(cfg: Config, resets: int = 200) -> dict:
-    """Median wall time [us] of one ``reset()`` of RandomGrasp-v0's single
-    env: with a new level every time (``num_levels=0``, levels never seen in
-    this process: drawn, the world rebuilt, the level's solver built, the
-    first optimum solved), and with levels seen before (``num_levels=10``
-    after a warm-up that meets all ten)."""
+    """Median wall time [us] of one single-env ``reset()`` (module
+    docstring): RandomGrasp-v0 with a new level every time (``num_levels=0``,
+    levels never seen in this process: drawn, the world rebuilt, the level's
+    solver built, the first optimum solved) and with levels seen before
+    (``num_levels=10`` after a warm-up that meets all ten); ThreeFinger-v0's;
+    and the draw of a new level alone."""
     out = {}
-    for name, kwargs in (
-        ("new level", {"start_level": 10**7 + 7919 * cfg.seed}),
-        ("seen level", {"num_levels": 10}),
+    for name, env_id, kwargs in (
+        ("RandomGrasp-v0, new level", RANDOM_ID, {"start_level": 10**7 + 7919 * cfg.seed}),
+        ("RandomGrasp-v0, seen level", RANDOM_ID, {"num_levels": 10}),
+        ("ThreeFinger-v0 (no level)", ENV_ID, {}),
     ):
-        env = gym.make(RANDOM_ID, **kwargs)
+        env = gym.make(env_id, **kwargs)
         env.reset(seed=cfg.seed)
-        if name == "seen level":
+        if "seen" in name:
             for _ in range(200):
                 env.reset()
         times = []
@@ -120,6 +136,12 @@ def level_resets(cfg: Config, resets: int = 200) -> dict:
             times.append(time.perf_counter() - t0)
         out[name] = float(np.median(times) * 1e6)
         env.close()
+    times = []
+    for k in range(2 * 10**7, 2 * 10**7 + resets):  # levels no env of this run has met
+        t0 = time.perf_counter()
+        draw_level(k)
+        times.append(time.perf_counter() - t0)
+    out["a level's draw alone"] = float(np.median(times) * 1e6)
     return out
 
 
@@ -248,6 +270,8 @@ def measurements(cfg: Config) -> dict:
     for n in (8, 64):
         rows[f"gymnasium SyncVectorEnv x{n}"] = lambda n=n: vector(n, cfg, "sync")
     rows["RandomGrasp-v0 native vector env x64"] = lambda: vector(64, cfg, env_id=RANDOM_ID)
+    rows["RandomGrasp-v0 x64, holding the optimum"] = lambda: vector(64, cfg, env_id=RANDOM_ID, hold=True)
+    rows["ThreeFinger-v0 x64, holding the optimum"] = lambda: vector(64, cfg, hold=True)
     rows["SB3 PPO rollouts x16, SB3VecEnv adapter"] = lambda: sb3_rollouts("adapter", cfg)
     rows["SB3 PPO rollouts x16, make_vec_env DummyVecEnv"] = lambda: sb3_rollouts("dummy", cfg)
     rows["SB3 PPO rollouts x16, a free VecEnv"] = lambda: sb3_rollouts("free", cfg)
@@ -293,8 +317,8 @@ def main() -> None:
     results["sb3_free_over_dummy"] = free / dummy
     resets = level_resets(cfg)
     for name, us in resets.items():
-        print(f"{'RandomGrasp-v0 reset, ' + name + ' (median)':50s} {us:9.0f} us")
-    results["random_grasp_reset_median_us"] = resets
+        print(f"{'reset, ' + name + ' (median)':50s} {us:9.0f} us")
+    results["reset_median_us"] = resets
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)
