@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import sys
 
 from graspgym import checks
 
-__all__ = ["Parser", "fail", "guarded", "check_env_id", "has", "require", "command_line"]
+__all__ = ["Parser", "fail", "guarded", "check_env_id", "has", "require", "command_line", "parse_env_kwargs"]
 
 
 class Parser(argparse.ArgumentParser):
@@ -78,3 +79,16 @@ def command_line(module: str) -> str:
     if sys.argv and sys.argv[0].endswith(module.rsplit(".", 1)[-1] + ".py"):
         return " ".join([f"python -m {module}", *sys.argv[1:]])
     return ""
+
+
+def parse_env_kwargs(text: str | None) -> dict:
+    """The env arguments in a JSON object (``ValueError`` if malformed)."""
+    if text is None:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r} ({exc})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    return value

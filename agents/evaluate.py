@@ -54,7 +54,7 @@ from graspgym import (
 )
 from graspgym.objectives import OBJECTIVES
 
-from .cli import Parser, check_env_id
+from .cli import Parser, check_env_id, parse_env_kwargs
 from .policies import BASELINES, TRUST_FLAG, load_policy, policy_env_kwargs
 
 __all__ = [
@@ -313,19 +313,6 @@ def markdown_table(results: dict) -> str:
         cells = [fmt.format(r[k] * scale.get(k, 1.0)) for k, _, fmt in _TABLE]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
-
-
-def parse_env_kwargs(text: str | None) -> dict:
-    """The env arguments in a JSON object (``ValueError`` if malformed)."""
-    if text is None:
-        return {}
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r} ({exc})") from None
-    if not isinstance(value, dict):
-        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
-    return value
 
 
 def main(argv=None) -> int:

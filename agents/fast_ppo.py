@@ -68,15 +68,19 @@ same learning curve.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from tyro.constructors import PrimitiveConstructorSpec
 
 from . import checkpoint
+from .cli import parse_env_kwargs
 from .safe_policy import normalize
 
 __all__ = [
@@ -102,6 +106,16 @@ reach ``TARGET_SUCCESS`` and ``TARGET_RATIO`` too (stopped at 0.99 and 1.10 on t
 episodes themselves, 2 of 3 seeds miss them on 100 unseen ones)."""
 
 
+JSON_OBJECT = PrimitiveConstructorSpec(
+    nargs=1,
+    metavar="JSON",
+    instance_from_str=lambda texts: parse_env_kwargs(texts[0]),
+    is_instance=lambda value: isinstance(value, dict),
+    str_from_instance=lambda value: [json.dumps(value)],
+)
+"""a command-line argument that is one JSON object (``--env-kwargs '{"sensor_delay": 3}'``)"""
+
+
 @dataclass
 class RunArgs:
     """What a run of every fast learner has: its task and seed, evaluations and stopping rule,
@@ -111,8 +125,8 @@ class RunArgs:
     """Gymnasium id of a graspgym env"""
     objective: str = "norm"
     """the env's criterion"""
-    env_kwargs: dict = field(default_factory=dict)
-    """more env arguments (JSON on the command line)"""
+    env_kwargs: Annotated[dict, JSON_OBJECT] = field(default_factory=dict)
+    """more env arguments (a JSON object on the command line)"""
     seed: int = 0
     """seeds torch, the sampler and the envs (sub-env i: seed + i)"""
     eval_freq: int = 20_000

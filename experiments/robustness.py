@@ -4,7 +4,7 @@ delay, and world friction lower than the friction they were designed for.
     python experiments/robustness.py [--episodes 50] [--seed 0]
 
 Every condition is one set of env arguments; each policy is evaluated on the
-same seeded episodes. Writes ``experiments/results/robustness_seed{seed}.json``,
+same seeded episodes. Writes ``experiments/results/robustness_{objective}_seed{seed}.json``,
 ``.md`` and a bar chart of the success rates.
 """
 

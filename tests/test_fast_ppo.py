@@ -87,6 +87,19 @@ def test_train_cli_bad_input_is_one_line_and_status_2(argv, message, capsys, tmp
     assert not list(tmp_path.iterdir())  # nothing written
 
 
+def test_env_kwargs_on_the_command_line_are_one_json_object(capsys):
+    """``--env-kwargs`` of the fast learners is JSON: booleans, numbers and lists keep their
+    types (a key/value string would keep "false" truthy); anything else exits 2 naming it."""
+    from agents.fast_ppo import cli_args
+
+    given = {"observe_wrench": False, "sensor_delay": 3, "magnitude_range": [0.2, 0.5]}
+    assert cli_args(["--env-kwargs", json.dumps(given)]).env_kwargs == given
+    for bad in ("observe_wrench false", "[1, 2]"):
+        with pytest.raises(SystemExit) as exit_:
+            cli_args(["--env-kwargs", bad])
+        assert exit_.value.code == 2 and "--env-kwargs must be a JSON object" in capsys.readouterr().err
+
+
 def test_check_args_names_the_argument():
     for kwargs, message in (
         ({"num_minibatches": 7}, "num_minibatches must divide"),
