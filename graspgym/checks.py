@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["number", "finite", "whole", "interval", "value_range", "choice"]
+import numpy as np
+
+__all__ = ["number", "finite", "whole", "interval", "value_range", "choice", "flag"]
 
 
 def number(name: str, value) -> float:
@@ -83,3 +85,11 @@ def choice(name: str, value, choices) -> str:
     if value not in choices:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
     return value
+
+
+def flag(name: str, value) -> bool:
+    """``value`` if it is a ``bool`` (numpy's too): a string such as ``"False"``
+    is not, since ``bool("False")`` is true."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)

@@ -43,7 +43,9 @@ import numpy as np
 
 from .grasp import Grasp
 
-__all__ = ["OBJECT_MASS", "FINGER_MASS", "Twist", "reach", "plate_moment", "initial_twist"]
+__all__ = [
+    "OBJECT_MASS", "FINGER_MASS", "STATES", "Twist", "reach", "plate_moment", "initial_twist", "check_states",
+]  # fmt: skip
 
 OBJECT_MASS = 0.5
 """Mass of the simulated object [kg] (the world's default)."""
@@ -170,11 +172,25 @@ def _admissible(combo, states, gap, slide, dn, dt, F, sign, mu, tol) -> bool:
     return bool(ok)
 
 
+STATES = ("stick", "slip", "separate")
+"""The limit states of a contact."""
+
+
+def check_states(states, n: int) -> list[str]:
+    """``states`` as strings, one of :data:`STATES` for each of the ``n`` contacts."""
+    states = [str(s) for s in states]
+    if len(states) != n:
+        raise ValueError(f"states must have one entry per contact ({n}), got {len(states)}")
+    bad = [s for s in states if s not in STATES]
+    if bad:
+        raise ValueError(f"states must be stick, slip or separate, got {bad[0]!r}")
+    return states
+
+
 def _check_problem(grasp, states, normal, tangential, mass, finger_mass):
     if grasp.dim != 2:
         raise ValueError(f"initial_twist models planar grasps, got a grasp of dimension {grasp.dim}")
-    n = grasp.n
-    states = [str(s) for s in states]
+    n, states = grasp.n, list(states)
     F = np.asarray(normal, float).reshape(-1)
     ft = np.asarray(tangential, float).reshape(-1)
     if len(states) != n or F.shape != (n,) or ft.shape != (n,):
@@ -182,9 +198,7 @@ def _check_problem(grasp, states, normal, tangential, mass, finger_mass):
             f"states, normal and tangential must have one entry per contact ({n}), "
             f"got {len(states)}, {F.shape[0]} and {ft.shape[0]}"
         )
-    bad = sorted(set(states) - {"stick", "slip", "separate"})
-    if bad:
-        raise ValueError(f"states must be stick, slip or separate, got {bad[0]!r}")
+    states = check_states(states, n)
     for name, value in (("mass", mass), ("finger_mass", finger_mass)):
         if not np.isfinite(value) or value <= 0:
             raise ValueError(f"{name} must be a positive number, got {value!r}")

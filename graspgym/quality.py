@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from .grasp import Grasp, grasp_matrix
-from .motion import initial_twist, reach
+from .motion import check_states, initial_twist, reach
 
 __all__ = [
     "hull_epsilon",
@@ -186,9 +186,7 @@ def impending_twist(
     ``tangential``; ``held``: the one rigid twist the pattern allows (its sign
     and size arbitrary), zero when none does, None when several do."""
     check_fingers(fingers)
-    states = [str(s) for s in states]
-    if len(states) != grasp.n:
-        raise ValueError(f"states must have one entry per contact ({grasp.n}), got {len(states)}")
+    states = check_states(states, grasp.n)
     if grasp.dim != 2:
         raise ValueError(f"impending_twist takes planar grasps, got a grasp of dimension {grasp.dim}")
     if all(s == "stick" for s in states):
@@ -209,9 +207,7 @@ def impending_motion(grasp: Grasp, states, normal=None, tangential=None, *, fing
     ``moving`` (held: fewer than three sticking contacts; force: a contact
     slips)."""
     check_fingers(fingers)
-    states = [str(s) for s in states]
-    if len(states) != grasp.n:
-        raise ValueError(f"states must have one entry per contact ({grasp.n}), got {len(states)}")
+    states = check_states(states, grasp.n)
     if grasp.dim != 2:
         if all(s == "stick" for s in states):
             return "static"

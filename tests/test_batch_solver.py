@@ -16,6 +16,7 @@ def _assert_same(batch, singles, rows=None):
     for i in rows:
         s = singles[i]
         assert batch.status[i] == s.status, i
+        assert batch.method[i] == batch[i].method == s.method, (i, batch.method[i], s.method)
         if s.found:
             np.testing.assert_array_equal(batch.normal[i], s.normal)
             np.testing.assert_array_equal(batch.tangential[i], s.tangential)
@@ -83,3 +84,14 @@ def test_nearest_batch_finds_the_linear_scans_rows():
         P = rng.integers(-3, 4, (20, 3)) * 0.5 if kind == 0 else rng.normal(0, 1.5, (20, 3))
         want = [labels[nearest(table, count, p)] for p in P]
         assert nearest_batch(table, count, P, labels).tolist() == want
+
+
+def test_batch_items_name_the_method_a_single_solve_names_on_a_spatial_grasp():
+    """Every path's batch items carry :meth:`ForceSolver.solve`'s ``method`` (a spatial
+    grasp answers ``polished``, not the planar ``region``)."""
+    W = np.random.default_rng(1).normal(size=(5, 6)) * 0.3
+    grasp = presets.cube_four()
+    batch = ForceSolver(grasp, "norm").solve_batch(W)
+    singles = [ForceSolver(grasp, "norm").solve(w) for w in W]
+    assert [batch[i].method for i in range(5)] == [s.method for s in singles]
+    assert "region" not in [s.method for s in singles]

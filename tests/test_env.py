@@ -138,6 +138,38 @@ def test_bad_constructor_arguments():
         gym.make(ENV_ID, reward_weights={"speed": 1.0})
 
 
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        ({"observe_wrench": "False"}, "observe_wrench must be True or False, got 'False'"),
+        ({"shaping": "no"}, "shaping must be True or False, got 'no'"),
+        ({"gamma": 2}, "gamma must be in [0, 1], got 2"),
+        ({"gamma": float("nan")}, "gamma must be in [0, 1], got nan"),
+        ({"gamma": "x"}, "gamma must be a number, got 'x'"),
+        ({"reward_weights": {"pose": -1}}, "reward weight 'pose' must be a finite number >= 0, got -1"),
+    ],
+)
+def test_bad_flags_discounts_and_weights_are_value_errors_naming_them(kwargs, needle):
+    """A string is not a flag (``bool("False")`` is true), a discount is in [0, 1] and a
+    reward weight is >= 0 (the rules fix the terms' signs)."""
+    with pytest.raises(ValueError) as exc:
+        gym.make(ENV_ID, **kwargs)
+    assert needle in str(exc.value)
+    with pytest.raises(ValueError, match="full_info must be True or False"):
+        gym.make_vec(ENV_ID, num_envs=2, full_info="yes")
+    assert gym.make(ENV_ID, observe_wrench=np.bool_(False)).observation_space.shape == (15,)
+
+
+def test_a_negative_first_magnitude_is_refused_and_the_env_keeps_its_state():
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=0)
+    spec = {"process": "constant", "theta": 1.2, "magnitude": -1.0}
+    needle = r"options\['disturbance'\]\['magnitude'\] must be a finite number >= 0"
+    with pytest.raises(ValueError, match=needle):
+        env.reset(options={"disturbance": spec})
+    np.testing.assert_array_equal(env.unwrapped.core.observation()[0], obs)
+
+
 @pytest.mark.parametrize("process", PROCESSES)
 @pytest.mark.parametrize("objective", graspgym.OBJECTIVES)
 def test_optimal_force_controller_holds_every_episode(process, objective):

@@ -106,6 +106,19 @@ def test_held_motion_labels_of_the_paper_example():
         quality.impending_motion(g, ["stick"], **held)
 
 
+@pytest.mark.parametrize("fingers", ["held", "force"])
+@pytest.mark.parametrize("grasp", [presets.paper(), presets.cube_four()], ids=["planar", "spatial"])
+def test_unknown_state_names_are_refused_whatever_the_fingers(grasp, fingers):
+    """A misspelt state is an error for held fingers too, where it would read as separated."""
+    states = ["stick"] * (grasp.n - 1) + ["slipping"]
+    forces = {} if fingers == "held" else {"normal": np.ones(grasp.n), "tangential": np.zeros(grasp.n)}
+    for measure in (quality.impending_motion, quality.impending_twist):
+        if measure is quality.impending_twist and grasp.dim == 3:
+            continue  # planar only
+        with pytest.raises(ValueError, match="states must be stick, slip or separate, got 'slipping'"):
+            measure(grasp, states, fingers=fingers, **forces)
+
+
 def test_force_motion_labels_of_the_paper_example():
     """The default, force-controlled fingers: the same patterns with their
     design forces; a contact at its limit slides, the fingers follow."""

@@ -169,7 +169,13 @@ def test_infeasible_is_a_status():
 
 @pytest.mark.parametrize(
     "wrench, match",
-    [((1.0, 0.0), r"shape \(3,\)"), ((np.nan, 0.0, 0.0), "finite"), ([[1, 0, 0]], "shape")],
+    [
+        ((1.0, 0.0), r"shape \(3,\)"),
+        ((np.nan, 0.0, 0.0), "finite"),
+        ([[1, 0, 0]], "shape"),
+        ("0,1,0", "wrench must be numbers, got '0,1,0'"),
+        ((1.0, None, 0.0), "wrench must be finite"),  # None reads as NaN
+    ],
 )
 def test_bad_wrench(wrench, match):
     with pytest.raises(ValueError, match=match):
@@ -181,6 +187,17 @@ def test_bad_objective_and_f_ref():
         gg.solve_forces(presets.paper(), unit(0), "l1")
     with pytest.raises(ValueError, match="f_ref"):
         gg.solve_forces(presets.paper(), unit(0), "entropy", f_ref=0.0)
+    with pytest.raises(ValueError, match="f_ref must be a positive finite number, got 'a'"):
+        gg.solve_forces(presets.paper(), unit(0), "entropy", f_ref="a")
+    with pytest.raises(ValueError, match="wrenches must be numbers"):
+        gg.solve_forces_batch(presets.paper(), [["0", "x", "1"]], "norm")
+
+
+def test_cone_edges_are_refused_for_planar_grasps_whose_cones_are_exact():
+    with pytest.raises(ValueError, match="cone_edges applies to spatial grasps"):
+        gg.solve_forces(presets.paper(), unit(0), "norm", cone_edges=4)
+    with pytest.raises(ValueError, match="cone_edges must be a whole number >= 3, got 2.5"):
+        gg.solve_forces(presets.cube_four(), np.ones(6), "norm", cone_edges=2.5)
 
 
 def test_f_ref_scales_entropy():

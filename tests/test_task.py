@@ -119,7 +119,7 @@ def test_bad_reward_weights_raise():
         GraspTask("norm", weights={"speed": 1.0})
     with pytest.raises(ValueError, match="must be a finite number"):
         GraspTask("norm", weights={"hold": float("nan")})
-    with pytest.raises(ValueError, match="reward weight 'hold' must be a finite number, got 'x'"):
+    with pytest.raises(ValueError, match="reward weight 'hold' must be a finite number >= 0, got 'x'"):
         GraspTask("norm", weights={"hold": "x"})
     with pytest.raises(ValueError, match="horizon"):
         GraspTask("norm", horizon=0)

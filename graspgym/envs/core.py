@@ -175,7 +175,7 @@ class GraspCore:
         self.safety = checks.interval("safety", safety, 0.0, 1.0, open_lo=True)
         self.obs_noise = checks.finite("obs_noise", obs_noise, minimum=0)
         self.sensor_delay = checks.whole("sensor_delay", sensor_delay, 0, unit="steps")
-        self.observe_wrench = bool(observe_wrench)
+        self.observe_wrench = checks.flag("observe_wrench", observe_wrench)
         if not self.observe_wrench and action_mode == "residual":
             raise ValueError(
                 "action_mode='residual' needs observe_wrench=True"
@@ -207,8 +207,8 @@ class GraspCore:
             max_force=self.max_force,
             mu=self.mu,
             horizon=horizon,
-            shaping=bool(shaping),
-            gamma=float(gamma),
+            shaping=checks.flag("shaping", shaping),
+            gamma=checks.interval("gamma", gamma, 0.0, 1.0),
             weights=reward_weights,
             quality_cost=quality_cost,
         )
@@ -342,7 +342,8 @@ class GraspCore:
     def check_disturbance_option(self, spec) -> dict:
         """The ``disturbance`` reset option checked before anything changes:
         a dict of the process's arguments (:meth:`Disturbance.replaced`) and
-        of the first draw's finite ``theta``, ``magnitude`` and ``torque``."""
+        of the first draw's finite ``theta``, ``magnitude`` (>= 0: a force's
+        size; its direction is ``theta``) and ``torque``."""
         if spec is None:
             return {}
         if not isinstance(spec, dict):
@@ -350,7 +351,8 @@ class GraspCore:
         spec = dict(spec)
         for name in ("theta", "magnitude", "torque"):
             if name in spec:
-                spec[name] = checks.finite(f"options['disturbance'][{name!r}]", spec[name])
+                least = 0 if name == "magnitude" else None
+                spec[name] = checks.finite(f"options['disturbance'][{name!r}]", spec[name], minimum=least)
         self.disturbance.replaced(
             **{k: v for k, v in spec.items() if k not in ("theta", "magnitude", "torque")}
         )

@@ -181,13 +181,14 @@ class Evaluation(NamedTuple):
 
 
 def check_reward_weights(weights: dict | None) -> dict:
-    """The default weights updated by ``weights`` (unknown names or
-    non-finite values raise ``ValueError``)."""
+    """The default weights updated by ``weights`` (unknown names, negative or
+    non-finite values raise ``ValueError``: the terms' signs are the rules',
+    and the guarantees of the module docstring need every weight >= 0)."""
     out = dict(DEFAULT_REWARD_WEIGHTS)
     for k, v in (weights or {}).items():
         if k not in out:
             raise ValueError(f"unknown reward weight {k!r}; choose from {', '.join(out)}")
-        out[k] = checks.finite(f"reward weight {k!r}", v)
+        out[k] = checks.finite(f"reward weight {k!r}", v, minimum=0)
     return out
 
 

@@ -80,7 +80,7 @@ class GraspVectorEnv(CoreReadout, VectorEnv):
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.render_mode = render_mode
-        self.full_info = bool(full_info)
+        self.full_info = checks.flag("full_info", full_info)
         self.max_episode_steps = max_episode_steps
         self.world = core.world
         one = np.float32

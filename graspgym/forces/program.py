@@ -22,6 +22,7 @@ from functools import cached_property
 
 import numpy as np
 
+from .. import checks
 from ..grasp import Grasp, wrench_dim
 
 __all__ = ["ForceProgram"]
@@ -89,10 +90,12 @@ class ForceProgram:
 
     @classmethod
     def of(cls, grasp: Grasp, cone_edges: int | None = None) -> ForceProgram:
-        if cone_edges is not None and (int(cone_edges) != cone_edges or cone_edges < 3):
-            raise ValueError(
-                f"cone_edges must be a whole number >= 3 (or None for exact cones), got {cone_edges!r}"
-            )
+        if cone_edges is not None:
+            if grasp.dim == 2:
+                raise ValueError(
+                    f"cone_edges applies to spatial grasps (planar cones are exact), got {cone_edges!r}"
+                )
+            cone_edges = checks.whole("cone_edges", cone_edges, 3)
         G_n, G_t = grasp.normal_tangent_matrices()
         mu = grasp.mu
         if grasp.n_tangent == 1 and np.all(mu > 0):  # planar point contacts with friction: the rows at once

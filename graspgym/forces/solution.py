@@ -161,7 +161,8 @@ class BatchSolution:
     """Solutions for N wrenches: ``status`` (N,), ``normal`` (N, n),
     ``tangential`` (N, n[, 2]), ``objective`` (N,), ``wrench`` (N, m),
     ``torsion`` (N, n_soft) for grasps with soft fingers, ``violation`` (N,)
-    (module docstring)."""
+    (module docstring), ``method`` (N,) as :meth:`~graspgym.forces.solver.ForceSolver.solve` names it
+    (item ``i`` is the :class:`ForceSolution` it gives)."""
 
     status: np.ndarray
     criterion: str
@@ -172,6 +173,7 @@ class BatchSolution:
     grasp: Grasp = field(repr=False)
     torsion: np.ndarray | None = None
     violation: np.ndarray | None = None
+    method: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.status)
@@ -185,6 +187,7 @@ class BatchSolution:
             float(self.objective[i]),
             self.wrench[i],
             self.grasp,
+            method="region" if self.method is None else str(self.method[i]),
             torsion=None if self.torsion is None else self.torsion[i],
             violation=0.0 if self.violation is None else float(self.violation[i]),
         )

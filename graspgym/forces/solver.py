@@ -83,6 +83,14 @@ __all__ = [
 _INFEASIBLE = "infeasible"  # the refinement's certificate
 
 
+def _floats(name: str, value) -> np.ndarray:
+    """``value`` as a float array; ``ValueError`` naming ``name`` where it holds no numbers."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {value!r}") from None
+
+
 class ForceSolver:
     """The optimal-force solver of one grasp and criterion, with what its
     path has learned (use :func:`solver_for` to share one per grasp)."""
@@ -206,7 +214,7 @@ class ForceSolver:
         return tries[int(np.argmin(np.nan_to_num(scores, nan=np.inf)))]
 
     def _check_wrench(self, wrench) -> np.ndarray:
-        w = np.asarray(wrench, dtype=float)
+        w = _floats("wrench", wrench)
         if w.shape != (self.program.m,):
             raise ValueError(
                 f"wrench must have shape ({self.program.m},) for this "
@@ -236,7 +244,7 @@ class ForceSolver:
 
     # -- batch -------------------------------------------------------------------
     def _check_wrenches(self, wrenches) -> np.ndarray:
-        W = np.asarray(wrenches, dtype=float)
+        W = _floats("wrenches", wrenches)
         m = self.program.m
         if W.ndim != 2 or W.shape[1] != m:
             raise ValueError(f"wrenches must have shape (N, {m}), got {W.shape}")
@@ -284,16 +292,18 @@ class ForceSolver:
         X, hit = self._lookup(W, learn=True)
         fn, value, violation = self.checked_batch(X, W)
         status = np.full(N, "optimal", dtype="<U10")  # the longest status: "inaccurate", "infeasible"
+        method = np.full(N, self.path.LOOKUP_METHOD, dtype="<U14")  # the longest: "interior-point"
         for i in np.flatnonzero(~(hit & (violation <= CHECK_RTOL))):  # misses, failed checks: the single path
             sol = self.solve(W[i])
             status[i], violation[i], value[i] = sol.status, sol.violation, sol.objective
+            method[i] = sol.method
             fn[i] = sol.normal
             X[i, n : n + n * k] = np.ravel(sol.tangential)
             if soft:
                 X[i, n + n * k :] = sol.torsion
         ft = X[:, n : n + n * k] if k == 1 else X[:, n : n + n * k].reshape(N, n, k)
         torsion = X[:, n + n * k :] if soft else None
-        return BatchSolution(status, self.objective, fn, ft, value, W, self.grasp, torsion, violation)
+        return BatchSolution(status, self.objective, fn, ft, value, W, self.grasp, torsion, violation, method)
 
 
 _SOLVERS: OrderedDict = OrderedDict()
@@ -307,7 +317,7 @@ def solver_for(
     check_objective(objective)
     if not isinstance(grasp, Grasp):
         raise ValueError(f"grasp must be a graspgym.Grasp, got {type(grasp).__name__}")
-    key = (grasp.key(), objective, float(f_ref), cone_edges)
+    key = (grasp.key(), objective, check_f_ref(f_ref), cone_edges)
     solver = _SOLVERS.get(key)
     if solver is None:
         solver = _SOLVERS[key] = ForceSolver(grasp, objective, f_ref, cone_edges)

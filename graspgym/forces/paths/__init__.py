@@ -10,7 +10,8 @@ tangential tie-break, the answer cache and the batches. A path has
   why not (``infeasible``, ``failed``: the solver then retries);
 * ``lookup_batch(P, learn) -> (X, hit)``: the rows it answers from what it
   knows, bitwise what ``solve`` gives there (``learn``: it may learn while
-  answering, as ``solve`` does);
+  answering, as ``solve`` does), and ``LOOKUP_METHOD``, the method ``solve``
+  names for them;
 * ``revision``: changes whenever it learns (``None``: it learns nothing);
 * ``copy()``: an independent path that knows what this one knows;
   ``answers_for(copy)``: whether its lookups are also the copy's.

@@ -22,6 +22,7 @@ __all__ = ["PlanarEntropy"]
 
 
 class PlanarEntropy:
+    LOOKUP_METHOD = "newton"
     """The entropy path of one planar program (module docstring)."""
 
     def __init__(self, program: ForceProgram, objective: str, f_ref: float, check: AnswerCheck):

@@ -26,6 +26,7 @@ LEVEL_MARGIN = 1e-10
 
 
 class PlanarMinimax(LearnsRegions):
+    LOOKUP_METHOD = "region"
     """The minimax path of one planar program (module docstring)."""
 
     def __init__(self, program: ForceProgram, objective: str, f_ref: float, check: AnswerCheck):

@@ -39,6 +39,8 @@ __all__ = ["PlanarNorm"]
 class PlanarNorm(LearnsRegions):
     """The norm path of one planar program (module docstring)."""
 
+    LOOKUP_METHOD = "region"
+
     def __init__(self, program: ForceProgram, objective: str, f_ref: float, check: AnswerCheck):
         self.program, self.check = program, check
         self.scale = parameter_scale(program)

@@ -25,6 +25,7 @@ class Spatial:
     """The path of one spatial program and criterion (module docstring)."""
 
     revision = None
+    LOOKUP_METHOD = "polished"  # never used: its lookups never hit
 
     def __init__(self, program: ForceProgram, objective: str, f_ref: float, check: AnswerCheck):
         self.program, self.objective, self.f_ref = program, objective, f_ref
