@@ -89,6 +89,7 @@ from .memory import stack_env
 from .policies import ALGOS, raw_policy
 from .safe_policy import from_sb3, policy_stem, write_sidecar
 from .sb3_resume import checkpoint_callback, load_sb3, save_sb3
+from .zoo_config import check_conf_suffix, zoo_overrides
 
 __all__ = ["train", "main", "zoo_conf_file", "load_warm_start", "clone_expert", "WARM_STARTS"]
 
@@ -105,11 +106,16 @@ def _check_algo(algo: str) -> str:
     return algo
 
 
-def zoo_conf_file(algo: str, path: str | None = None, warm_start: str = "dagger") -> str:
-    """The RL Zoo hyperparameter file for ``algo`` (or the file ``path``):
-    from scratch (``warm_start="none"``) its scratch file where there is one."""
+def zoo_conf_file(
+    algo: str, path: str | None = None, warm_start: str = "dagger", trust_config: bool = False
+) -> str:
+    """The RL Zoo hyperparameter file for ``algo`` (or the file ``path``, YAML
+    unless ``trust_config``: :mod:`agents.zoo_config`): from scratch
+    (``warm_start="none"``) its scratch file where there is one."""
     names = SCRATCH_FILES if _check_warm_start(warm_start) == "none" and algo in SCRATCH_FILES else ZOO_FILES
     file = Path(path) if path else config_file(names[_check_algo(algo)])
+    if not trust_config:
+        check_conf_suffix(file)
     if not file.is_file():
         raise ValueError(f"no RL Zoo config file {file}")
     return str(file)
@@ -151,10 +157,15 @@ def training_env(env_id: str, env_kwargs: dict | None, n_envs: int, seed: int | 
 
 
 def _experiment(
-    algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress, warm_start
-):
-    """RL Zoo's ExperimentManager with ``objective`` layered on the entry's env_kwargs."""
+    algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress, warm_start,
+    trust_config,
+):  # fmt: skip
+    """RL Zoo's ExperimentManager with ``objective`` layered on the entry's env_kwargs,
+    evaluating nothing from the file unless ``trust_config`` (:mod:`agents.zoo_config`)."""
     from rl_zoo3.exp_manager import ExperimentManager
+
+    config = zoo_conf_file(algo, conf_file, warm_start, trust_config)
+    hyperparams = {**zoo_overrides(config, env_id, trust_config), **(hyperparams or {})}
 
     class Experiment(ExperimentManager):
         def create_envs(self, n_envs, eval_env=False, no_log=False):
@@ -185,12 +196,12 @@ def _experiment(
         tensorboard_log=str(Path(log_dir) / "tb") if has("tensorboard") else "",
         n_timesteps=timesteps or 0,
         eval_freq=-1,  # the paper's evaluation below replaces RL Zoo's mean-reward one
-        hyperparams=dict(hyperparams or {}),
+        hyperparams=hyperparams,
         seed=seed,
         log_interval=-1,  # SB3's default
         verbose=0,
         device="cpu",
-        config=zoo_conf_file(algo, conf_file, warm_start),
+        config=config,
         show_progress=progress and has("rich") and has("tqdm"),
     )
 
@@ -252,6 +263,7 @@ def train(
     vector_eval: bool = False,
     checkpoint_freq: int = 100_000,
     frame_stack: int = 1,
+    trust_config: bool = False,
 ) -> dict:
     """Warm-start and fine-tune ``algo`` on ``env_id`` with criterion ``objective``
     on stable-baselines3 through RL Zoo.
@@ -268,6 +280,7 @@ def train(
     there resumes after the warm start, from the checkpoint's step, to the
     same ``timesteps`` (``resumed_from`` in the sidecar). ``frame_stack``
     ``k`` > 1 trains on the ``k`` newest observations (:mod:`agents.memory`).
+    The RL Zoo file runs no code unless ``trust_config`` (:mod:`agents.zoo_config`).
     Returns the sidecar's metadata."""
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
@@ -288,8 +301,9 @@ def train(
     set_random_seed(seed)
     th.set_num_threads(1)
     exp = _experiment(
-        algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress, warm_start
-    )
+        algo, env_id, objective, timesteps, seed, conf_file, hyperparams, log_dir, progress, warm_start,
+        trust_config,
+    )  # fmt: skip
     model, saved_hyperparams = exp.setup_experiment()
     timesteps = exp.n_timesteps if timesteps is None else int(timesteps)
     env_kwargs = dict(exp.env_kwargs)
@@ -474,6 +488,11 @@ def main(argv=None) -> int:
     )
     p.add_argument("--conf-file", default=None, help="RL Zoo hyperparameters (default: configs/rlzoo*.yml)")
     p.add_argument(
+        "--trust-config",
+        action="store_true",
+        help="let RL Zoo run the code a --conf-file may hold (.py configs, evaluated strings, wrappers)",
+    )
+    p.add_argument(
         "--warm-start",
         choices=WARM_STARTS,
         default="dagger",
@@ -495,10 +514,13 @@ def main(argv=None) -> int:
         check_env_id(args.env)
         if backend == "sb3":
             require("training", "zoo", "rl_zoo3")
-            zoo_conf_file(args.algo, args.conf_file, args.warm_start)
+            conf = zoo_conf_file(args.algo, args.conf_file, args.warm_start, args.trust_config)
+            zoo_overrides(conf, args.env, args.trust_config)
             warm = load_warm_start(args.algo, args.warm_config)
-        elif args.conf_file or args.warm_config:
-            raise ValueError("--conf-file and --warm-config configure the sb3 backend, not the fast one")
+        elif args.conf_file or args.warm_config or args.trust_config:
+            raise ValueError(
+                "--conf-file, --trust-config and --warm-config configure the sb3 backend, not the fast one"
+            )
         if backend == "sb3" and args.workers is not None:
             raise ValueError("--workers is the fast backend's; the sb3 backend steps its envs in-process")
         workers = 1 if args.workers is None else args.workers
@@ -513,7 +535,7 @@ def main(argv=None) -> int:
             meta = train(
                 args.algo, args.objective, args.timesteps, args.seed, out, env_id=args.env,
                 conf_file=args.conf_file, warm=warm, warm_start=args.warm_start, log_dir=args.log_dir, **ckpt,
-                frame_stack=args.frame_stack,
+                frame_stack=args.frame_stack, trust_config=args.trust_config,
             )  # fmt: skip
     except ValueError as exc:  # bad arguments, or e.g. no entry for --env in the RL Zoo file
         fail(p.prog, exc)

@@ -25,6 +25,7 @@ import yaml
 from .cli import Parser, check_counts, check_env_id, fail, require
 from .policies import ALGOS
 from .train import ZOO_ALGOS, zoo_conf_file
+from .zoo_config import zoo_overrides
 
 __all__ = ["tune", "best_entry", "main"]
 
@@ -72,8 +73,10 @@ def tune(
     conf_file: str | None = None,
     hyperparams: dict | None = None,
     log_dir: str = "runs/tune",
+    trust_config: bool = False,
 ) -> dict:
-    """Run the study to ``trials`` trials; write and return the best entry (``{env_id: entry}``)."""
+    """Run the study to ``trials`` trials; write and return the best entry (``{env_id: entry}``).
+    The RL Zoo file runs no code unless ``trust_config`` (:mod:`agents.zoo_config`)."""
     import argparse
 
     import optuna
@@ -100,6 +103,8 @@ def tune(
             params, self.saved = super().read_hyperparameters()
             return params, self.saved
 
+    config = zoo_conf_file(algo, conf_file, trust_config=trust_config)
+
     exp = Experiment(
         argparse.Namespace(env=env_id, algo=ZOO_ALGOS.get(algo, algo)),
         ZOO_ALGOS.get(algo, algo),
@@ -107,7 +112,7 @@ def tune(
         log_dir,
         n_timesteps=timesteps,
         n_eval_episodes=eval_episodes,
-        hyperparams=dict(hyperparams or {}),
+        hyperparams={**zoo_overrides(config, env_id, trust_config), **(hyperparams or {})},
         optimize_hyperparameters=True,
         storage=storage,
         study_name=study_name,
@@ -118,7 +123,7 @@ def tune(
         seed=seed,
         verbose=0,
         device="cpu",
-        config=zoo_conf_file(algo, conf_file),
+        config=config,
     )
     exp.setup_experiment()  # reads the entry, makes no model in this mode
     if timesteps // evaluations < exp.n_envs:  # RL Zoo would evaluate after every env step
@@ -173,6 +178,11 @@ def main(argv=None) -> int:
     p.add_argument("--study-name", default=None, help="default: <algo>_<env name>")
     p.add_argument("--out", default=None, help="best entry as YAML (default: runs/tune/<study>.yml)")
     p.add_argument("--conf-file", default=None, help="RL Zoo hyperparameters (default: configs/rlzoo*.yml)")
+    p.add_argument(
+        "--trust-config",
+        action="store_true",
+        help="let RL Zoo run the code a --conf-file may hold (.py configs, evaluated strings, wrappers)",
+    )
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     try:
@@ -184,7 +194,8 @@ def main(argv=None) -> int:
     out = args.out or f"runs/tune/{study}.yml"
     try:
         check_env_id(args.env)
-        zoo_conf_file(args.algo, args.conf_file)
+        conf = zoo_conf_file(args.algo, args.conf_file, trust_config=args.trust_config)
+        zoo_overrides(conf, args.env, args.trust_config)
         entry = tune(
             args.env,
             args.trials,
@@ -198,6 +209,7 @@ def main(argv=None) -> int:
             startup_trials=args.startup_trials,
             seed=args.seed,
             conf_file=args.conf_file,
+            trust_config=args.trust_config,
         )
     except ValueError as exc:
         fail(p.prog, exc)

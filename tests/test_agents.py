@@ -132,7 +132,8 @@ def test_tiny_end_to_end_training_save_load_evaluate(tmp_path, capsys):
     run = tmp_path / "runs" / "ppo" / "graspgym-ThreeFinger-v0_1"
     assert meta["zoo_run"] == str(run) and list(run.glob("*monitor.csv"))
     saved = yaml.load((run / "graspgym-ThreeFinger-v0" / "config.yml").read_text(), Loader=yaml.UnsafeLoader)
-    assert dict(saved)["n_steps"] == 64 and dict(saved)["policy_kwargs"] == "dict(net_arch=[128, 128])"
+    # the string rlzoo.yml holds, evaluated by agents.zoo_config (RL Zoo evaluates nothing)
+    assert dict(saved)["n_steps"] == 64 and dict(saved)["policy_kwargs"] == {"net_arch": [128, 128]}
     stem = str(out.with_suffix(""))
     assert evaluate_main(["--policy", stem, "--episodes", "2", "--json", str(tmp_path / "r.json")]) == 0
     data = json.loads((tmp_path / "r.json").read_text())

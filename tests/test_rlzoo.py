@@ -144,3 +144,44 @@ def test_tune_cli_bad_input_is_one_line_and_status_2(capsys, tmp_path):
             tune_main(base + argv)
         err = capsys.readouterr().err
         assert exit_.value.code == 2 and message in err and err.count("\n") == 1, err
+
+
+def test_rl_zoo_files_are_read_as_values_and_code_in_them_is_refused(tmp_path, capsys):
+    """RL Zoo evaluates strings and runs .py configs; graspgym hands it evaluated values
+    (agents.zoo_config), so a config's code runs only with --trust-config."""
+    import torch.nn as nn
+
+    from agents.train import main as train_main
+    from agents.tune import main as tune_main
+    from agents.zoo_config import literal, zoo_overrides
+
+    assert literal("dict(net_arch=dict(pi=[64], vf=[64]), activation_fn=nn.Tanh, log_std_init=-1.0)") == {
+        "net_arch": {"pi": [64], "vf": [64]},
+        "activation_fn": nn.Tanh,
+        "log_std_init": -1.0,
+    }
+    for name in ZOO_FILES.values():  # every shipped entry reads without running anything
+        for env_id in yaml.safe_load(config_file(name).read_text()):
+            zoo_overrides(config_file(name), env_id)
+    marker = tmp_path / "ran"
+    code = f"__import__('pathlib').Path({str(marker)!r}).write_text('x')"
+    env_id = "graspgym/ThreeFinger-v0"
+    cases = {
+        "evaluated.yml": ({env_id: {"policy": "MlpPolicy", "policy_kwargs": code}}, "is code, not a value"),
+        "wrapped.yml": ({env_id: {"policy": "MlpPolicy", "env_wrapper": "os.system"}}, "names code"),
+        "config.py": ("hyperparams = {}", "must be YAML (.yml or .yaml)"),
+    }
+    for file, (content, message) in cases.items():
+        path = tmp_path / file
+        path.write_text(content if isinstance(content, str) else yaml.safe_dump(content))
+        train_args = ["--algo", "ppo", "--warm-start", "none", "--backend", "sb3", "--conf-file", str(path)]
+        for main, argv in (
+            (train_main, [*train_args, "--out", str(tmp_path / "p")]),
+            (tune_main, ["--env", env_id, "--trials", "1", "--timesteps", "64", "--conf-file", str(path)]),
+        ):
+            with pytest.raises(SystemExit) as exit_:
+                main(argv)
+            err = capsys.readouterr().err
+            assert exit_.value.code == 2 and message in err and "--trust-config" in err, err
+    assert not marker.exists()
+    assert zoo_overrides(tmp_path / "evaluated.yml", env_id, trust_config=True) == {}  # RL Zoo's to run
