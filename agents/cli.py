@@ -7,10 +7,14 @@ import argparse
 import importlib.util
 import json
 import sys
+from pathlib import Path
 
 from graspgym import checks
 
-__all__ = ["Parser", "fail", "guarded", "check_env_id", "has", "require", "command_line", "parse_env_kwargs"]
+__all__ = [
+    "Parser", "fail", "guarded", "check_env_id", "has", "require", "command_line",
+    "parse_env_kwargs", "writable",
+]  # fmt: skip
 
 
 class Parser(argparse.ArgumentParser):
@@ -92,3 +96,16 @@ def parse_env_kwargs(text: str | None) -> dict:
     if not isinstance(value, dict):
         raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
     return value
+
+
+def writable(path) -> Path:
+    """``path`` as a ``Path`` whose folder exists (made here) and that names no folder:
+    checked before a long run that ends by writing it; ``ValueError`` otherwise."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"cannot write {path}: {exc.strerror} ({exc.filename})") from None
+    if path.is_dir():
+        raise ValueError(f"cannot write {path}: it is a folder")
+    return path

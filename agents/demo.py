@@ -26,7 +26,7 @@ from graspgym.graphs.plots import save_all
 from graspgym.graphs.sweep import sweep
 
 from .assets import shipped_policy
-from .evaluate import ENV_ID, evaluate_specs, markdown_table
+from .evaluate import ENV_ID, check_fits, evaluate_specs, markdown_table
 from .policies import TRUST_FLAG, load_policy, policy_env_kwargs
 from .policy_graph import save_policy_graphs
 
@@ -62,7 +62,8 @@ def run_demo(
     checks.whole("seed", seed, 0)
     policy = policy or str(shipped_policy("norm"))
     env = gym.make(ENV_ID, objective="norm", **policy_env_kwargs(policy))
-    learned = load_policy(policy, env, seed, trust_pickle)  # before a minute of graphs
+    # loaded and checked before a minute of graphs
+    learned = check_fits(load_policy(policy, env, seed, trust_pickle), policy, env)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -41,7 +41,6 @@ import inspect
 import json
 import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -54,7 +53,7 @@ from graspgym import (
 )
 from graspgym.objectives import OBJECTIVES
 
-from .cli import Parser, check_env_id, parse_env_kwargs
+from .cli import Parser, check_env_id, parse_env_kwargs, writable
 from .policies import BASELINES, TRUST_FLAG, load_policy, policy_env_kwargs
 
 __all__ = [
@@ -63,6 +62,7 @@ __all__ = [
     "vector_actor",
     "pooled_means",
     "evaluate_specs",
+    "check_fits",
     "make_env",
     "parse_env_kwargs",
     "markdown_table",
@@ -259,6 +259,18 @@ def make_env(env_id: str = ENV_ID, **kwargs):
         raise ValueError(f"bad env arguments for {env_id}: {exc}") from None
 
 
+def check_fits(policy, spec: str, env):
+    """``policy`` (loaded from ``spec``) if it takes ``env``'s observations, else ``ValueError``."""
+    space = getattr(getattr(policy, "model", policy), "observation_space", None)
+    if space is not None and space.shape != env.observation_space.shape:
+        env_id = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
+        raise ValueError(
+            f"policy {spec!r} takes observations of shape {space.shape}, "
+            f"{env_id} gives {env.observation_space.shape}"
+        )
+    return policy
+
+
 def evaluate_specs(
     specs,
     objective="norm",
@@ -279,14 +291,7 @@ def evaluate_specs(
     for spec in specs:
         kwargs = {"objective": objective, **(env_kwargs or {}), **policy_env_kwargs(spec)}
         env = make_env(env_id, **kwargs)
-        policy = load_policy(spec, env, seed, trust_pickle)
-        space = getattr(getattr(policy, "model", policy), "observation_space", None)
-        if space is not None and space.shape != env.observation_space.shape:
-            raise ValueError(
-                f"policy {spec!r} takes observations of shape {space.shape}, "
-                f"{env_id} gives {env.observation_space.shape}"
-            )
-        loaded[spec] = policy, env
+        loaded[spec] = check_fits(load_policy(spec, env, seed, trust_pickle), spec, env), env
     out = {}
     for spec, (policy, env) in loaded.items():
         out[spec] = evaluate(policy, env, episodes, seed, progress, per_episode)
@@ -338,6 +343,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     env_kwargs = {"disturbance": args.disturbance} if args.disturbance else {}
     try:
+        json_path = None if args.json is None else writable(args.json)  # before the episodes, not after
         env_kwargs.update(parse_env_kwargs(args.env_kwargs))
         results = evaluate_specs(
             args.policy,
@@ -354,11 +360,13 @@ def main(argv=None) -> int:
         print(f"{p.prog}: error: {exc}", file=sys.stderr)
         return 2
     print(markdown_table(results))
-    if args.json:
+    if json_path is not None:
         payload = results[args.policy[0]] if len(args.policy) == 1 else results
-        path = Path(args.json)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(payload, indent=2))
+        try:
+            json_path.write_text(json.dumps(payload, indent=2))
+        except OSError as exc:
+            print(f"{p.prog}: error: cannot write {json_path}: {exc.strerror}", file=sys.stderr)
+            return 2
     return 0
 
 

@@ -41,8 +41,8 @@ def policy_overlay(
         raise ValueError(f"average_steps ({average_steps}) must not exceed settle_steps ({settle_steps})")
     u = env.unwrapped
     theta = np.arange(0.0, 360.0, step_deg)
-    normal = np.full((len(theta), 3), np.nan)
-    ratio = np.full((len(theta), 3), np.nan)
+    normal = np.full((len(theta), u.n), np.nan)
+    ratio = np.full((len(theta), u.n), np.nan)
     iterator = theta
     if progress:
         from tqdm import tqdm
@@ -83,9 +83,11 @@ def save_policy_graphs(
     step_deg: float = 10.0,
     seed: int = 0,
     progress: bool = False,
+    env_id: str = ENV_ID,
 ):
-    """Write ``policy_{objective}_{forces,objective,friction}.png``; return the paths."""
-    env = gym.make(ENV_ID, objective=objective, **(env_kwargs or {}))
+    """Write ``policy_{objective}_{forces,objective,friction}.png`` of ``policy`` on
+    ``env_id`` (a graspgym id of one fixed grasp); return the paths."""
+    env = gym.make(env_id, objective=objective, **(env_kwargs or {}))
     overlay = policy_overlay(
         policy, env, step_deg=step_deg, magnitude=magnitude, seed=seed, label=label, progress=progress
     )

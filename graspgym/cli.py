@@ -33,6 +33,9 @@ COMMANDS_GROUP = (
     "graspgym.commands"  # entry points ``name = "module:add_command"``, each given the subparsers
 )
 RL_INSTALL = 'pip install "graspgym[rl]"'  # the extra that the ``agents`` commands (demo) need
+NEGATIVE_LIST = re.compile(r"^-\.?\d.*,")  # a comma list of numbers that starts negative: -0.7,0,1
+PLANAR_STEP, SPHERE_STEP = 0.5, 5.0  # figures' default steps [deg]: a planar sweep, a spatial grasp's sphere
+PLANAR_ONLY = {"moment": 0.0, "plane": ("fx", "fy"), "fingers": "force"}  # figures' planar options, defaults
 
 
 class _Parser(argparse.ArgumentParser):
@@ -150,14 +153,17 @@ def _cmd_figures(args) -> int:
     from .graphs.sweep import sphere_sweep, sweep
 
     if args.grasp.dim == 3:
+        given = [f"--{k}" for k, default in PLANAR_ONLY.items() if getattr(args, k) != default]
+        if given:
+            raise ValueError(f"{', '.join(given)} sweep planar grasps; {args.grasp.name} is spatial")
+        step = SPHERE_STEP if args.step_deg is None else args.step_deg
         for o in args.objective:
-            ss = sphere_sweep(args.grasp, o, step_deg=max(args.step_deg, 5.0))
+            ss = sphere_sweep(args.grasp, o, step_deg=step)
             print(save(figure_sphere(ss), f"{args.out}/{args.grasp.name}_{o}_sphere.png"))
         return 0
+    step = PLANAR_STEP if args.step_deg is None else args.step_deg
     sweeps = [
-        sweep(
-            args.grasp, o, step_deg=args.step_deg, moment=args.moment, plane=args.plane, fingers=args.fingers
-        )
+        sweep(args.grasp, o, step_deg=step, moment=args.moment, plane=args.plane, fingers=args.fingers)
         for o in args.objective
     ]
     prefix = "" if args.plane == ("fx", "fy") else f"{args.plane[0]}_{args.plane[1]}_"
@@ -282,7 +288,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("figures", help="the paper's graphs as PNG")
     s.add_argument("--grasp", type=_grasp, default="paper", help=grasp_help)
     s.add_argument("--objective", type=_objective, nargs="+", default=list(OBJECTIVES))
-    s.add_argument("--step-deg", type=_number, default=0.5)
+    s.add_argument(
+        "--step-deg",
+        type=_number,
+        default=None,
+        help=f"angular step in degrees (default {PLANAR_STEP:g}; {SPHERE_STEP:g} on a spatial sphere)",
+    )
     s.add_argument("--moment", type=_number, default=0.0)
     s.add_argument(
         "--plane", type=_plane, default=("fx", "fy"), help="wrench plane swept, e.g. fx,mz (torques)"
@@ -354,9 +365,25 @@ def _add_plugin(sub, command) -> None:
     s.set_defaults(func=refuse, takes_any_arguments=True)
 
 
+def _joined(argv: list[str]) -> list[str]:
+    """``argv`` with ``--opt -1,2`` written ``--opt=-1,2``: argparse reads a value that
+    starts with ``-`` as an option unless it is one plain number."""
+    out, i = [], 0
+    while i < len(argv):
+        token = argv[i]
+        value = argv[i + 1] if i + 1 < len(argv) else ""
+        if token.startswith("--") and "=" not in token and NEGATIVE_LIST.match(value):
+            out.append(f"{token}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(token)
+            i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args, unknown = parser.parse_known_args(argv)
+    args, unknown = parser.parse_known_args(_joined(sys.argv[1:] if argv is None else list(argv)))
     if unknown and not getattr(args, "takes_any_arguments", False):
         parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     try:

@@ -290,3 +290,26 @@ def test_ppo_from_scratch_reaches_the_targets(tmp_path):
     result = evaluate_specs([str(out)], "norm", episodes=100, seed=0)[str(out)]
     assert result["success_rate"] >= 0.95 and result["mean_objective_ratio"] <= 1.3
     assert meta["warm_start"] == "none" and meta["train_wall_time_s"] < 20 * 60
+
+
+def test_outputs_and_policies_are_checked_before_the_long_work(tmp_path, capsys):
+    """An unwritable --json, or a policy for another observation space, is one line and
+    exit 2 before any episode or graph runs (nothing written)."""
+    from agents.demo import run_demo
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert evaluate_main(["--policy", "expert", "--episodes", "1", "--json", str(blocker / "r.json")]) == 2
+    out = capsys.readouterr()
+    assert f"cannot write {blocker / 'r.json'}" in out.err and "| success" not in out.out
+    with pytest.raises(ValueError, match=r"policy '.*random_grasp' takes observations of shape \(31,\)"):
+        run_demo(tmp_path / "demo", episodes=1, policy=str(shipped_policy("random_grasp")))
+    assert not (tmp_path / "demo").exists()
+
+
+def test_policy_graphs_take_any_number_of_fingers():
+    from agents.policy_graph import policy_overlay
+
+    env = gym.make("graspgym/PolygonGrasp-v0")
+    overlay = policy_overlay(OptimalForceExpert(env), env, step_deg=120.0, settle_steps=4, average_steps=2)
+    assert overlay.normal.shape == (3, env.unwrapped.n) == (3, 4) and np.isfinite(overlay.normal).all()

@@ -346,3 +346,24 @@ def test_bad_disturbance_arguments_are_value_errors_naming_them(spec, needle):
     with pytest.raises(ValueError) as exc:
         make_disturbance(spec)
     assert needle in str(exc.value)
+
+
+def test_horizon_alone_is_the_time_limit_of_both_envs():
+    """The drop penalty is sized for ``horizon`` steps, so ``horizon`` alone ends the episodes
+    there (a registered time limit of 200 would let a late drop outearn a held episode)."""
+    env = gym.make(ENV_ID, horizon=5)
+    env.reset(seed=0)
+    ends = []
+    for _ in range(5):
+        _, _, term, trunc, _ = env.step(env.unwrapped.force_to_action(env.unwrapped.core.base[0]))
+        ends.append((term, trunc))
+    assert ends == [(False, False)] * 4 + [(False, True)]
+    venv = gym.make_vec(ENV_ID, num_envs=2, horizon=5)
+    venv.reset(seed=0)
+    core = venv.unwrapped.core
+    truncs = [venv.step(core.force_to_action(core.base, core.base))[3].tolist() for _ in range(5)]
+    assert truncs == [[False, False]] * 4 + [[True, True]]
+    short = gym.make_vec(ENV_ID, num_envs=1, horizon=50, max_episode_steps=3)  # a shorter limit wins
+    short.reset(seed=0)
+    core = short.unwrapped.core
+    assert [short.step(core.force_to_action(core.base, core.base))[3][0] for _ in range(3)][-1]

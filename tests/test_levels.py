@@ -109,6 +109,8 @@ def test_levels_come_from_the_range_and_the_observation_shows_the_grasp():
     assert seen <= set(range(100, 105)) and len(seen) > 1
     env = gym.make(RANDOM, num_levels=1, start_level=42)
     assert {env.reset(seed=s)[1]["level"] for s in range(5)} == {42}
+    far = 3_000_000_000  # a finite level set may lie anywhere; only unlimited ones end at MAX_LEVEL
+    assert gym.make(RANDOM, num_levels=2, start_level=far).reset(seed=0)[1]["level"] in (far, far + 1)
 
 
 @pytest.mark.parametrize(
@@ -119,6 +121,7 @@ def test_levels_come_from_the_range_and_the_observation_shows_the_grasp():
         ({"num_levels": -1}, "num_levels"),
         ({"start_level": -3}, "start_level"),
         ({"start_level": 1.5}, "start_level"),
+        ({"start_level": 2**31 - 1}, "start_level must be a whole number >= 0 and <= 2147483646"),
         ({"mu_range": (0.2, 0.4)}, "mu_range"),
     ],
 )

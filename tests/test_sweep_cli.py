@@ -50,6 +50,18 @@ def test_sweep_cli_writes_the_documented_csv(tmp_path):
     assert row0["pattern"] == "separate/stick/separate"
 
 
+def test_solve_cli_takes_a_wrench_that_starts_negative(capsys):
+    """``--wrench -0.7071,-0.7071,0`` is a value, not an option (argparse alone refuses it):
+    the paper's 225 degree case of docs/model.md."""
+    assert (
+        main(["solve", "--grasp", "paper", "--objective", "norm", "--wrench", "-0.7071,-0.7071,0", "--json"])
+        == 0
+    )
+    np.testing.assert_allclose(
+        json.loads(capsys.readouterr().out)["normal"], [1.5910, 0.8839, 0.0], atol=1e-4
+    )
+
+
 def test_solve_cli_json(capsys):
     assert main(["solve", "--grasp", "paper", "--objective", "entropy", "--wrench", "0,1,0", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
@@ -128,6 +140,16 @@ def test_figures_cli_torque_plane(tmp_path):
         (["sweep", "--grasp", "cube_four"], "is spatial"),
         (["compare", "--grasp", "cube_four", "--grasp", "paper"], "is spatial"),
         (["solve", "--grasp", "cube_four", "--wrench", "0,0,-1"], "shape (6,)"),
+        (["figures", "--grasp", "cube_four", "--moment", "1", "--out", "x"], "--moment sweep planar grasps"),
+        (
+            ["figures", "--grasp", "cube_four", "--plane", "fx,mz", "--out", "x"],
+            "--plane sweep planar grasps",
+        ),
+        (
+            ["figures", "--grasp", "cube_four", "--step-deg", "-1", "--out", "x"],
+            "step_deg must be in (0, 180]",
+        ),
+        (["sweep", "--plane", "fx,mz", "--moment", "1"], "moment must be 0 where the plane"),
     ],
 )
 def test_cli_spatial_misuse_is_a_one_line_error(argv, needle, capsys):

@@ -185,7 +185,8 @@ class GraspCore:
         self.mass_range = checks.value_range("mass_range", mass_range, positive=True)
         self.magnitude_range = checks.value_range("magnitude_range", magnitude_range, positive=True)
         self.num_levels = checks.whole("num_levels", num_levels, 0)
-        self.start_level = checks.whole("start_level", start_level, 0)
+        most = MAX_LEVEL - 1 if self.num_levels == 0 else None  # unlimited levels: [start_level, MAX_LEVEL)
+        self.start_level = checks.whole("start_level", start_level, 0, maximum=most)
         self.level_spec = LevelSpec(n_fingers) if isinstance(grasp, str) and grasp == RANDOM else None
         """what levels are drawn from (``grasp="random"``), or None: one object for every episode"""
         if self.level_spec is None:

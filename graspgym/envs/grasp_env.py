@@ -59,11 +59,16 @@ than every episode that drops, whatever the forces. ``shaping=True`` adds
 
 Termination: the object slips out (``|(dx, dy)| > pos_tol`` or ``|dphi| >
 ang_tol``) or the physics blows up (``info["blew_up"]``). Truncation: the time
-limit (``max_episode_steps`` = ``horizon`` = 200 steps = 4 s at 50 Hz).
+limit, ``horizon`` = 200 steps = 4 s at 50 Hz (the ``T`` the drop penalty is
+sized for, so an env given ``horizon`` alone ends its episodes there), or
+sooner where ``max_episode_steps`` (the registered time limit) is smaller.
 
 info: ``optimal_normal_forces``, ``normal_forces`` (commanded), ``objective``,
 ``optimal_objective``, ``objective_ratio``, ``mu_ratio`` (measured
-``|f_t| / (mu f_n)``, NaN where separated), ``pose_error``, ``pattern``
+``|f_t| / (mu f_n)``, NaN where separated; measured in each finger's design
+contact frame, so above 1 where a finger has slid past its edge's end onto
+a vertex or the next edge, as on RandomGrasp-v0's short edges while the
+object slips away), ``pose_error``, ``pattern``
 (measured limit states), ``disturbance``, ``blew_up``,
 ``reward_terms``; ``is_success`` (held so far, so on the last step of an
 episode: held to the time limit, or dropped), as SB3's evaluation reads it.
@@ -189,6 +194,7 @@ class GraspEnv(CoreReadout, gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (self.n,), np.float32)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (core.observation_size,), np.float32)
         self._renderer = None
+        self._steps = 0  # control steps of this episode
 
     # -- what controllers read -----------------------------------------------------------
     @property
@@ -215,6 +221,7 @@ class GraspEnv(CoreReadout, gym.Env):
         super().reset(seed=None if seed is None else checks.whole("seed", seed, 0))
         core.rngs[0] = self.np_random
         core.reset([0], spec, levels)
+        self._steps = 0
         info = self._info(core.info(core.command, core.rules_at_rest(), row=0))
         info["reward_terms"] = {}
         info["episode_params"] = self.episode_params
@@ -226,13 +233,15 @@ class GraspEnv(CoreReadout, gym.Env):
         core = self.core
         a = core.check_actions(action, (self.n,))
         forces, rules = core.step(a[None])
+        self._steps += 1
         dropped = bool(rules.dropped[0])
         info = self._info(core.info(forces, rules, row=0))
         info["reward_terms"] = dict(zip(REWARD_TERMS, rules.terms[0].tolist()))
         info["is_success"] = not dropped  # held so far: on the episode's last step, its outcome
         if self.render_mode == "human":
             self.render()
-        return core.observation()[0], float(rules.reward[0]), dropped, False, info
+        truncated = self._steps >= core.task.horizon  # the drop penalty's T (a TimeLimit may end sooner)
+        return core.observation()[0], float(rules.reward[0]), dropped, truncated, info
 
     @staticmethod
     def _info(info: dict) -> dict:

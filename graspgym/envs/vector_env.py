@@ -24,7 +24,8 @@ the last observation and info in ``info["final_obs"]`` and
 convention: every key holds an array over the sub-envs and ``"_key"`` marks
 the sub-envs that set it; ``full_info=False`` keeps only ``is_success``
 (and the final observation and info of ``SAME_STEP``), which is all a
-learner reads. ``max_episode_steps`` (the registered time limit) truncates.
+learner reads. Episodes are truncated at ``horizon`` steps, or sooner at
+``max_episode_steps`` (the registered time limit), as the single env's.
 """
 
 from __future__ import annotations
@@ -82,6 +83,8 @@ class GraspVectorEnv(CoreReadout, VectorEnv):
         self.render_mode = render_mode
         self.full_info = checks.flag("full_info", full_info)
         self.max_episode_steps = max_episode_steps
+        horizon = core.task.horizon
+        self._limit = horizon if max_episode_steps is None else min(max_episode_steps, horizon)  # truncation
         self.world = core.world
         one = np.float32
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.n,), one)
@@ -159,9 +162,7 @@ class GraspVectorEnv(CoreReadout, VectorEnv):
         forces, rules = core.step(a, going if restart.any() else None)
         self.steps += going
         terminated = rules.dropped & going
-        truncated = np.zeros(N, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = (self.steps >= self.max_episode_steps) & going
+        truncated = (self.steps >= self._limit) & going
         success = {"is_success": ~rules.dropped & going, "_is_success": going.copy()}
         ended = terminated | truncated
         reward = np.where(going, rules.reward, 0.0)

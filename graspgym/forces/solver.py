@@ -286,7 +286,11 @@ class ForceSolver:
         return self.path.answers_for(copy.path)
 
     def solve_batch(self, wrenches) -> BatchSolution:
-        """Solve for N wrenches (array (N, m)); bitwise equal to N calls of :meth:`solve`."""
+        """Solve for N wrenches (array (N, m)): the answers of N calls of :meth:`solve`,
+        bitwise where the solver already knows the wrenches' regions or faces (a
+        warmed-up solver); a solver that learns on the way learns in the batch's
+        own order, so its answers may differ from sequential solves by rounding
+        (seen with entropy's faces)."""
         W = self._check_wrenches(wrenches)
         N, n, k, soft = W.shape[0], self._n, self._k, self._soft
         X, hit = self._lookup(W, learn=True)

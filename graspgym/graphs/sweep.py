@@ -169,8 +169,9 @@ def sweep(
 ) -> Sweep:
     """Solve ``objective`` for every direction (see module docstring).
 
-    ``moment`` adds a constant moment; ``offset`` applies the force at that
-    point (relative to the centre) instead, so the moment varies with theta.
+    ``moment`` adds a constant moment (to a sweep of the force plane without
+    ``offset``: anywhere else it is refused); ``offset`` applies the force at
+    that point (relative to the centre) instead, so the moment varies with theta.
     ``fingers`` (``force`` or ``held``) is the finger model of the arcs' motions.
     """
     check_objective(objective)
@@ -185,6 +186,10 @@ def sweep(
         raise ValueError(f"plane must name two different axes of fx, fy, mz, got {plane!r}")
     if offset is not None and plane != ("fx", "fy"):
         raise ValueError("offset applies to the force plane ('fx', 'fy') only")
+    moment = checks.finite("moment", moment)
+    if moment != 0.0 and ("mz" in plane or offset is not None):
+        where = f"plane {plane!r} sweeps the moment" if "mz" in plane else "offset makes the moment"
+        raise ValueError(f"moment must be 0 where the {where}, got {moment!r}")
     if not np.isfinite(torque_scale) or torque_scale <= 0:
         raise ValueError(f"torque_scale must be a positive number, got {torque_scale!r}")
     theta = directions(step_deg)
