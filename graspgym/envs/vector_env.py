@@ -251,6 +251,6 @@ class GraspVectorEnv(CoreReadout, VectorEnv):
         return self._renderer.draw(self.core.command[0], self.core.wrench[0], mu_ratio)
 
     def close_extras(self, **kwargs):
-        if self._renderer is not None:
+        if getattr(self, "_renderer", None) is not None:  # (a constructor that raised made none)
             self._renderer.close()
             self._renderer = None
