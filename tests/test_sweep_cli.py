@@ -169,4 +169,8 @@ def test_bench_runs_and_reports_both_grasps(tmp_path, capsys):
     for part in ("planar", "spatial_cube_four"):
         assert set(data[part]) == {"norm", "minimax", "entropy"}
         assert all(v["us_per_call"] > 0 and v["speedup"] > 0 for v in data[part].values())
-    assert "cube_four" in capsys.readouterr().out
+    new = data["new_grasp_per_call"]
+    assert set(new) == {"norm", "minimax", "entropy"}
+    assert all(v["us_per_grasp"] > 0 and v["cvxpy_us_per_grasp"] > 0 for v in new.values())
+    out = capsys.readouterr().out
+    assert "cube_four" in out and "a new grasp every call" in out

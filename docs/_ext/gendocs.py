@@ -530,6 +530,20 @@ def solver_bench_tables(path: Path) -> str:
             f"3600-direction sweep, all three criteria: {sweep['warm']:.3f} s "
             f"({sweep['cold']:.3f} s the first time, while learning the regions)."
         )
+    new = data.get("new_grasp_per_call")
+    if new:
+        out += [
+            "",
+            "**A new grasp every call** (`RandomGrasp-v0` levels' grasps: a solver built and its first",
+            "wrench solved, against cvxpy's path built and solved once per grasp)",
+            "",
+            "| criterion | graspgym [µs/grasp] | cvxpy [µs/grasp] | speed-up |",
+            "|---|---|---|---|",
+        ]
+        out += [
+            f"| {name} | {r['us_per_grasp']:.0f} | {r['cvxpy_us_per_grasp']:.0f} | {r['speedup']:.0f}x |"
+            for name, r in new.items()
+        ]
     return "\n".join(out) + "\n"
 
 

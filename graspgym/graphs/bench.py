@@ -9,7 +9,10 @@ three criteria through the batched path; then the four-fingered spatial
 grasp ``cube_four`` with exact second-order cones, for random wrenches (a
 unit force in a uniform direction and a moment with N(0, 0.1^2) components;
 100 calls first, so every compiled kernel is loaded), against cvxpy's path
-for the same cone programs. cvxpy is needed only here.
+for the same cone programs; last, a new grasp every call (the grasps of
+``RandomGrasp-v0``'s levels, as a grasp planner scoring candidates meets
+them): a solver built and its first wrench solved, against cvxpy's path
+built and solved once per grasp. cvxpy is needed only here.
 """
 
 from __future__ import annotations
@@ -101,6 +104,33 @@ def _table(grasp, wrenches, calls, reference_calls, warm) -> dict:
     return results
 
 
+def _new_grasps(grasps, wrenches, reference_grasps: int) -> dict:
+    """Per-grasp time of a new solver's first answer on each of ``grasps``, beside
+    cvxpy's path built and solved once for each of the first ``reference_grasps``."""
+    import warnings
+
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    results = {}
+    print(f"{'criterion':<10}{'graspgym [us]':>15}{'cvxpy [us]':>13}{'speed-up':>10}")
+    for objective in OBJECTIVES:
+        W = wrenches(len(grasps))
+        t0 = time.perf_counter()
+        for g, w in zip(grasps, W):
+            ForceSolver(g, objective).solve(w)
+        ours = (time.perf_counter() - t0) / len(grasps)
+        t0 = time.perf_counter()
+        for g, w in zip(grasps[:reference_grasps], W):
+            cvxpy_path(g, objective)(w)
+        theirs = (time.perf_counter() - t0) / reference_grasps
+        results[objective] = {
+            "us_per_grasp": ours * 1e6,
+            "cvxpy_us_per_grasp": theirs * 1e6,
+            "speedup": theirs / ours,
+        }
+        print(f"{objective:<10}{ours * 1e6:>15.0f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x")
+    return results
+
+
 def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 150, seed: int = 0) -> int:
     calls = checks.whole("calls", calls, 1)
     reference_calls = checks.whole("reference_calls", reference_calls, 1)
@@ -136,6 +166,13 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
     results["spatial_cube_four"] = _table(
         presets.cube_four(), spatial_wrenches, max(calls // 4, 100), reference_calls, warm=100
     )
+    from ..envs.levels import draw_level
+
+    count = max(calls // 10, 20)
+    grasps = [draw_level(3 * 10**6 + k).grasp for k in range(count)]  # levels no other row met
+    ForceSolver(grasps[0]).solve(unit_forces(1)[0])  # the compiled kernels, loaded
+    print(f"\na new grasp every call ({count} RandomGrasp-v0 level grasps, a new solver's first answer):")
+    results["new_grasp_per_call"] = _new_grasps(grasps[1:], unit_forces, max(reference_calls // 10, 5))
     if json_out:
         path = Path(json_out)
         path.parent.mkdir(parents=True, exist_ok=True)
