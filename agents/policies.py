@@ -88,9 +88,18 @@ def resolve(spec: str) -> str:
 
 
 def sidecar(path) -> dict:
-    """The JSON metadata beside a saved policy (empty if none)."""
+    """The JSON metadata beside a saved policy (empty if none; ``ValueError`` naming
+    the file if it is not a JSON object)."""
     meta = _sidecar_file(resolve(str(path)))
-    return json.loads(meta.read_text()) if meta.is_file() else {}
+    if not meta.is_file():
+        return {}
+    try:
+        data = json.loads(meta.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{meta} is not JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{meta} must hold a JSON object, got {type(data).__name__}")
+    return data
 
 
 def policy_env_kwargs(spec: str) -> dict:

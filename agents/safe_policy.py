@@ -277,46 +277,31 @@ class SafePolicy:
     def __init__(self, spec: dict, tensors: dict, seed: int = 0):
         import gymnasium as gym
         import torch
-        import torch.nn as nn
 
         self.spec = spec
-        act = {"tanh": nn.Tanh, "relu": nn.ReLU}[spec["activation"]]
-        modules = []
-        for i in range(spec["layers"]):
-            W, b = tensors[f"layers.{i}.weight"], tensors[f"layers.{i}.bias"]
-            linear = nn.Linear(W.shape[1], W.shape[0])
-            with torch.no_grad():
-                linear.weight.copy_(W)
-                linear.bias.copy_(b)
-            modules += [linear] + ([act()] if i < spec["layers"] - 1 else [])
-        self.net = nn.Sequential(*modules).eval()
+        if not isinstance(spec["squash"], bool):
+            raise ValueError(f"squash must be true or false, got {spec['squash']!r}")
+        self.net = _mlp(spec, tensors)
         self.log_std = tensors.get("log_std")
         self.low = np.asarray(spec["action_low"], dtype=np.float32)
         self.high = np.asarray(spec["action_high"], dtype=np.float32)
+        n_out = self.net[-1].out_features
+        if self.low.shape != (n_out,) or self.high.shape != (n_out,) or not np.all(self.low <= self.high):
+            raise ValueError(
+                f"action_low and action_high must be {n_out} numbers, low <= high, as the last layer gives;"
+                f" got {spec['action_low']!r} and {spec['action_high']!r}"
+            )
         shape = tuple(spec["obs_shape"])
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape, np.float32)
         self.action_space = gym.spaces.Box(self.low, self.high, dtype=np.float32)
-        norm = spec.get("obs_norm")
-        self._norm = None
-        if norm is not None:
-            self._norm = (np.asarray(norm["mean"]), np.asarray(norm["var"]), norm["epsilon"], norm["clip"])
         self.frame_stack = int(spec.get("frame_stack", 1))
+        size = int(np.prod(shape)) * self.frame_stack  # the inputs of one decision
+        self._norm = _norm_of(spec.get("obs_norm"), size)
         self._stack = FrameStack(self.frame_stack)
         self._generator = torch.Generator().manual_seed(int(seed))
-        self.lstm = None
-        n_in = self.net[0].in_features
-        recurrent = spec.get("recurrent")
-        if recurrent is not None:
-            if recurrent.get("cell") != "lstm":
-                raise ValueError(f"recurrent cell must be 'lstm', got {recurrent.get('cell')!r}")
-            weights = {k[len("lstm.") :]: v for k, v in tensors.items() if k.startswith("lstm.")}
-            hidden, n_layers = int(recurrent["hidden_size"]), int(recurrent["num_layers"])
-            self.lstm = nn.LSTM(weights["weight_ih_l0"].shape[1], hidden, n_layers).eval()
-            self.lstm.load_state_dict(weights)
-            if n_in != hidden:
-                raise ValueError(f"policy layers take {n_in} inputs, its LSTM gives {hidden}")
-            n_in = self.lstm.input_size
-        if n_in != int(np.prod(shape)) * self.frame_stack:
+        self.lstm = _lstm(spec.get("recurrent"), tensors, self.net[0].in_features)
+        n_in = self.net[0].in_features if self.lstm is None else self.lstm.input_size
+        if n_in != size:
             raise ValueError(
                 f"policy weights take {n_in} inputs, its spec says {shape} x frame stack {self.frame_stack}"
             )
@@ -365,6 +350,55 @@ class SafePolicy:
         return (a[0] if single else a), state
 
 
+def _mlp(spec: dict, tensors: dict):
+    """The actor's ``Linear`` layers ``layers.i.*``, ``activation`` between them, checked to chain."""
+    import torch
+    import torch.nn as nn
+
+    act = {"tanh": nn.Tanh, "relu": nn.ReLU}[spec["activation"]]
+    layers = spec["layers"]
+    if type(layers) is not int or layers < 1:
+        raise ValueError(f"layers must be a whole number >= 1, got {layers!r}")
+    modules = []
+    for i in range(layers):
+        W, b = tensors[f"layers.{i}.weight"], tensors[f"layers.{i}.bias"]
+        if W.ndim != 2 or b.shape != (W.shape[0],) or (i and W.shape[1] != modules[-2].out_features):
+            raise ValueError(f"layer {i}: weight {tuple(W.shape)} and bias {tuple(b.shape)} do not chain")
+        linear = nn.Linear(W.shape[1], W.shape[0])
+        with torch.no_grad():
+            linear.weight.copy_(W)
+            linear.bias.copy_(b)
+        modules += [linear] + ([act()] if i < layers - 1 else [])
+    return nn.Sequential(*modules).eval()
+
+
+def _norm_of(norm: dict | None, size: int) -> tuple | None:
+    """``obs_norm``'s ``(mean, var, epsilon, clip)``, checked to hold ``size`` statistics, or None."""
+    if norm is None:
+        return None
+    mean, var = np.asarray(norm["mean"], dtype=float), np.asarray(norm["var"], dtype=float)
+    if mean.shape != (size,) or var.shape != (size,) or not np.all(var >= 0):
+        raise ValueError(f"obs_norm's mean and var must be {size} numbers (var >= 0), one per input")
+    return mean, var, float(norm["epsilon"]), float(norm["clip"])
+
+
+def _lstm(recurrent, tensors: dict, n_out: int):
+    """RecurrentPPO's actor LSTM from the ``lstm.*`` tensors (None without one), giving ``n_out``."""
+    if recurrent is None:
+        return None
+    import torch.nn as nn
+
+    if not isinstance(recurrent, dict) or recurrent.get("cell") != "lstm":
+        raise ValueError(f"recurrent must be null or {{'cell': 'lstm', ...}}, got {recurrent!r}")
+    weights = {k[len("lstm.") :]: v for k, v in tensors.items() if k.startswith("lstm.")}
+    hidden, n_layers = int(recurrent["hidden_size"]), int(recurrent["num_layers"])
+    lstm = nn.LSTM(weights["weight_ih_l0"].shape[1], hidden, n_layers).eval()
+    lstm.load_state_dict(weights)
+    if n_out != hidden:
+        raise ValueError(f"policy layers take {n_out} inputs, its LSTM gives {hidden}")
+    return lstm
+
+
 def read_policy(path, seed: int = 0) -> SafePolicy:
     """The safe policy at ``path``'s stem (``ValueError`` if it is missing or malformed)."""
     from safetensors import SafetensorError
@@ -377,17 +411,18 @@ def read_policy(path, seed: int = 0) -> SafePolicy:
         raise ValueError(f"safe policy {weights} has no sidecar {meta}")
     try:
         spec = json.loads(meta.read_text())["policy"]
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
         raise ValueError(f"{meta} has no readable 'policy' entry ({exc!r})") from None
     if not isinstance(spec, dict) or spec.get("format") != FORMAT:
-        raise ValueError(f"{meta}: policy format must be {FORMAT!r}, got {spec.get('format')!r}")
+        got = spec.get("format") if isinstance(spec, dict) else spec
+        raise ValueError(f"{meta}: policy format must be {FORMAT!r}, got {got!r}")
     if spec.get("activation") not in ACTIVATIONS:
         raise ValueError(f"{meta}: activation must be one of {ACTIVATIONS}, got {spec.get('activation')!r}")
     try:
         tensors = load_file(str(weights))
         return SafePolicy(spec, tensors, seed)
-    except (SafetensorError, KeyError, RuntimeError, TypeError, ValueError) as exc:
-        raise ValueError(f"could not read safe policy {weights} ({exc})") from None
+    except (SafetensorError, KeyError, RuntimeError, TypeError, ValueError, AttributeError, IndexError) as e:
+        raise ValueError(f"could not read safe policy {weights} with {meta.name} ({e!r})") from None
 
 
 def main(argv=None) -> int:
@@ -408,6 +443,10 @@ def main(argv=None) -> int:
 
     for model_path in args.models:
         try:
+            if not _sidecar_file(model_path).is_file():  # without it: no normalizer, env or stack
+                raise ValueError(
+                    f"{model_path} has no sidecar {_sidecar_file(model_path)}, which training writes"
+                )
             meta = sidecar(model_path)
             loaded = load_policy(str(model_path), None, trust_pickle=True)
         except ValueError as exc:

@@ -187,3 +187,55 @@ def test_every_loading_command_refuses_pickles_without_trust(tmp_path, command):
     err = done.stderr.strip()
     assert "--trust-pickle" in err and "\n" not in err, err
     assert not marker.exists()
+
+
+def _tampered(tmp_path, name: str, edit, shipped: str = "delay") -> Path:
+    """A shipped policy (``delay``: with observation statistics) copied to ``tmp_path / name``,
+    its sidecar's spec passed through ``edit``."""
+    stem = shipped_policy(shipped)
+    out = tmp_path / name
+    out.with_suffix(".safetensors").write_bytes(stem.with_suffix(".safetensors").read_bytes())
+    meta = json.loads(stem.with_suffix(".json").read_text())
+    edit(meta["policy"])
+    out.with_suffix(".json").write_text(json.dumps(meta))
+    return out
+
+
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (lambda p: p.update(layers=0), "layers must be a whole number >= 1"),
+        (lambda p: p.update(recurrent=[1]), "recurrent must be null or"),
+        (lambda p: p.pop("squash"), "'squash'"),
+        (lambda p: p["obs_norm"].update(epsilon="a"), "could not convert string to float"),
+        (lambda p: p["obs_norm"].update(mean=[0.0]), "obs_norm's mean and var must be 18 numbers"),
+        (lambda p: p.update(action_low=[-1.0]), "action_low and action_high must be 3 numbers"),
+    ],
+)
+def test_a_tampered_sidecar_is_a_value_error_naming_the_files(tmp_path, edit, needle):
+    """A sidecar whose spec does not fit the weights never loads as another policy."""
+    stem = _tampered(tmp_path, "p", edit)
+    with pytest.raises(ValueError) as exc:
+        read_policy(stem)
+    assert needle in str(exc.value) and str(stem.with_suffix(".safetensors")) in str(exc.value), exc.value
+
+
+def test_malformed_sidecars_and_a_zip_without_one_are_refused(tmp_path, capsys):
+    from agents.safe_policy import main as convert
+
+    stem = _tampered(tmp_path, "p", lambda p: None)
+    stem.with_suffix(".json").write_bytes(b"\xff\xfe")
+    with pytest.raises(ValueError, match=r"p\.json has no readable 'policy' entry"):
+        read_policy(stem)
+    stem.with_suffix(".json").write_text("[1]")
+    with pytest.raises(ValueError, match=r"p\.json must hold a JSON object, got list"):
+        sidecar(stem)
+    stem.with_suffix(".json").write_text('{"policy": null}')
+    with pytest.raises(ValueError, match="policy format must be"):
+        read_policy(stem)
+    zipped = tmp_path / "bare.zip"
+    zipped.write_bytes(shipped_policy("norm.zip").read_bytes())  # an SB3 zip without its sidecar
+    with pytest.raises(SystemExit) as exit_:
+        convert(["--trust-pickle", str(zipped)])
+    assert exit_.value.code == 2 and "has no sidecar" in capsys.readouterr().err
+    assert not zipped.with_suffix(".safetensors").exists()
