@@ -14,9 +14,12 @@ plays the same held-out levels. Per cell: success rate, objective ratio
 (the criterion of the commanded forces over the level's optimum), force
 norm, and the train/test gap of success. A cell whose result file exists is
 not run again, so a killed run resumes where it stopped; the training runs
-resume from their own checkpoints.
+resume from their own checkpoints. Each cell file records the settings it
+ran under (budget, held-out levels, extra arguments), and one that differs
+from the run's is refused, never relabelled.
 
-Writes ``experiments/results/generalization/``: one JSON per cell under
+Writes ``experiments/results/generalization/`` (``--quick``:
+``generalization_quick/`` beside it, unless ``--out`` is given): one JSON per cell under
 ``cells/``, ``summary.json`` (per ``L``: mean and range over seeds),
 ``summary.md`` (the table the docs page includes) and
 ``generalization.png`` (test success and objective ratio against ``L``).
@@ -38,6 +41,7 @@ import graspgym  # noqa: F401 - registers the ids
 ENV_ID = "graspgym/RandomGrasp-v0"
 HELD_OUT = 1_000_000
 OUT = Path(__file__).resolve().parent / "results" / "generalization"
+QUICK_OUT = OUT.with_name("generalization_quick")
 
 
 @dataclass
@@ -46,12 +50,12 @@ class Config:
     """numbers of training levels (0: unlimited)"""
     seeds: tuple[int, ...] = (0, 1, 2)
     """training seeds"""
-    total_timesteps: int = 600_000
+    total_timesteps: int = 200_000
     """env steps budget of each training run (it stops earlier at the target)"""
     test_levels: int = 200
     """held-out levels, one episode each"""
-    out: str = str(OUT)
-    """where the results go"""
+    out: str | None = None
+    """where the results go (default: results/generalization, --quick: results/generalization_quick)"""
     quick: bool = False
     """a smoke run: two level counts, one seed, a small budget, 20 test levels"""
     extra: dict = field(default_factory=dict)
@@ -91,15 +95,27 @@ def on_training_levels(policy_of, num_levels: int, count: int, seed: int = 0) ->
 KEYS = ("success_rate", "mean_objective_ratio", "mean_force_norm")
 
 
+def settings(cfg: Config) -> dict:
+    """What a cell's numbers depend on beyond its levels and seed (recorded in its file)."""
+    return {"total_timesteps": cfg.total_timesteps, "test_levels": cfg.test_levels, "extra": cfg.extra}
+
+
 def run_cell(cfg: Config, num_levels: int, seed: int, cells: Path) -> dict:
-    """Train and evaluate one cell (or read its result file)."""
+    """Train and evaluate one cell, or read its result file (``ValueError`` if
+    that ran under other :func:`settings`)."""
     from agents.fast_ppo import Args, train
     from agents.policies import load_policy
 
     file = cells / f"levels{num_levels}_seed{seed}.json"
     if file.is_file():
-        return json.loads(file.read_text())
-    stem = Path(cfg.out) / "models" / f"levels{num_levels}_seed{seed}"
+        result = json.loads(file.read_text())
+        if result.get("settings") != settings(cfg):
+            raise ValueError(
+                f"{file} ran under {result.get('settings')}, not {settings(cfg)}: pass those settings,"
+                " or another --out"
+            )
+        return result
+    stem = cells.parent / "models" / f"levels{num_levels}_seed{seed}"
     args = Args(
         env_id=ENV_ID,
         env_kwargs={"num_levels": num_levels},
@@ -117,6 +133,7 @@ def run_cell(cfg: Config, num_levels: int, seed: int, cells: Path) -> dict:
     result = {
         "num_levels": num_levels,
         "seed": seed,
+        "settings": settings(cfg),
         "env_steps": sidecar["timesteps"],
         "best_step": sidecar["best_step"],
         "train_wall_time_s": time.perf_counter() - t0,
@@ -207,6 +224,7 @@ def main(cfg: Config) -> int:
 
     if cfg.quick:
         cfg.levels, cfg.seeds, cfg.total_timesteps, cfg.test_levels = (1, 0), (0,), 60_000, 20
+    cfg.out = str(cfg.out or (QUICK_OUT if cfg.quick else OUT))
     for L in cfg.levels:
         if int(L) != L or L < 0:
             print(f"levels must be whole numbers >= 0, got {L!r}", file=sys.stderr)
@@ -217,7 +235,11 @@ def main(cfg: Config) -> int:
     out = Path(cfg.out)
     cells = out / "cells"
     cells.mkdir(parents=True, exist_ok=True)
-    results = [run_cell(cfg, L, s, cells) for L in cfg.levels for s in cfg.seeds]
+    try:
+        results = [run_cell(cfg, L, s, cells) for L in cfg.levels for s in cfg.seeds]
+    except ValueError as exc:
+        print(f"generalization.py: error: {exc}", file=sys.stderr)
+        return 2
     expert = held_out(OptimalForceExpert, cfg.test_levels)
     summary = summarize(cfg, results, expert)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

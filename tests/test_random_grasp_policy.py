@@ -104,3 +104,20 @@ def test_training_refuses_bad_arguments_before_any_work(tmp_path, capsys, change
     err = capsys.readouterr().err.strip()
     assert err.startswith("train_random_grasp: error: ") and name in err and "\n" not in err
     assert not (tmp_path / "work").exists()
+
+
+def test_generalization_cells_are_reused_only_under_their_own_settings(tmp_path):
+    """The committed cells ran under the script's defaults (the plain command reuses them);
+    a run with another budget refuses them instead of relabelling their numbers."""
+    from generalization import OUT, Config, run_cell, settings
+
+    cells = sorted((OUT / "cells").glob("*.json"))
+    assert len(cells) == 15
+    assert all(json.loads(f.read_text())["settings"] == settings(Config()) for f in cells)
+    (tmp_path / "cells").mkdir()
+    (tmp_path / "cells" / cells[0].name).write_bytes(cells[0].read_bytes())
+    reused = json.loads(cells[0].read_text())
+    L, seed = reused["num_levels"], reused["seed"]
+    assert run_cell(Config(), L, seed, tmp_path / "cells") == reused
+    with pytest.raises(ValueError, match="ran under .* not .*'total_timesteps': 60000"):
+        run_cell(Config(total_timesteps=60_000), L, seed, tmp_path / "cells")
