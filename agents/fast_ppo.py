@@ -79,6 +79,8 @@ from typing import Annotated
 import numpy as np
 from tyro.constructors import PrimitiveConstructorSpec
 
+from graspgym import checks
+
 from . import checkpoint
 from .cli import parse_env_kwargs
 from .safe_policy import normalize
@@ -230,6 +232,13 @@ def preset_args(env_id: str = Args.env_id, args_type=None, presets: dict | None 
     return (args_type or Args)(env_id=env_id, **{**preset, **fields})
 
 
+def check_run_values(args: RunArgs) -> None:
+    """``ValueError`` for a stopping target out of range (every fast learner's)."""
+    checks.interval("target_success", args.target_success, 0.0, 1.0)
+    if not checks.number("target_ratio", args.target_ratio) > 0:  # NaN fails; inf: no bound
+        raise ValueError(f"target_ratio must be > 0 (inf: no bound), got {args.target_ratio!r}")
+
+
 def check_args(args: Args) -> Args:
     """``ValueError`` naming the first argument out of range."""
     from graspgym.envs.shards import max_workers
@@ -280,11 +289,14 @@ def check_args(args: Args) -> Args:
             f"{max(batch, args.eval_freq)}, got {args.total_timesteps}"
         )
     for name in ("learning_rate", "max_grad_norm", "clip_coef"):
-        if not getattr(args, name) > 0:
-            raise ValueError(f"{name} must be > 0, got {getattr(args, name)}")
+        checks.finite(name, getattr(args, name), positive=True)
+    for name in ("ent_coef", "vf_coef"):
+        checks.finite(name, getattr(args, name), minimum=0)
+    for name in ("log_std_init", "action_init", "bc_log_std"):
+        checks.finite(name, getattr(args, name))
     for name in ("gamma", "gae_lambda"):
-        if not 0 <= getattr(args, name) <= 1:
-            raise ValueError(f"{name} must be in [0, 1], got {getattr(args, name)}")
+        checks.interval(name, getattr(args, name), 0.0, 1.0)
+    check_run_values(args)
     if not args.net_arch or min(args.net_arch) < 1:
         raise ValueError(f"net_arch must be one or more layer widths >= 1, got {args.net_arch}")
     return args

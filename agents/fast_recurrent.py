@@ -67,6 +67,9 @@ class Args(fp.Args):
 def check_args(args: Args) -> Args:
     """:func:`agents.fast_ppo.check_args`, and this backend's own: ``ValueError`` naming the argument."""
     fp.check_args(args)
+    if args.warm_start != "none":
+        what = f"got {args.warm_start!r}"
+        raise ValueError(f"warm_start must be 'none' for the recurrent backend (it clones no expert), {what}")
     if isinstance(args.lstm_hidden, bool) or not isinstance(args.lstm_hidden, int) or args.lstm_hidden < 1:
         raise ValueError(f"lstm_hidden must be a whole number >= 1, got {args.lstm_hidden!r}")
     if args.num_envs % args.num_minibatches:

@@ -84,6 +84,8 @@ from pathlib import Path
 
 import numpy as np
 
+from graspgym import checks
+
 from . import checkpoint
 from .fast_ppo import (
     RunArgs,
@@ -92,6 +94,7 @@ from .fast_ppo import (
     _run_args,
     _Scalars,
     _sidecar,
+    check_run_values,
     checkpoint_state,
     milestones,
     restore_run,
@@ -198,16 +201,14 @@ def _check_values(args: Args) -> None:
         raise ValueError(
             f"buffer_size must hold one vector step (num_envs = {args.num_envs}), got {args.buffer_size}"
         )
-    for name in ("learning_rate", "tau", "ent_coef_init"):
-        if not getattr(args, name) > 0:
-            raise ValueError(f"{name} must be > 0, got {getattr(args, name)}")
-    if not 0 <= args.gamma <= 1:
-        raise ValueError(f"gamma must be in [0, 1], got {args.gamma}")
-    if args.tau > 1:
-        raise ValueError(f"tau must be in (0, 1], got {args.tau}")
+    for name in ("learning_rate", "ent_coef_init"):
+        checks.finite(name, getattr(args, name), positive=True)
+    checks.interval("gamma", args.gamma, 0.0, 1.0)
+    checks.interval("tau", args.tau, 0.0, 1.0, open_lo=True)
+    checks.finite("target_entropy", args.target_entropy)
     for name in ("action_noise", "target_policy_noise", "target_noise_clip"):
-        if getattr(args, name) < 0:
-            raise ValueError(f"{name} must be >= 0, got {getattr(args, name)}")
+        checks.finite(name, getattr(args, name), minimum=0)
+    check_run_values(args)
     if not args.net_arch or min(args.net_arch) < 1:
         raise ValueError(f"net_arch must be one or more layer widths >= 1, got {args.net_arch}")
 

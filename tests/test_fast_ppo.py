@@ -240,3 +240,26 @@ def test_the_dagger_warm_start_starts_from_a_clone_of_the_expert(tmp_path):
     first, untrained = clone["curve"][0], scratch["curve"][0]
     assert first["success_rate"] > untrained["success_rate"], (first, untrained)
     assert first["mean_objective_ratio"] < 0.6 * untrained["mean_objective_ratio"], (first, untrained)
+
+
+@pytest.mark.parametrize(
+    "module, kwargs, message",
+    [
+        ("fast_ppo", {"ent_coef": float("nan")}, "ent_coef must be a finite number >= 0, got nan"),
+        ("fast_ppo", {"vf_coef": -1.0}, "vf_coef must be a finite number >= 0"),
+        ("fast_ppo", {"learning_rate": float("inf")}, "learning_rate must be a positive finite number"),
+        ("fast_ppo", {"target_success": 1.5}, "target_success must be in [0, 1], got 1.5"),
+        ("fast_ppo", {"action_init": float("nan")}, "action_init must be a finite number"),
+        ("fast_sac", {"action_noise": float("nan")}, "action_noise must be a finite number >= 0"),
+        ("fast_sac", {"target_entropy": float("inf")}, "target_entropy must be a finite number"),
+        ("fast_recurrent", {"warm_start": "dagger"}, "warm_start must be 'none' for the recurrent backend"),
+    ],
+)
+def test_every_fast_learners_real_arguments_are_checked(module, kwargs, message):
+    """NaN, inf and out-of-range reals are named before any env is built (NaN used to surface
+    as 'action must be finite'); an ignored warm start is refused, not recorded as used."""
+    import importlib
+
+    mod = importlib.import_module(f"agents.{module}")
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        mod.check_args(mod.Args(**kwargs))
