@@ -2,11 +2,15 @@
 (beside the policy ``P``) holding ``state.safetensors`` (tensors and arrays:
 network weights, optimizer moments, random generator states, replay buffers)
 and ``state.json`` (everything else). A checkpoint is written to a temporary
-folder and swapped in whole, so a run killed at any moment leaves the last
-complete one."""
+folder ``P.checkpoint.tmp`` (``state.json`` last) and swapped in whole through
+``P.checkpoint.old``, so a run killed at any moment leaves a complete one:
+:func:`load` reads ``P.checkpoint``, or, where a kill fell between the two
+renames of the swap, the newer of the complete ``.tmp`` and ``.old``. A
+checkpoint that does not read is a ``ValueError`` naming its folder."""
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -14,7 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["checkpoint_dir", "save", "load", "optimizer_tensors", "load_optimizer", "check_same_run"]
+__all__ = [
+    "checkpoint_dir", "save", "exists", "load", "reading",
+    "optimizer_tensors", "load_optimizer", "check_same_run",
+]  # fmt: skip
 
 
 def checkpoint_dir(out) -> Path:
@@ -51,13 +58,58 @@ def _json_default(value):
     return float(value)
 
 
+def exists(folder: Path) -> bool:
+    """Whether :func:`load` has a checkpoint of ``folder`` to read (its own or the swap's)."""
+    return any((f / "state.json").is_file() for f in _candidates(folder))
+
+
+def _candidates(folder: Path) -> tuple[Path, Path, Path]:
+    """``folder``, then the swap's ``.tmp`` (newer) and ``.old`` (module docstring)."""
+    return folder, folder.parent / (folder.name + ".tmp"), folder.parent / (folder.name + ".old")
+
+
 def load(folder: Path) -> tuple[dict, dict] | None:
-    """``(tensors, state)`` of the checkpoint in ``folder``, or None if there is none."""
+    """``(tensors, state)`` of the checkpoint in ``folder`` (or of the swap's ``.tmp``
+    or ``.old``, module docstring), or None if there is none."""
+    if (folder / "state.json").is_file():
+        return _read(folder)
+    for spare in _candidates(folder)[1:]:
+        if (spare / "state.json").is_file():  # a swap cut short; .tmp is complete once state.json reads
+            try:
+                return _read(spare)
+            except ValueError:
+                continue  # a .tmp cut short while writing: the .old before it
+    return None
+
+
+def _read(folder: Path) -> tuple[dict, dict]:
+    from safetensors import SafetensorError
     from safetensors.torch import load_file
 
-    if not (folder / "state.json").is_file():
-        return None
-    return load_file(str(folder / "state.safetensors")), json.loads((folder / "state.json").read_text())
+    try:
+        state = json.loads((folder / "state.json").read_text())
+        tensors = load_file(str(folder / "state.safetensors"))
+    except (OSError, ValueError, SafetensorError) as exc:  # JSONDecodeError is a ValueError
+        raise ValueError(f"the checkpoint {folder} does not read ({exc}); delete it to start over") from None
+    if not isinstance(state, dict):
+        raise ValueError(f"the checkpoint {folder} holds no state object; delete it to start over")
+    return tensors, state
+
+
+def reading(resume):
+    """Decorate a learner's ``resume(folder, ...)``: a checkpoint missing what it reads
+    (another version's, or edited) is a ``ValueError`` naming the folder."""
+
+    @functools.wraps(resume)
+    def wrapper(folder, *args, **kwargs):
+        try:
+            return resume(folder, *args, **kwargs)
+        except (KeyError, TypeError, IndexError, AttributeError) as exc:
+            raise ValueError(
+                f"the checkpoint {folder} lacks what a resume reads ({exc!r}); delete it to start over"
+            ) from None
+
+    return wrapper
 
 
 def optimizer_tensors(prefix: str, optimizer) -> tuple[dict, dict]:

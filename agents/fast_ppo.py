@@ -459,6 +459,7 @@ def _save_checkpoint(folder: Path, twin: TwinMLP, adam: Adam, generator, state: 
     checkpoint.save(folder, tensors, {**state, "adam_step": adam.t})
 
 
+@checkpoint.reading
 def _resume(folder: Path, args: Args, twin: TwinMLP, adam: Adam, generator, keeper, norm, run: dict) -> float:
     """Load the checkpoint in ``folder`` into the run's state; the wall time it had taken."""
     tensors, state = checkpoint.load(folder)
@@ -914,7 +915,7 @@ def train(args: Args) -> dict:
     evaluation, close_evaluator = _evaluator(args, actor, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
     run = new_run(args)
-    if (ckpt / "state.json").is_file():
+    if checkpoint.exists(ckpt):
         offset = _resume(ckpt, args, twin, adam, generator, keeper, norm, run)
     else:
         if args.warm_start == "dagger":

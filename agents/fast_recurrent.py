@@ -335,6 +335,7 @@ def _save_checkpoint(folder: Path, model: RecurrentActorCritic, adams: tuple, ge
     checkpoint.save(folder, tensors, {**state, "adam_step": adams[0].t})
 
 
+@checkpoint.reading
 def _resume(folder: Path, args: Args, model, adams: tuple, generator, keeper, norm, run: dict) -> float:
     """Load the checkpoint in ``folder`` into the run's state; the wall time it had taken."""
     tensors, state = checkpoint.load(folder)
@@ -392,7 +393,7 @@ def train(args: Args) -> dict:
     evaluation, close_evaluator = fp._evaluator(args, act_deterministic, eval_env, target)
     keeper = BestKeeper(evaluation, save_best, wall, target)
     run = fp.new_run(args)
-    if (ckpt / "state.json").is_file():
+    if checkpoint.exists(ckpt):
         offset = _resume(ckpt, args, model, adams, generator, keeper, norm, run)
     else:
         keeper.evaluate(0)

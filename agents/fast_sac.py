@@ -642,12 +642,13 @@ def _save_checkpoint(folder: Path, args, learner: Learner, replay: Replay, gener
     checkpoint.save(folder, {**tensors, **buffer, "torch_generator": generator.get_state()}, state)
 
 
+@checkpoint.reading
 def _resume(
     folder: Path, args, learner: Learner, replay: Replay, generator, keeper, norm, run: dict
 ) -> float:
     """Load the checkpoint in ``folder`` into the run's state; the wall time it had taken
     (without one: the untrained policy evaluated, 0)."""
-    if not (folder / "state.json").is_file():
+    if not checkpoint.exists(folder):
         keeper.evaluate(0)
         run["stopped"] = keeper.done()
         return 0.0

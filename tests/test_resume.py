@@ -87,3 +87,37 @@ def test_sb3_backend_resumes_a_killed_run(tmp_path, algo):
     assert meta["resumed_from"] == killed["sb3"]["counters"]["num_timesteps"]
     if algo == "sac":  # the replay buffer came back with the run
         assert killed["sb3"]["replay"]["pos"] > 0
+
+
+def test_a_swap_cut_short_leaves_a_checkpoint_and_damage_is_named(tmp_path):
+    """A kill between the swap's two renames leaves the folder missing and .tmp and .old
+    complete: load reads the newer .tmp (or .old when .tmp was cut short while written).
+    A checkpoint that does not read is a ValueError naming its folder, never a traceback."""
+    import numpy as np
+
+    from agents import checkpoint
+
+    folder = tmp_path / "p.checkpoint"
+    checkpoint.save(folder, {"x": np.arange(3.0)}, {"step": 1})
+    folder.rename(tmp_path / "p.checkpoint.old")
+    checkpoint.save(tmp_path / "p.checkpoint.tmp", {"x": np.arange(4.0)}, {"step": 2})  # the complete .tmp
+    assert not folder.exists() and checkpoint.exists(folder)
+    tensors, state = checkpoint.load(folder)
+    assert state == {"step": 2} and tensors["x"].tolist() == [0.0, 1.0, 2.0, 3.0]
+    (tmp_path / "p.checkpoint.tmp" / "state.json").write_text('{"step": ')  # cut short while written
+    assert checkpoint.load(folder)[1] == {"step": 1}
+    checkpoint.save(folder, {"x": np.arange(2.0)}, {"step": 3})
+    (folder / "state.json").write_text("[1]")
+    with pytest.raises(ValueError, match=r"p\.checkpoint holds no state object"):
+        checkpoint.load(folder)
+    (folder / "state.safetensors").write_bytes(b"garbage")
+    (folder / "state.json").write_text("{}")
+    with pytest.raises(ValueError, match=r"p\.checkpoint does not read"):
+        checkpoint.load(folder)
+
+    @checkpoint.reading
+    def resume(folder, state):
+        return state["adam_step"]
+
+    with pytest.raises(ValueError, match=r"p\.checkpoint lacks what a resume reads \(KeyError\('adam_step'\)\)"):
+        resume(folder, {})
