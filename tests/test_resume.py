@@ -119,5 +119,6 @@ def test_a_swap_cut_short_leaves_a_checkpoint_and_damage_is_named(tmp_path):
     def resume(folder, state):
         return state["adam_step"]
 
-    with pytest.raises(ValueError, match=r"p\.checkpoint lacks what a resume reads \(KeyError\('adam_step'\)\)"):
+    lacks = r"p\.checkpoint lacks what a resume reads \(KeyError\('adam_step'\)\)"
+    with pytest.raises(ValueError, match=lacks):
         resume(folder, {})
