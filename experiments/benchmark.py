@@ -126,7 +126,8 @@ CELLS = {
     "sac-none": ("sac", (), "none"),
     "td3-none": ("td3", (), "none"),
 }
-"""the learned cells (``ppo_fs4``: PPO on the last 4 observations; ``recurrent_ppo``: sb3-contrib's LSTM)"""
+"""the learned cells (``ppo_fs4``: PPO on the last 4 observations; ``recurrent_ppo``: the fast
+backend's recurrent PPO, :mod:`agents.fast_recurrent`, sb3-contrib's ``MlpLstmPolicy`` written out)"""
 ORACLES = {"oracle": 0, "lagged_oracle": 1}
 """the oracle units, by the age of the wrench they are told [steps] (lagged: where it is hidden)"""
 ALGORITHMS = tuple(dict.fromkeys(c.split("-")[0] for c in CELLS))

@@ -18,6 +18,8 @@ from agents.cli import guarded
 from agents.evaluate import evaluate_specs, markdown_table
 from agents.policies import has_policy
 
+HERE = Path(__file__).resolve().parent  # experiments/: the defaults hold from any folder
+
 
 @dataclass
 class Config:
@@ -25,11 +27,11 @@ class Config:
     """seeded episodes per policy (seeds seed .. seed + episodes - 1)"""
     seed: int = 0
     """first episode seed"""
-    policies: str = "experiments/policies"
+    policies: str = str(HERE / "policies")
     """directory of the shipped policies ({criterion}: safe policies' stems)"""
     trust_pickle: bool = False
     """load pickle-based policies ({criterion}.zip where no safe one is): they can run code"""
-    out: str = "experiments/results"
+    out: str = str(HERE / "results")
     """output directory"""
 
 
@@ -40,7 +42,9 @@ def main() -> None:
     everything, md = {}, []
     for objective in graspgym.OBJECTIVES:
         shipped = Path(cfg.policies) / objective
-        specs = ["expert"] + ([str(shipped)] if has_policy(shipped) else []) + ["squeeze", "random"]
+        if not has_policy(shipped):
+            raise ValueError(f"no policy {shipped} (--policies {cfg.policies})")
+        specs = ["expert", str(shipped), "squeeze", "random"]
         results = evaluate_specs(
             specs, objective, cfg.episodes, cfg.seed, progress=True, trust_pickle=cfg.trust_pickle
         )

@@ -19,6 +19,8 @@ from agents.cli import guarded
 from agents.policies import has_policy, load_policy, policy_env_kwargs
 from agents.policy_graph import save_policy_graphs
 
+HERE = Path(__file__).resolve().parent  # experiments/: the defaults hold from any folder
+
 
 @dataclass
 class Config:
@@ -28,7 +30,7 @@ class Config:
     """direction grid [deg]"""
     magnitude: float = 1.0
     """constant disturbance [N]"""
-    policies: str = "experiments/policies"
+    policies: str = str(HERE / "policies")
     """directory of the shipped policies ({criterion}: safe policies' stems)"""
     trust_pickle: bool = False
     """load pickle-based policies ({criterion}.zip where no safe one is): they can run code"""
@@ -36,11 +38,11 @@ class Config:
 
 def main() -> None:
     cfg = tyro.cli(Config, description=__doc__)
-    root = Path(f"experiments/results/policy_graphs_seed{cfg.seed}")
+    root = HERE / "results" / f"policy_graphs_seed{cfg.seed}"
     for objective in graspgym.OBJECTIVES:
         for spec in (str(Path(cfg.policies) / objective), "expert"):  # a refused policy before any work
             if spec != "expert" and not has_policy(spec):
-                continue
+                raise ValueError(f"no policy {spec} (--policies {cfg.policies})")
             kwargs = policy_env_kwargs(spec)
             env = gym.make("graspgym/ThreeFinger-v0", objective=objective, **kwargs)
             name = "expert" if spec == "expert" else "shipped"

@@ -21,6 +21,8 @@ from agents.cli import guarded
 from agents.evaluate import evaluate_specs
 from agents.policies import has_policy
 
+HERE = Path(__file__).resolve().parent  # experiments/: the defaults hold from any folder
+
 
 @dataclass
 class Config:
@@ -42,18 +44,20 @@ class Config:
         }
     )
     """condition name -> env arguments"""
-    policies: str = "experiments/policies"
+    policies: str = str(HERE / "policies")
     """directory of the shipped policies ({criterion}: safe policies' stems)"""
     trust_pickle: bool = False
     """load pickle-based policies ({criterion}.zip where no safe one is): they can run code"""
-    out: str = "experiments/results"
+    out: str = str(HERE / "results")
     """output directory"""
 
 
 def main() -> None:
     cfg = tyro.cli(Config, description=__doc__)
     shipped = Path(cfg.policies) / cfg.objective
-    specs = ["expert"] + ([str(shipped)] if has_policy(shipped) else [])
+    if not has_policy(shipped):
+        raise ValueError(f"no policy {shipped} (--policies {cfg.policies})")
+    specs = ["expert", str(shipped)]
     results = {}
     for name, kwargs in cfg.conditions.items():
         res = evaluate_specs(

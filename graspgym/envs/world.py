@@ -54,7 +54,7 @@ __all__ = [
     "check_pymunk",
 ]
 
-PYMUNK_TESTED = ">=7.0,<8"
+PYMUNK_TESTED = ">=7.4,<8"  # pyproject.toml's range (7.4: the floor CI tests)
 """The pymunk versions whose private Chipmunk access (below) is tested."""
 
 
