@@ -12,11 +12,13 @@ unit force in a uniform direction and a moment with N(0, 0.1^2) components;
 for the same cone programs; last, a new grasp every call (the grasps of
 ``RandomGrasp-v0``'s levels, as a grasp planner scoring candidates meets
 them): a solver built and its first wrench solved, against cvxpy's path
-built and solved once per grasp. cvxpy is needed only here.
+built and solved once per grasp. Every timed loop starts after a full
+garbage collection. cvxpy is needed only here.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 from pathlib import Path
@@ -70,9 +72,13 @@ def cvxpy_path(grasp, objective):
 
 
 def _per_call(fn, wrenches) -> float:
+    """Mean seconds per ``fn(w)``, timed after a full garbage collection: a loop of a few
+    milliseconds would otherwise carry a whole collection of the process's objects
+    (cvxpy's problem trees among them: some 50 ms here) into a few microseconds a call."""
     import warnings
 
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+    gc.collect()
     t0 = time.perf_counter()
     for w in wrenches:
         fn(w)
@@ -114,10 +120,12 @@ def _new_grasps(grasps, wrenches, reference_grasps: int) -> dict:
     print(f"{'criterion':<10}{'graspgym [us]':>15}{'cvxpy [us]':>13}{'speed-up':>10}")
     for objective in OBJECTIVES:
         W = wrenches(len(grasps))
+        gc.collect()  # as _per_call
         t0 = time.perf_counter()
         for g, w in zip(grasps, W):
             ForceSolver(g, objective).solve(w)
         ours = (time.perf_counter() - t0) / len(grasps)
+        gc.collect()
         t0 = time.perf_counter()
         for g, w in zip(grasps[:reference_grasps], W):
             cvxpy_path(g, objective)(w)
