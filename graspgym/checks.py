@@ -40,8 +40,10 @@ def finite(name: str, value, *, positive: bool = False, minimum: float | None = 
 
 def whole(name: str, value, minimum: int = 0, *, unit: str | None = None, maximum: int | None = None) -> int:
     """A whole number ``>= minimum`` (and ``<= maximum``): ``3`` and ``3.0``
-    pass, ``3.5``, ``True``-like strings and NaN do not."""
+    pass, ``3.5``, ``True``, ``True``-like strings and NaN do not."""
     try:
+        if isinstance(value, (bool, np.bool_)):
+            raise TypeError("a flag is not a number")
         x = float(value)
         ok = math.isfinite(x) and int(x) == x and x >= minimum and (maximum is None or x <= maximum)
     except (TypeError, ValueError):

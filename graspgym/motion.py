@@ -223,6 +223,8 @@ def initial_twist(
     its equations (:func:`_mode_system`) solved, its inequalities
     (:func:`_admissible`) checked; the least kinetic energy wins."""
     states, F, ft = _check_problem(grasp, states, normal, tangential, mass, finger_mass)
+    if moment is not None and not (np.isfinite(moment) and moment > 0):
+        raise ValueError(f"moment must be a positive number (an inertia [kg m^2]), got {moment!r}")
     n = grasp.n
     if "slip" not in states:  # no deficit anywhere: rest (a = 0, dn = dt = 0) solves the problem
         # (a frictionless contact is never at a friction limit: its design tangential force is zero)

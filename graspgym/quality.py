@@ -144,6 +144,8 @@ def motion_label(grasp: Grasp, twist) -> str:
     """Name a planar twist ``(vx, vy, omega)`` about ``grasp.center`` (module
     docstring); a zero twist is ``static``."""
     vx, vy, om = (float(v) for v in np.asarray(twist, float).reshape(3))
+    if not all(math.isfinite(v) for v in (vx, vy, om)):
+        raise ValueError(f"twist must be finite, got {[vx, vy, om]}")
     L = reach(grasp)
     speed = np.hypot(vx, vy)
     if speed == 0.0 and om == 0.0:

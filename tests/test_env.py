@@ -164,7 +164,7 @@ def test_a_negative_first_magnitude_is_refused_and_the_env_keeps_its_state():
     env = gym.make(ENV_ID)
     obs, _ = env.reset(seed=0)
     spec = {"process": "constant", "theta": 1.2, "magnitude": -1.0}
-    needle = r"options\['disturbance'\]\['magnitude'\] must be a finite number >= 0"
+    needle = r"options\[.disturbance.\]\[.magnitude.\] must be a positive finite number"
     with pytest.raises(ValueError, match=needle):
         env.reset(options={"disturbance": spec})
     np.testing.assert_array_equal(env.unwrapped.core.observation()[0], obs)
@@ -367,3 +367,21 @@ def test_horizon_alone_is_the_time_limit_of_both_envs():
     short.reset(seed=0)
     core = short.unwrapped.core
     assert [short.step(core.force_to_action(core.base, core.base))[3][0] for _ in range(3)][-1]
+
+
+def test_disturbance_arguments_are_kept_as_the_checked_numbers():
+    """A string that passes as a number is stored as the number (it crashed mid-episode), a zero
+    first magnitude is refused (no optimum to compare with), and a warm-up grid is checked."""
+    env = gym.make(ENV_ID, disturbance={"process": "piecewise", "switch_prob": "0.5"})
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    assert env.unwrapped.disturbance.params["switch_prob"] == 0.5
+    with pytest.raises(ValueError, match="must be a positive finite number, got 0.0"):
+        env.reset(options={"disturbance": {"process": "constant", "theta": 0.0, "magnitude": 0.0}})
+    with pytest.raises(ValueError, match="seed must be a whole number"):
+        env.reset(seed=True)
+    d = make_disturbance("piecewise")
+    with pytest.raises(ValueError, match=r"step_deg must be in \(0, 360\]"):
+        d.grid(0)
+    with pytest.raises(ValueError, match="magnitudes must hold at least one force"):
+        d.grid(magnitudes=[])

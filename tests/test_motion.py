@@ -175,3 +175,21 @@ def test_bad_fingers_are_a_value_error_naming_them():
         quality.impending_motion(g, ["stick", "slip", "separate"])
     with pytest.raises(ValueError, match="unknown fingers"):
         mc.check_motion("paper", "norm", fingers="loose")
+
+
+def test_motion_inputs_that_would_give_numbers_for_nothing_are_refused():
+    """A duration the world cannot step (whole control steps only), a zero or non-finite twist,
+    and a non-positive moment of inertia are errors, never a number."""
+    g = presets.paper()
+    assert mc.control_steps(0.1, 0.02) == 5
+    for bad in (0.01, 0.03, 0.0, -0.1):
+        with pytest.raises(ValueError, match="duration must be a whole number >= 1 of control steps"):
+            mc.check_motion("paper", duration=bad, step_deg=10)
+    with pytest.raises(ValueError, match="two finite non-zero twists"):
+        mc.twist_angle(g, [0, 0, 0], [1, 0, 0])
+    for twist in ([np.nan, 0, 0], [np.inf, 0, 0]):
+        with pytest.raises(ValueError, match="twist must be finite"):
+            quality.motion_label(g, twist)
+    for moment in (-1.0, 0.0, np.nan):
+        with pytest.raises(ValueError, match="moment must be a positive number"):
+            initial_twist(g, ["slip", "stick", "stick"], [1, 1, 1], [0.5, 0, 0], moment=moment)

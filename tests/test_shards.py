@@ -193,3 +193,26 @@ def test_a_per_shard_argument_gives_each_shard_its_item():
         assert [shared for *_, shared in env.call_wait()] == ["again"] * workers
     finally:
         env.close()
+
+
+def test_a_level_list_is_split_over_the_shards_as_the_one_process_env_reads_it():
+    """``options["level"]`` holds one level per reset sub-env: each shard gets its own entries,
+    with a reset mask too, and the sharded env gives the one-process env's observations."""
+    if max_workers() < 2:
+        pytest.skip("needs two cores")
+    one = gym.make_vec("graspgym/RandomGrasp-v0", num_envs=4)
+    sharded = gym.make_vec("graspgym/RandomGrasp-v0", num_envs=4, workers=2)
+    try:
+        for options in (
+            {"level": [10, 11, 12, 13]},
+            {"level": [20, 21], "reset_mask": np.array([1, 0, 0, 1], bool)},
+        ):
+            a, b = one.reset(seed=0, options=options), sharded.reset(seed=0, options=options)
+            np.testing.assert_array_equal(a[0], b[0])
+            np.testing.assert_array_equal(a[1]["level"], b[1]["level"])
+        with pytest.raises(ValueError, match=r"options\['level'\] must be one level or 4"):
+            sharded.reset(options={"level": [1, 2, 3]})
+        with pytest.raises(ValueError, match="seed must be an int, None or a list"):
+            sharded.reset(seed=True)
+    finally:
+        sharded.close()

@@ -174,3 +174,17 @@ def test_bench_runs_and_reports_both_grasps(tmp_path, capsys):
     assert all(v["us_per_grasp"] > 0 and v["cvxpy_us_per_grasp"] > 0 for v in new.values())
     out = capsys.readouterr().out
     assert "cube_four" in out and "a new grasp every call" in out
+
+
+def test_sweep_offsets_and_criteria_figures_say_what_they_hold():
+    with pytest.raises(ValueError, match=r"offset must be a finite point \(x, y\)"):
+        sweep(presets.paper(), "norm", step_deg=90, offset=(1.0, 0.0, 5.0))
+    with pytest.raises(ValueError, match=r"offset must be a finite point \(x, y\)"):
+        sweep(presets.paper(), "norm", step_deg=90, offset=1.0)
+    from graspgym.graphs.plots import figure_criteria
+
+    sweeps = [sweep(presets.paper(), o, step_deg=30) for o in ("norm", "minimax")]
+    title = figure_criteria(sweeps).axes[0].get_title()
+    assert "norm, minimax compared" in title and "three" not in title
+    with pytest.raises(ValueError, match="at least one sweep"):
+        figure_criteria([])

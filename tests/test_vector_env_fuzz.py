@@ -12,7 +12,7 @@ step with a twin that sees only the calls the fuzzed one accepted.
 
 Domain: 1-3 sub-envs, episodes of 1-4 steps (every autoreset path), seeds
 0..2**32, action entries any finite float32 or float64, disturbance directions of any finite
-angle, magnitudes 0..5 N, initial moments up to 0.5 N m, every process.
+angle, magnitudes in (0, 5] N, initial moments up to 0.5 N m, every process.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def _disturbance(draw) -> dict:
     if draw(st.booleans()):
         spec["theta"] = draw(st.floats(-1e6, 1e6))
     if draw(st.booleans()):
-        spec["magnitude"] = draw(st.floats(0.0, 5.0))
+        spec["magnitude"] = draw(st.floats(0.0, 5.0, exclude_min=True))  # a zero force has no optimum
     if draw(st.booleans()):
         spec["torque"] = draw(st.floats(-0.5, 0.5))
     if draw(st.booleans()):
@@ -256,6 +256,7 @@ BAD_INSIDE_RESET = {
     "numpy seeds": {"seed": list(np.arange(2)), "good": True},
     "non-finite theta": {"seed": [3, 4], "options": {"disturbance": {"theta": float("nan")}}},
     "infinite magnitude": {"seed": [3, 4], "options": {"disturbance": {"magnitude": float("inf")}}},
+    "zero magnitude": {"seed": [3, 4], "options": {"disturbance": {"magnitude": 0.0}}},
     "unknown disturbance argument": {"seed": [3, 4], "options": {"disturbance": {"bogus": 1.0}}},
     "unknown process": {"seed": [3, 4], "options": {"disturbance": {"process": "gusts"}}},
     "disturbance not a dict": {"seed": [3, 4], "options": {"disturbance": 3}},

@@ -343,8 +343,9 @@ class GraspCore:
     def check_disturbance_option(self, spec) -> dict:
         """The ``disturbance`` reset option checked before anything changes:
         a dict of the process's arguments (:meth:`Disturbance.replaced`) and
-        of the first draw's finite ``theta``, ``magnitude`` (>= 0: a force's
-        size; its direction is ``theta``) and ``torque``."""
+        of the first draw's finite ``theta``, ``magnitude`` (> 0: a force's
+        size, its direction ``theta``; with none the objective ratio has no
+        optimum to compare with) and ``torque``."""
         if spec is None:
             return {}
         if not isinstance(spec, dict):
@@ -352,8 +353,9 @@ class GraspCore:
         spec = dict(spec)
         for name in ("theta", "magnitude", "torque"):
             if name in spec:
-                least = 0 if name == "magnitude" else None
-                spec[name] = checks.finite(f"options['disturbance'][{name!r}]", spec[name], minimum=least)
+                spec[name] = checks.finite(  # a force of size 0 has no optimum to compare with
+                    f"options['disturbance'][{name!r}]", spec[name], positive=name == "magnitude"
+                )
         self.disturbance.replaced(
             **{k: v for k, v in spec.items() if k not in ("theta", "magnitude", "torque")}
         )

@@ -69,14 +69,11 @@ class Disturbance:
                 f"magnitude must be a range (lo, hi) with 0 <= lo <= hi, hi > 0, got {magnitude!r}"
             )
         torque = checks.finite("torque", torque, minimum=0)  # the moment bound
-        for name, p in (("switch_prob", switch_prob), ("impulse_prob", impulse_prob)):
-            checks.interval(name, p, 0.0, 1.0)
-        for name, v in (
-            ("walk_angle", walk_angle),
-            ("walk_magnitude", walk_magnitude),
-            ("impulse_scale", impulse_scale),
-        ):
-            checks.finite(name, v, minimum=0)
+        switch_prob = checks.interval("switch_prob", switch_prob, 0.0, 1.0)  # the checked floats are kept
+        impulse_prob = checks.interval("impulse_prob", impulse_prob, 0.0, 1.0)
+        walk_angle = checks.finite("walk_angle", walk_angle, minimum=0)
+        walk_magnitude = checks.finite("walk_magnitude", walk_magnitude, minimum=0)
+        impulse_scale = checks.finite("impulse_scale", impulse_scale, minimum=0)
         impulse_steps = checks.whole("impulse_steps", impulse_steps, 1, unit="steps")
         self.process, self.lo, self.hi, self.torque = process, lo, hi, torque
         self.switch_prob, self.walk_angle, self.walk_magnitude = switch_prob, walk_angle, walk_magnitude
@@ -142,9 +139,13 @@ class Disturbance:
         ``step_deg`` degrees, for each force ``m`` in ``magnitudes`` (default:
         the largest, :attr:`max_magnitude`) and each moment ``M`` in ``{-m_max,
         +m_max}`` if the process has a moment bound, else 0."""
+        step_deg = checks.interval("step_deg", step_deg, 0.0, 360.0, open_lo=True)
         t = np.radians(np.arange(0.0, 360.0, step_deg))
         ring = np.column_stack([np.cos(t), np.sin(t), np.zeros_like(t)])
-        mags = (self.max_magnitude,) if magnitudes is None else magnitudes
+        mags = (self.max_magnitude,) if magnitudes is None else tuple(magnitudes)
+        if not mags:
+            raise ValueError("magnitudes must hold at least one force")
+        mags = tuple(checks.finite("magnitudes", m, minimum=0) for m in mags)
         W = np.concatenate([m * ring for m in mags])
         if self.torque:
             W = np.concatenate([W + [0.0, 0.0, s * self.torque] for s in (-1.0, 1.0)])

@@ -40,7 +40,7 @@ from .. import presets
 from ..graphs.sweep import sweep
 from ..grasp import Grasp
 from ..quality import check_fingers, impending_twist, motion_label, reach
-from .world import GraspWorld
+from .world import DEFAULT_DT, DEFAULT_SUBSTEPS, GraspWorld
 
 __all__ = [
     "EPS",
@@ -138,9 +138,9 @@ class MotionCheck:
 def measure_twist(world: GraspWorld, normal, wrench, duration: float = DURATION) -> np.ndarray:
     """Step ``world`` (reset first) with ``normal`` forces [N] and the
     ``wrench`` ``(fx, fy, mz)`` in grasp units (moment in N per grasp unit)
-    for ``duration`` seconds; return its twist ``(vx, vy, omega)`` in grasp
-    units per second."""
-    steps = max(1, round(duration / world.control_dt))
+    for ``duration`` seconds (a whole number of control steps); return its
+    twist ``(vx, vy, omega)`` in grasp units per second."""
+    steps = control_steps(duration, world.control_dt)
     w = np.asarray(wrench, float) * np.array([1.0, 1.0, world.scale])
     world.reset()
     for _ in range(steps):
@@ -150,12 +150,26 @@ def measure_twist(world: GraspWorld, normal, wrench, duration: float = DURATION)
     return world.velocity * np.array([1.0 / world.scale, 1.0 / world.scale, 1.0])
 
 
+def control_steps(duration: float, dt: float) -> int:
+    """``duration`` [s] as a whole number (>= 1) of control steps of ``dt``; ``ValueError`` otherwise
+    (the world steps whole control steps, so another duration would not be the one simulated)."""
+    steps = round(float(duration) / dt) if math.isfinite(duration) and duration > 0 else 0
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise ValueError(
+            f"duration must be a whole number >= 1 of control steps ({dt:g} s), got {duration!r}"
+        )
+    return steps
+
+
 def twist_angle(grasp: Grasp, a, b, signed: bool = True) -> float:
     """Angle [deg] between twists ``(v, L omega)``, ``L = reach(grasp)``;
     unsigned: to the nearer of ``+-b``."""
     L = reach(grasp)
     u, v = (np.asarray(t, float) * np.array([1.0, 1.0, L]) for t in (a, b))
-    c = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)))
+    norms = float(np.linalg.norm(u) * np.linalg.norm(v))
+    if not (np.isfinite(norms) and norms > 0):
+        raise ValueError(f"twist_angle needs two finite non-zero twists, got {list(a)} and {list(b)}")
+    c = float(u @ v / norms)
     return math.degrees(math.acos(min(1.0, abs(c) if not signed else max(-1.0, c))))
 
 
@@ -173,8 +187,7 @@ def check_motion(
     check_fingers(fingers)
     if not 0.0 < eps < 1.0:
         raise ValueError(f"eps must be in (0, 1), got {eps!r}")
-    if not math.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    control_steps(duration, DEFAULT_DT * DEFAULT_SUBSTEPS)  # the world's control step, before any work
     g = presets.get(grasp) if isinstance(grasp, str) else grasp
     if g.dim != 2:
         raise ValueError(f"{g.name} is spatial; the world simulates planar grasps")

@@ -265,6 +265,8 @@ class ShardedVectorEnv(VectorEnv):
         N = self.num_envs
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
+        if isinstance(seed, (bool, np.bool_)):
+            raise ValueError(f"seed must be an int, None or a list of {N} seeds, got {seed!r}")
         if seed is None or isinstance(seed, (int, np.integer)):
             seeds = [None] * N if seed is None else [int(seed) + i for i in range(N)]
         else:
@@ -277,10 +279,19 @@ class ShardedVectorEnv(VectorEnv):
                 raise ValueError(
                     f"options['reset_mask'] must be a boolean array of shape ({N},), got {mask!r}"
                 )
+        level = options.get("level")
+        levels = None if level is None or np.ndim(level) == 0 else list(level)  # one per reset sub-env
+        count = N if mask is None else int(mask.sum())
+        if levels is not None and len(levels) != count:
+            raise ValueError(f"options['level'] must be one level or {count}, got {level!r}")
         for k, (start, stop) in enumerate(self.bounds):
             shard = dict(options)
             if mask is not None:
                 shard["reset_mask"] = mask[start:stop]
+            if levels is not None:  # the entries of this shard's reset sub-envs
+                resets = np.ones(N, bool) if mask is None else mask  # which sub-envs the list covers
+                first = int(resets[:start].sum())
+                shard["level"] = levels[first : first + int(resets[start:stop].sum())]
             self._send("reset", {"seed": seeds[start:stop], "options": shard}, [k])
         infos = self._gather()
         return self._obs.copy(), self._merge(infos)

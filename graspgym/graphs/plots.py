@@ -172,6 +172,8 @@ def figure_friction(sweep: Sweep, overlay: Overlay | None = None):
 def figure_criteria(sweeps: list[Sweep]):
     """The criteria side by side: every finger's force, the norm, and the
     largest friction ratio."""
+    if not sweeps:
+        raise ValueError("figure_criteria needs at least one sweep")
     plt = _pyplot()
     n = sweeps[0].grasp.n
     fig, axes = plt.subplots(n + 2, 1, figsize=(9, 2.1 * (n + 2)), sharex=True)
@@ -196,7 +198,8 @@ def figure_criteria(sweeps: list[Sweep]):
         ax.legend(fontsize=7, loc="upper left")
     for ax in axes[:-1]:
         ax.set_xlabel("")
-    axes[0].set_title(f"{sweeps[0].grasp.name}: the three criteria compared (unit force disturbance)")
+    names = ", ".join(s.criterion for s in sweeps)
+    axes[0].set_title(f"{sweeps[0].grasp.name}: {names} compared (unit force disturbance)")
     fig.tight_layout()
     return fig
 

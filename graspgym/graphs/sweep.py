@@ -154,6 +154,31 @@ class Sweep:
         return path
 
 
+AXES = {"fx": 0, "fy": 1, "mz": 2}
+"""the wrench components a planar sweep's plane names"""
+
+
+def _check_wrench_plane(plane, offset, moment) -> tuple:
+    """``(plane, offset, moment)`` of :func:`sweep`, checked: two different axes of
+    :data:`AXES`, an offset ``(x, y)`` in the force plane only, a moment only where
+    neither the plane nor the offset sets it."""
+    plane = tuple(plane)
+    if len(plane) != 2 or plane[0] == plane[1] or not set(plane) <= set(AXES):
+        raise ValueError(f"plane must name two different axes of fx, fy, mz, got {plane!r}")
+    if offset is not None:
+        if plane != ("fx", "fy"):
+            raise ValueError("offset applies to the force plane ('fx', 'fy') only")
+        given = offset
+        offset = np.asarray(offset, float) if np.ndim(offset) == 1 else np.full(3, np.nan)
+        if offset.shape != (2,) or not np.isfinite(offset).all():
+            raise ValueError(f"offset must be a finite point (x, y) about the centre, got {given!r}")
+    moment = checks.finite("moment", moment)
+    if moment != 0.0 and ("mz" in plane or offset is not None):
+        where = f"plane {plane!r} sweeps the moment" if "mz" in plane else "offset makes the moment"
+        raise ValueError(f"moment must be 0 where the {where}, got {moment!r}")
+    return plane, offset, moment
+
+
 def sweep(
     grasp: Grasp,
     objective: str = "norm",
@@ -178,27 +203,16 @@ def sweep(
     check_fingers(fingers)
     if grasp.dim != 2:
         raise ValueError("sweep() sweeps planar grasps; use sphere_sweep() for spatial ones")
-    if not np.isfinite(magnitude) or magnitude <= 0:
-        raise ValueError(f"magnitude must be a positive number, got {magnitude!r}")
-    axes = {"fx": 0, "fy": 1, "mz": 2}
-    plane = tuple(plane)
-    if len(plane) != 2 or plane[0] == plane[1] or not set(plane) <= set(axes):
-        raise ValueError(f"plane must name two different axes of fx, fy, mz, got {plane!r}")
-    if offset is not None and plane != ("fx", "fy"):
-        raise ValueError("offset applies to the force plane ('fx', 'fy') only")
-    moment = checks.finite("moment", moment)
-    if moment != 0.0 and ("mz" in plane or offset is not None):
-        where = f"plane {plane!r} sweeps the moment" if "mz" in plane else "offset makes the moment"
-        raise ValueError(f"moment must be 0 where the {where}, got {moment!r}")
-    if not np.isfinite(torque_scale) or torque_scale <= 0:
-        raise ValueError(f"torque_scale must be a positive number, got {torque_scale!r}")
+    magnitude = checks.finite("magnitude", magnitude, positive=True)
+    torque_scale = checks.finite("torque_scale", torque_scale, positive=True)
+    plane, offset, moment = _check_wrench_plane(plane, offset, moment)
     theta = directions(step_deg)
     t = np.radians(theta)
     W = np.zeros((len(t), 3))
     for axis, wave in zip(plane, (np.cos(t), np.sin(t))):
-        W[:, axes[axis]] = magnitude * wave * (torque_scale if axis == "mz" else 1.0)
+        W[:, AXES[axis]] = magnitude * wave * (torque_scale if axis == "mz" else 1.0)
     if offset is not None:
-        r = np.asarray(offset, float)
+        r = offset
         W[:, 2] = r[0] * W[:, 1] - r[1] * W[:, 0]
     elif "mz" not in plane:
         W[:, 2] = float(moment)
