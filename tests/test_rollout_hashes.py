@@ -8,7 +8,10 @@ forces as an action, plus Gaussian noise of 0.1 (from a generator of its
 own), clipped to the box; residual mode acts with the noise alone. The
 hashes depend on the float results of numpy, numba and Chipmunk, so they
 are pinned (``tests/data/rollout_hashes.json``) together with those versions and skipped, with the reason, on
-others. ``GRASPGYM_PRINT_HASHES=FILE pytest tests/test_rollout_hashes.py``
+others; BLAS rounds differently on different processors (its kernels are
+chosen per CPU), so the file holds a set of hashes per machine kind, keyed
+by :func:`_machine` (a digest of small BLAS and LAPACK results), and the
+first set for any kind it does not name. ``GRASPGYM_PRINT_HASHES=FILE pytest tests/test_rollout_hashes.py``
 appends the current hashes to ``FILE`` (to re-pin after an intended MDP change, which
 also bumps the id's version).
 """
@@ -30,7 +33,7 @@ from graspgym.envs import ENV_IDS
 
 STEPS = 300
 PINNED = json.loads((Path(__file__).parent / "data" / "rollout_hashes.json").read_text())
-PINNED_VERSIONS, HASHES = PINNED["versions"], PINNED["hashes"]
+PINNED_VERSIONS = PINNED["versions"]
 CASES = [(env_id, {}) for env_id in ENV_IDS] + [
     ("graspgym/ThreeFinger-v0", {"objective": "entropy", "shaping": True}),
     ("graspgym/ThreeFinger-v0", {"objective": "minimax", "action_mode": "residual", "sensor_delay": 2}),
@@ -101,6 +104,24 @@ def vector_hash(env_id: str, kwargs: dict, mode: str, seed: int = 5, num_envs: i
             _feed(h, info)
     venv.close()
     return h.hexdigest()
+
+
+def _machine() -> str:
+    """A digest of the rounding of this machine's BLAS and LAPACK on the shapes the solver uses."""
+    rng = np.random.default_rng(0)
+    h = hashlib.sha256()
+    for shape in ((6, 3), (3, 6), (6, 6), (10, 3), (3, 10)):
+        A, x = rng.normal(size=shape), rng.normal(size=shape[1])
+        h.update((A @ x).tobytes())
+        h.update((A.T @ A).tobytes())
+    K = rng.normal(size=(9, 9))
+    h.update(np.linalg.svd(K)[1].tobytes())
+    h.update(np.linalg.solve(K, rng.normal(size=9)).tobytes())
+    h.update(np.float64(np.linalg.norm(rng.normal(size=2))).tobytes())
+    return h.hexdigest()[:16]
+
+
+HASHES = PINNED.get("machines", {}).get(_machine(), PINNED["hashes"])
 
 
 def _skip_reason() -> str | None:
