@@ -10,7 +10,7 @@ hashes depend on the float results of numpy, numba and Chipmunk, so they
 are pinned (``tests/data/rollout_hashes.json``) together with those versions and skipped, with the reason, on
 others; BLAS rounds differently on different processors (its kernels are
 chosen per CPU), so the file holds a set of hashes per machine kind, keyed
-by :func:`_machine` (a digest of small BLAS and LAPACK results), and the
+by :func:`tests.pinning.machine` (a digest of small BLAS and LAPACK results), and the
 first set for any kind it does not name. ``GRASPGYM_PRINT_HASHES=FILE pytest tests/test_rollout_hashes.py``
 appends the current hashes to ``FILE`` (to re-pin after an intended MDP change, which
 also bumps the id's version).
@@ -30,6 +30,8 @@ import pytest
 
 import graspgym  # noqa: F401
 from graspgym.envs import ENV_IDS
+
+from .pinning import machine
 
 STEPS = 300
 PINNED = json.loads((Path(__file__).parent / "data" / "rollout_hashes.json").read_text())
@@ -106,22 +108,7 @@ def vector_hash(env_id: str, kwargs: dict, mode: str, seed: int = 5, num_envs: i
     return h.hexdigest()
 
 
-def _machine() -> str:
-    """A digest of the rounding of this machine's BLAS and LAPACK on the shapes the solver uses."""
-    rng = np.random.default_rng(0)
-    h = hashlib.sha256()
-    for shape in ((6, 3), (3, 6), (6, 6), (10, 3), (3, 10)):
-        A, x = rng.normal(size=shape), rng.normal(size=shape[1])
-        h.update((A @ x).tobytes())
-        h.update((A.T @ A).tobytes())
-    K = rng.normal(size=(9, 9))
-    h.update(np.linalg.svd(K)[1].tobytes())
-    h.update(np.linalg.solve(K, rng.normal(size=9)).tobytes())
-    h.update(np.float64(np.linalg.norm(rng.normal(size=2))).tobytes())
-    return h.hexdigest()[:16]
-
-
-HASHES = PINNED.get("machines", {}).get(_machine(), PINNED["hashes"])
+HASHES = PINNED.get("machines", {}).get(machine(), PINNED["hashes"])
 
 
 def _skip_reason() -> str | None:

@@ -12,7 +12,9 @@ answer).
 
 The hashes depend on the numerical libraries' versions (Clarabel's
 iterates, numba's and numpy's rounding); they are pinned with the
-versions below and skipped, saying so, where those differ.
+versions below and skipped, saying so, where those differ; per machine
+kind (:func:`tests.pinning.machine`: BLAS chooses its kernels per
+processor), the first set for kinds :data:`MACHINES` does not name.
 ``python -m tests.test_solver_answers`` prints the current hashes.
 """
 
@@ -31,6 +33,8 @@ import graspgym as gg
 from graspgym import presets
 from graspgym.forces.solver import ForceSolver
 from graspgym.objectives import OBJECTIVES
+
+from .pinning import machine
 
 VERSIONS = {
     "numpy": "2.4.6",
@@ -66,6 +70,35 @@ EXPECTED = {
     ("soft_cube", "minimax", 6): "47eeda21c2fd55a6",
     ("soft_cube", "entropy", 6): "636f39d1d23cb58b",
 }
+MACHINES = {  # the hashes on other machine kinds (tests.pinning.machine): BLAS rounds otherwise there
+    "82ce93f5a415fb08": {
+        ("paper", "norm", None): "faad65236266c7b0",
+        ("paper", "minimax", None): "f973512ccd8fd5c9",
+        ("paper", "entropy", None): "e5e8753e14e48ba5",
+        ("two_finger", "norm", None): "f75265a9ef844cfb",
+        ("two_finger", "minimax", None): "14d929f986310685",
+        ("two_finger", "entropy", None): "6d3c404ada5d660e",
+        ("four_finger", "norm", None): "4b7964a65375cd2c",
+        ("four_finger", "minimax", None): "812573ed0bed5a18",
+        ("four_finger", "entropy", None): "88cf895a26baee24",
+        ("mixed_planar", "norm", None): "980bffe43fdf3252",
+        ("mixed_planar", "minimax", None): "bb7d82138c1e3168",
+        ("mixed_planar", "entropy", None): "e346df3b1cd4dba2",
+        ("cube_four", "norm", None): "a557d2e5ce30db41",
+        ("cube_four", "minimax", None): "bbe5ba1fd6a19caf",
+        ("cube_four", "entropy", None): "a3d2619cb59a0bf8",
+        ("cube_four", "norm", 6): "06e6629a6192d86e",
+        ("cube_four", "minimax", 6): "d9837f57b81f87fa",
+        ("cube_four", "entropy", 6): "74dab47578870fb2",
+        ("soft_cube", "norm", None): "b146cc38fa527552",
+        ("soft_cube", "minimax", None): "db34698258047ca6",
+        ("soft_cube", "entropy", None): "ef060b9a40fe0475",
+        ("soft_cube", "norm", 6): "10df7846f10e0dde",
+        ("soft_cube", "minimax", 6): "47eeda21c2fd55a6",
+        ("soft_cube", "entropy", 6): "636f39d1d23cb58b",
+    },
+}
+EXPECTED = MACHINES.get(machine(), EXPECTED)
 
 
 def _versions() -> dict:
@@ -177,5 +210,6 @@ def test_answers_are_pinned(name, objective, cone_edges):
 
 if __name__ == "__main__":
     print(_versions())
+    print(repr(machine()))
     for case in CASES:
         print(f"    {case!r}: {answers_hash(*case)!r},")
