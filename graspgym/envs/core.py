@@ -34,6 +34,7 @@ from gymnasium.utils import seeding
 from numba import njit
 
 from .. import checks
+from ..forces.deferred import DeferredNormSolver, defers
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL, ForceSolution, ForceSolver
 from ..objectives import check_objective
@@ -121,12 +122,34 @@ def check_reset_options(options: dict | None, allowed: tuple[str, ...]) -> dict:
 
 
 @lru_cache(maxsize=2048)
-def level_solver(index: int, spec: LevelSpec, objective: str, safety: float) -> ForceSolver:
-    """The design solver of level ``index`` (its grasp at its friction times
-    ``safety``), cached per level; not warmed up, so it answers the same
-    whatever episode asks first (each episode learns in its own copy)."""
+def level_design_grasp(index: int, spec: LevelSpec, safety: float):
+    """Level ``index``'s grasp at its friction times ``safety``, cached per level."""
     level = draw_level(index, spec)
-    return ForceSolver(level.grasp.with_mu(level.mu * safety), objective)
+    return level.grasp.with_mu(level.mu * safety)
+
+
+@lru_cache(maxsize=2048)
+def level_solver(index: int, spec: LevelSpec, objective: str, safety: float) -> ForceSolver:
+    """The design solver of level ``index`` (:func:`level_design_grasp`),
+    cached per level; not warmed up, so it answers the same whatever
+    episode asks first (each episode learns in its own copy)."""
+    return ForceSolver(level_design_grasp(index, spec, safety), objective)
+
+
+@lru_cache(maxsize=2048)
+def level_contacts(index: int, spec: LevelSpec, safety: float) -> tuple:
+    """``(points, normals, center, mu)`` of :func:`level_design_grasp`, as
+    :class:`~graspgym.forces.deferred.DeferredNormSolver` takes them."""
+    grasp = level_design_grasp(index, spec, safety)
+    points = np.array([c.position for c in grasp.contacts])
+    normals = np.array([c.normal for c in grasp.contacts])
+    return points, normals, grasp.center, grasp.contacts[0].mu
+
+
+def clear_level_caches() -> None:
+    """Forget every level drawn and every level's solver (as a process that meets only new levels)."""
+    for cached in (draw_level, level_design_grasp, level_solver, level_contacts):
+        cached.cache_clear()
 
 
 class GraspCore:
@@ -273,14 +296,22 @@ class GraspCore:
     def design_grasp_of(self, i: int = 0):
         """The simulated grasp at the design friction ``design_mu * safety``
         (with levels: sub-env ``i``'s level at its friction times ``safety``)."""
-        return self._templates[i].grasp
+        return self._template(i).grasp
 
     design_grasp = property(design_grasp_of, doc="Sub-env 0's :meth:`design_grasp_of`.")
 
     def design_solver(self, i: int = 0) -> ForceSolver:
         """A solver of the criterion at the design friction: a copy of the
         one sub-env ``i``'s episodes start from."""
-        return self._templates[i].copy()
+        return self._template(i).copy()
+
+    def _template(self, i: int) -> ForceSolver:
+        """Sub-env ``i``'s design solver (with levels: its level's, built when first asked for)."""
+        template = self._templates[i]
+        if template is None:
+            index = int(self.levels[i])
+            template = self._templates[i] = level_solver(index, self.level_spec, self.objective, self.safety)
+        return template
 
     def residual_base(self, solution: ForceSolution) -> np.ndarray:
         """Base of residual actions, from the optimal solution for the sensed
@@ -420,7 +451,7 @@ class GraspCore:
         level = draw_level(index, self.level_spec)
         self.levels[i] = level.index
         self.params[i, 0], self.params[i, 1] = level.mu, level.mass
-        self._templates[i] = level_solver(level.index, self.level_spec, self.objective, self.safety)
+        self._templates[i] = None  # built when the episode needs it (_template)
         self.geometry[i] = self._geometry_row(level.grasp, level.mu * self.safety)
         return level.grasp
 
@@ -515,12 +546,18 @@ class GraspCore:
         return self.task.potential(self.command[envs], self.optimal[envs])
 
     def _solve(self, W: np.ndarray, envs: np.ndarray) -> tuple[np.ndarray, ...]:
-        """:meth:`_solve_with` each sub-env's template (one call where all share one)."""
+        """:meth:`_solve_with` each sub-env's template (one call where all
+        share one); with levels under ``norm``, every row from its episode's
+        solver (a level's template learns nothing, so it has no hit)."""
         if self.level_spec is None:
             return self._solve_with(self.template, W, envs)
+        if self.objective == "norm":
+            return self._solve_own(
+                W, envs, np.zeros(len(W), dtype=bool), np.empty((len(W), self.n)), np.empty(len(W))
+            )
         groups: dict = {}
         for j, i in enumerate(envs.tolist()):
-            groups.setdefault(id(self._templates[i]), []).append(j)
+            groups.setdefault(id(self._template(i)), []).append(j)
         out = (np.empty((len(W), self.n)), np.empty(len(W)), np.empty(len(W), bool), np.empty(len(W), bool))
         for rows in groups.values():
             rows = np.asarray(rows)
@@ -543,19 +580,36 @@ class GraspCore:
                 hit &= np.array([s is None or template.answers_for(s) for s in own], dtype=bool)
             fn, value, violation = template.checked_batch(X, W)
             hit &= violation <= CHECK_RTOL  # a hit that fails the check goes to the episode's solver
+        return self._solve_own(W, envs, hit, fn, value)
+
+    def _solve_own(self, W, envs, hit, fn, value) -> tuple[np.ndarray, ...]:
+        """:meth:`_solve_with`'s misses (``~hit``) from each sub-env's own
+        solver, made on the episode's first miss (:meth:`_episode_solver`)."""
         found, learned = np.ones(len(W), dtype=bool), np.zeros(len(W), dtype=bool)
         if hit.all():
             return fn, value, found, learned
         for j in np.flatnonzero(~hit).tolist():
             i = envs[j]
-            if self._solvers[i] is None:  # the episode's first miss: a copy of the template, as it is
-                self._solvers[i] = template.copy()
-            before = self._solvers[i].revision
-            sol = self._solvers[i].solve(W[j])
-            fn[j], value[j], found[j] = sol.normal, sol.objective, sol.usable
-            learned[j] = before is None or self._solvers[i].revision != before
+            solver = self._solvers[i]
+            if solver is None:
+                solver = self._solvers[i] = self._episode_solver(i)
+            before = solver.revision
+            fn[j], value[j], found[j] = solver.answer(W[j])
+            learned[j] = before is None or solver.revision != before
         fn[~found], value[~found] = np.nan, np.inf
         return fn, value, found, learned
+
+    def _episode_solver(self, i: int):
+        """Sub-env ``i``'s solver of this episode: a copy of its template as
+        it is, or under ``norm`` with levels the template's answers without
+        building it (:class:`~graspgym.forces.deferred.DeferredNormSolver`,
+        bitwise the copy's)."""
+        if self.level_spec is None or self.objective != "norm" or not defers(self.n):
+            return self._template(i).copy()
+        index, spec, safety = int(self.levels[i]), self.level_spec, self.safety
+        return DeferredNormSolver(
+            *level_contacts(index, spec, safety), lambda: level_solver(index, spec, "norm", safety)
+        )
 
     def _sense(self, envs: np.ndarray, first: bool, stale=None) -> None:
         """The wrist sensor's reading of sub-envs ``envs``, the optimum for

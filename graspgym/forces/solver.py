@@ -151,6 +151,11 @@ class ForceSolver:
         kept = now if self.revision == now else None  # a solve that learned may answer otherwise next time
         return sol, (key, kept, sol)
 
+    def answer(self, wrench) -> tuple[np.ndarray, float, bool]:
+        """``(normal, objective, usable)`` of :meth:`solve`: what a controller reads."""
+        sol = self.solve(wrench)
+        return sol.normal, sol.objective, sol.usable
+
     def solve(self, wrench) -> ForceSolution:
         """Solve for one external wrench (``(fx, fy, mz)`` or ``(f, m)``)."""
         w = self._check_wrench(wrench)

@@ -1,0 +1,81 @@
+"""The deferred planar norm solver answers bitwise as the solver it defers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspgym.envs.core import level_contacts, level_solver
+from graspgym.envs.levels import LevelSpec
+from graspgym.forces.deferred import DeferredNormSolver, planar_program
+from graspgym.forces.paths.planar import parameter_scale, scaled_equilibrium
+
+FIRST = 7 * 10**7  # levels no other test draws
+
+
+def _pair(index: int, spec: LevelSpec, safety: float = 0.8):
+    deferred = DeferredNormSolver(
+        *level_contacts(index, spec, safety), lambda: level_solver(index, spec, "norm", safety)
+    )
+    return deferred, level_solver(index, spec, "norm", safety).copy()
+
+
+def _wrenches(rng, count: int) -> np.ndarray:
+    """A first wrench, then ones near it (mostly in its region) and anywhere (mostly not)."""
+    theta = rng.uniform(0, 2 * np.pi)
+    first = rng.uniform(0.25, 1.0) * np.array([np.cos(theta), np.sin(theta), 0.0])
+    near = first + rng.normal(0.0, 0.01, (count, 3)) * [1, 1, 0]
+    far = rng.uniform(-1, 1, (count, 3)) * [1, 1, 0.02]
+    mixed = np.where(rng.random((count, 1)) < 0.5, near, far)
+    return np.vstack([first, first, mixed])
+
+
+@pytest.mark.parametrize("n_fingers", [2, 3, 4])
+def test_deferred_answers_and_revisions_are_the_real_solvers(n_fingers):
+    spec = LevelSpec(n_fingers=n_fingers)
+    rng = np.random.default_rng(n_fingers)
+    deferred_kept = materialized = 0
+    for index in range(FIRST, FIRST + 60):
+        deferred, real = _pair(index, spec)
+        for k, w in enumerate(_wrenches(rng, 6)):
+            if k == 2:  # the first wrench, twice
+                deferred_kept += deferred._real is None
+            before = (deferred.revision, real.revision)
+            fn, value, usable = deferred.answer(w)
+            sol = real.solve(w)
+            assert np.array_equal(fn, sol.normal, equal_nan=True), (index, w)
+            assert value == sol.objective or (np.isnan(value) and np.isnan(sol.objective))
+            assert usable == sol.usable
+            assert (deferred.revision != before[0]) == (real.revision != before[1]), (index, w)
+        materialized += deferred._real is not None
+    if n_fingers <= 3:  # most levels answer their first wrench without the solver
+        assert deferred_kept > 30
+    else:
+        assert deferred_kept == 0
+    assert materialized > 0  # wrenches outside the first region, and (n = 4) every level
+
+
+def test_planar_program_is_the_force_programs():
+    spec = LevelSpec()
+    for index in range(FIRST + 100, FIRST + 130):
+        points, normals, center, mu = level_contacts(index, spec, 1.0)
+        E, E_s, C, scale, L, _ = planar_program(points, normals, np.asarray(center), np.full(len(points), mu))
+        program = level_solver(index, spec, "norm", 1.0).program
+        assert np.array_equal(E, program.E)
+        assert np.array_equal(E_s, scaled_equilibrium(program)[0])
+        assert np.array_equal(C, program.C)
+        assert np.array_equal(scale, parameter_scale(program))
+        assert L == program.length
+
+
+def test_a_tangential_tie_break_builds_the_solver_at_once():
+    """A grasp whose f_n leaves f_t free (rank-deficient tangential columns) is not deferred."""
+    spec = LevelSpec()
+    for index in range(FIRST + 200, FIRST + 400):
+        deferred, real = _pair(index, spec)
+        if real.tangential is not None:
+            assert deferred._real is not None
+            w = np.array([0.3, -0.4, 0.0])
+            assert np.array_equal(deferred.answer(w)[0], real.solve(w).normal)
+            return
+    pytest.fail("no level of 200 has a tangential tie-break")
