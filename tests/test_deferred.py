@@ -59,13 +59,15 @@ def test_planar_program_is_the_force_programs():
     spec = LevelSpec()
     for index in range(FIRST + 100, FIRST + 130):
         points, normals, center, mu = level_contacts(index, spec, 1.0)
-        E, E_s, C, scale, L, _ = planar_program(points, normals, np.asarray(center), np.full(len(points), mu))
+        E, E_s, C, scale, L, _, _, _, A, S = planar_program(points, normals, np.asarray(center), mu)
         program = level_solver(index, spec, "norm", 1.0).program
         assert np.array_equal(E, program.E)
         assert np.array_equal(E_s, scaled_equilibrium(program)[0])
         assert np.array_equal(C, program.C)
         assert np.array_equal(scale, parameter_scale(program))
         assert L == program.length
+        assert np.array_equal(A, program.check_arrays[0]) and np.array_equal(S, program.check_arrays[1])
+        assert level_contacts(index, spec, 1.0)[3] == program.grasp.contacts[0].mu
 
 
 def test_a_tangential_tie_break_builds_the_solver_at_once():

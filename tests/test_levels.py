@@ -10,6 +10,7 @@ import graspgym  # noqa: F401
 from graspgym.envs import levels
 from graspgym.envs.levels import MIN_EPSILON, LevelSpec, draw_level
 from graspgym.envs.world import BatchWorld
+from graspgym.forces.kernels import numpy_sum
 
 RANDOM = "graspgym/RandomGrasp-v0"
 
@@ -208,7 +209,7 @@ def test_compiled_sums_add_in_numpys_order():
     rng = np.random.default_rng(0)
     for n in list(range(1, 40)) * 20:
         a = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, n)
-        assert levels._sum(a) == a.sum()
+        assert numpy_sum(a) == a.sum()
 
 
 def test_the_fused_product_rounds_once():

@@ -139,11 +139,13 @@ def level_solver(index: int, spec: LevelSpec, objective: str, safety: float) -> 
 @lru_cache(maxsize=2048)
 def level_contacts(index: int, spec: LevelSpec, safety: float) -> tuple:
     """``(points, normals, center, mu)`` of :func:`level_design_grasp`, as
-    :class:`~graspgym.forces.deferred.DeferredNormSolver` takes them."""
-    grasp = level_design_grasp(index, spec, safety)
-    points = np.array([c.position for c in grasp.contacts])
-    normals = np.array([c.normal for c in grasp.contacts])
-    return points, normals, grasp.center, grasp.contacts[0].mu
+    :class:`~graspgym.forces.deferred.DeferredNormSolver` takes them, without
+    building it (each normal normalized again, as its contacts are)."""
+    level = draw_level(index, spec)
+    contacts = level.grasp.contacts
+    points = np.array([c.position for c in contacts])
+    normals = np.array([c.normal / float(np.linalg.norm(c.normal)) for c in contacts])
+    return points, normals, level.grasp.center, level.mu * safety
 
 
 def clear_level_caches() -> None:

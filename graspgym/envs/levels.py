@@ -37,7 +37,7 @@ The draws run in one compiled loop (:func:`_draw`) whose arithmetic is
 specified to the bit, so a level is the same on every machine: IEEE 754
 operations without contraction, a two-term product ``a_0 b_0 + a_1 b_1`` of
 the matrix products as one fused multiply-add ``fma(a_1, b_1, a_0 b_0)``,
-and sums in numpy's summation order (:func:`_sum`); cosines and sines of
+and sums in numpy's summation order (:func:`graspgym.forces.kernels.numpy_sum`); cosines and sines of
 the vertex angles from the C library, as numpy takes them.
 """
 
@@ -52,6 +52,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from .. import checks
+from ..forces.kernels import numpy_sum
 from ..grasp import Contact, Grasp
 from ..quality import hull_epsilon
 
@@ -134,27 +135,6 @@ def _matmul(A, B):
 
 
 @njit(cache=True)
-def _sum(a):
-    """``a.sum()`` in numpy's order for up to 128 terms: left to right below 8,
-    else eight running sums added pairwise, then the rest."""
-    n = a.shape[0]
-    if n < 8:
-        total = 0.0
-        for i in range(n):
-            total += a[i]
-        return total
-    r = a[:8].copy()
-    full = n - n % 8
-    for i in range(8, full, 8):
-        for j in range(8):
-            r[j] += a[i + j]
-    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    for i in range(full, n):
-        total += a[i]
-    return total
-
-
-@njit(cache=True)
 def _diameter(P):
     """Largest distance between two vertices."""
     best = 0.0
@@ -177,8 +157,8 @@ def _centroid(P):
         j = (i + 1) % V
         cx[i] = (P[i, 0] + P[j, 0]) * cross[i]
         cy[i] = (P[i, 1] + P[j, 1]) * cross[i]
-    six_area = 6 * (_sum(cross) / 2)
-    return np.array([_sum(cx) / six_area, _sum(cy) / six_area])
+    six_area = 6 * (numpy_sum(cross) / 2)
+    return np.array([numpy_sum(cx) / six_area, numpy_sum(cy) / six_area])
 
 
 @njit(cache=True)

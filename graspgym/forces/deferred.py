@@ -34,7 +34,7 @@ from numba import njit
 
 from ..objectives import NORM
 from .check import BALANCE_RTOL, CHECK_ATOL, CHECK_RTOL
-from .kernels import finish_checked, region_map, region_solve
+from .kernels import finish_checked, numpy_sum, region_map, region_solve
 from .paths.planar import COLD_ITER, COLD_TOL
 from .regions import STRICT, TOL, WELL_POSED
 from .socp import STALLED, ipm
@@ -46,14 +46,17 @@ RANK_MARGIN = 1e-6  # smallest over largest singular value of the scaled G_t tha
 
 
 @njit(cache=True)
-def planar_program(points, normals, center, mu):
+def planar_program(points, normals, center, mu):  # noqa: C901 - one compiled pass
     """The arrays of the planar norm program of point contacts at
-    ``points`` with unit inward ``normals`` (n, 2), friction ``mu`` (n,)
-    about ``center``, each the same floats as :class:`ForceProgram`'s and
-    :class:`PlanarNorm`'s: ``(E, E_s, C, scale, L, rank_ok)`` with ``E = [G_n,
-    G_t]`` (tangent ``(-n_y, n_x)``, moment ``r_x v_y - r_y v_x``), ``E_s``
-    its rows times ``scale = (1, 1, 1/L)``, ``C`` the cones, ``L`` the size
-    ``max |p_i - c|_inf`` and ``rank_ok`` the margin test of the module docstring."""
+    ``points`` with unit inward ``normals`` (n, 2), friction ``mu`` about
+    ``center``, each the same floats as :class:`ForceProgram`'s,
+    :class:`PlanarNorm`'s and :class:`AnswerCheck`'s: ``(E, E_s, C, scale, L,
+    rank_ok, H, D_C, A, S)`` with ``E = [G_n, G_t]`` (tangent ``(-n_y,
+    n_x)``, moment ``r_x v_y - r_y v_x``), ``E_s`` its rows times ``scale =
+    (1, 1, 1/L)``, ``C`` the cones, ``L`` the size ``max |p_i - c|_inf``,
+    ``rank_ok`` the margin test of the module docstring, ``H`` and ``D_C``
+    the region maps' Hessian and cone parameter rows, ``A = [E; C]`` and
+    ``S`` its rows' sums of ``|A|`` (numpy's order), then zeros (no moments)."""
     n = points.shape[0]
     E = np.empty((3, 2 * n))
     L = 0.0
@@ -67,14 +70,21 @@ def planar_program(points, normals, center, mu):
     scale = np.array([1.0, 1.0, 1.0 / L])
     E_s = E * scale.reshape(3, 1)
     C = np.zeros((2 * n, 2 * n))
+    H = np.zeros((2 * n, 2 * n))
     for i in range(n):
-        C[2 * i, i] = C[2 * i + 1, i] = mu[i]
+        C[2 * i, i] = C[2 * i + 1, i] = mu
         C[2 * i, n + i], C[2 * i + 1, n + i] = -1.0, 1.0
+        H[i, i] = 1.0
+    A = np.empty((3 + 2 * n, 2 * n))
+    A[:3], A[3:] = E, C
+    S = np.zeros((3 + 2 * n, 2))
+    for r in range(3 + 2 * n):
+        S[r, 0] = numpy_sum(np.abs(A[r]))
     rank_ok = False
     if n <= 3:
         sv = np.linalg.svd(np.ascontiguousarray(E_s[:, n:]))[1]
         rank_ok = sv.min() > RANK_MARGIN * sv.max()
-    return E, E_s, C, scale, L, rank_ok
+    return E, E_s, C, scale, L, rank_ok, H, np.zeros((2 * n, 3)), A, S
 
 
 @njit(cache=True)
@@ -108,16 +118,10 @@ class DeferredNormSolver:
     def __init__(self, points, normals, center, mu: float, build: Callable[[], ForceSolver]):
         n = len(points)
         self._build, self._n = build, n
-        mus = np.full(n, float(mu))
-        self._E, self._E_s, self._C, self._scale, L, rank_ok = planar_program(
+        self._E, self._E_s, self._C, self._scale, L, rank_ok, self._H, self._D_C, A, S = planar_program(
             np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float),
-            np.ascontiguousarray(center, float), mus,
+            np.ascontiguousarray(center, float), float(mu),
         )  # fmt: skip
-        self._H = np.zeros((2 * n, 2 * n))
-        self._H[np.arange(n), np.arange(n)] = 1.0
-        self._D_C = np.zeros((2 * n, 3))
-        A = np.vstack([self._E, self._C])
-        S = np.column_stack([np.abs(A).sum(1), np.zeros(len(A))])
         self._tail = (
             A,
             S,

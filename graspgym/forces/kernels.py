@@ -14,6 +14,7 @@ from ..objectives import MINIMAX, NORM
 FACE_KKT, FACE_NOT_KKT, FACE_NO_SOLUTION = 0, 1, 2  # what entropy_face finds on a face
 
 __all__ = [
+    "numpy_sum",
     "all_finite",
     "region_map",
     "region_solve",
@@ -28,6 +29,27 @@ __all__ = [
     "entropy_face",
     "entropy_active_set_batch",
 ]
+
+
+@njit(cache=True)
+def numpy_sum(a):
+    """``a.sum()`` in numpy's order for up to 128 terms: left to right below 8,
+    else eight running sums added pairwise, then the rest."""
+    n = a.shape[0]
+    if n < 8:
+        total = 0.0
+        for i in range(n):
+            total += a[i]
+        return total
+    r = a[:8].copy()
+    full = n - n % 8
+    for i in range(8, full, 8):
+        for j in range(8):
+            r[j] += a[i + j]
+    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for i in range(full, n):
+        total += a[i]
+    return total
 
 
 @njit(cache=True)
