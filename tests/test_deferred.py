@@ -34,7 +34,7 @@ def _wrenches(rng, count: int) -> np.ndarray:
 def test_deferred_answers_and_revisions_are_the_real_solvers(n_fingers):
     spec = LevelSpec(n_fingers=n_fingers)
     rng = np.random.default_rng(n_fingers)
-    deferred_kept = materialized = 0
+    deferred_kept = materialized = tie_breaks = 0
     for index in range(FIRST, FIRST + 60):
         deferred, real = _pair(index, spec)
         for k, w in enumerate(_wrenches(rng, 6)):
@@ -48,11 +48,28 @@ def test_deferred_answers_and_revisions_are_the_real_solvers(n_fingers):
             assert usable == sol.usable
             assert (deferred.revision != before[0]) == (real.revision != before[1]), (index, w)
         materialized += deferred._real is not None
+        tie_breaks += real.tangential is not None
     if n_fingers <= 3:  # most levels answer their first wrench without the solver
         assert deferred_kept > 30
     else:
         assert deferred_kept == 0
-    assert materialized > 0  # wrenches outside the first region, and (n = 4) every level
+    assert materialized == tie_breaks  # built at once, where f_t needs the tie-break (every 4-finger grasp)
+
+
+def test_the_clarabel_fallback_builds_the_solver_and_hands_it_the_path():
+    """A fresh solver answers a zero wrench with Clarabel (nothing learned,
+    no interior point): the deferred solver builds the real one there, and
+    every later answer and revision change is still the real solver's."""
+    spec, rng = LevelSpec(), np.random.default_rng(9)
+    for index in range(FIRST + 500, FIRST + 520):
+        deferred, real = _pair(index, spec)
+        for w in [np.zeros(3), *_wrenches(rng, 5)]:
+            before = (deferred.revision, real.revision)
+            fn, value, usable = deferred.answer(w)
+            sol = real.solve(w)
+            assert np.array_equal(fn, sol.normal) and value == sol.objective and usable == sol.usable
+            assert (deferred.revision != before[0]) == (real.revision != before[1])
+        assert deferred._real is not None
 
 
 def test_planar_program_is_the_force_programs():

@@ -34,7 +34,7 @@ from gymnasium.utils import seeding
 from numba import njit
 
 from .. import checks
-from ..forces.deferred import DeferredNormSolver, defers
+from ..forces.deferred import MAX_DEFERRED, DeferredNormSolver
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL, ForceSolution, ForceSolver
 from ..objectives import check_objective
@@ -606,7 +606,7 @@ class GraspCore:
         it is, or under ``norm`` with levels the template's answers without
         building it (:class:`~graspgym.forces.deferred.DeferredNormSolver`,
         bitwise the copy's)."""
-        if self.level_spec is None or self.objective != "norm" or not defers(self.n):
+        if self.level_spec is None or self.objective != "norm" or self.n > MAX_DEFERRED:
             return self._template(i).copy()
         index, spec, safety = int(self.levels[i]), self.level_spec, self.safety
         return DeferredNormSolver(

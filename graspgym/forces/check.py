@@ -69,21 +69,27 @@ class AnswerCheck:
 
     def __init__(self, program: ForceProgram, objective: str, f_ref: float):
         A, S, me, nf, soc, mu = program.check_arrays
-        self.program = program
-        self._n = program.n
-        self._head = (nf, code(objective), f_ref)
-        self._tail = (
-            A,
-            S,
-            me,
-            soc,
-            mu,
-            CHECK_RTOL,
-            CHECK_ATOL,
-            program.grasp.dim,
-            program.length,
-            BALANCE_RTOL,
+        self._setup(
+            program, program.n, (A, S, me, nf, soc, mu), program.grasp.dim, program.length, objective, f_ref
         )
+
+    @classmethod
+    def of_arrays(
+        cls, arrays: tuple, n: int, dim: int, length: float, objective: str, f_ref: float
+    ) -> AnswerCheck:
+        """The check of a program given by ``arrays`` (:attr:`ForceProgram.check_arrays`),
+        ``n`` contacts, the dimension ``dim`` and size ``length``, without the
+        program (:attr:`program` is ``None``)."""
+        check = object.__new__(cls)
+        check._setup(None, n, arrays, dim, length, objective, f_ref)
+        return check
+
+    def _setup(self, program, n, arrays, dim, length, objective, f_ref) -> None:
+        A, S, me, nf, soc, mu = arrays
+        self.program = program
+        self._n = n
+        self._head = (nf, code(objective), f_ref)
+        self._tail = (A, S, me, soc, mu, CHECK_RTOL, CHECK_ATOL, dim, length, BALANCE_RTOL)
 
     def finish(self, x: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, float, float]:
         """``(f_n, value, violation)`` of answer ``x`` at ``p = -w``."""

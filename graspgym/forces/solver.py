@@ -91,6 +91,17 @@ def _floats(name: str, value) -> np.ndarray:
         raise ValueError(f"{name} must be numbers, got {value!r}") from None
 
 
+def check_wrench(wrench, m: int) -> np.ndarray:
+    """``wrench`` as a finite float array of shape ``(m,)``; ``ValueError`` otherwise."""
+    w = _floats("wrench", wrench)
+    if w.shape != (m,):
+        kind = "planar" if m == 3 else "spatial"
+        raise ValueError(f"wrench must have shape ({m},) for this {kind} grasp, got shape {w.shape}")
+    if not all_finite(w):
+        raise ValueError(f"wrench must be finite, got {w.tolist()}")
+    return w
+
+
 class ForceSolver:
     """The optimal-force solver of one grasp and criterion, with what its
     path has learned (use :func:`solver_for` to share one per grasp)."""
@@ -159,8 +170,13 @@ class ForceSolver:
     def solve(self, wrench) -> ForceSolution:
         """Solve for one external wrench (``(fx, fy, mz)`` or ``(f, m)``)."""
         w = self._check_wrench(wrench)
+        return self.complete(w, *self.path.solve(-w))
+
+    def complete(self, w: np.ndarray, x: np.ndarray | None, method: str) -> ForceSolution:
+        """:meth:`solve`'s answer to the checked wrench ``w`` from its path's
+        answer ``x`` (``None``: none) found by ``method``: the tie-break, the
+        check, the refinement retry."""
         p = -w
-        x, method = self.path.solve(p)
         if x is None:
             return self._refine(w, None)  # infeasible too: only a tight certificate says so
         if self.tangential is not None:
@@ -219,15 +235,7 @@ class ForceSolver:
         return tries[int(np.argmin(np.nan_to_num(scores, nan=np.inf)))]
 
     def _check_wrench(self, wrench) -> np.ndarray:
-        w = _floats("wrench", wrench)
-        if w.shape != (self.program.m,):
-            raise ValueError(
-                f"wrench must have shape ({self.program.m},) for this "
-                f"{'planar' if self.program.m == 3 else 'spatial'} grasp, got shape {w.shape}"
-            )
-        if not all_finite(w):
-            raise ValueError(f"wrench must be finite, got {w.tolist()}")
-        return w
+        return check_wrench(wrench, self.program.m)
 
     def _answer(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
         """The solution of answer ``x`` to ``w``: optimal when it passes the check."""
