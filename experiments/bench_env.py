@@ -53,7 +53,7 @@ import gymnasium as gym
 import numpy as np
 
 import graspgym  # noqa: F401
-from graspgym.envs.core import level_solver
+from graspgym.envs.core import clear_level_caches
 from graspgym.envs.levels import draw_level
 
 ENV_ID = "graspgym/ThreeFinger-v0"
@@ -90,8 +90,7 @@ def vector(n: int, cfg: Config, mode: str | None = None, env_id: str = ENV_ID, h
     """Steps per second of ``n`` sub-envs, random actions or (``hold``) the optimum commanded."""
     kwargs = {} if mode is None else {"vectorization_mode": mode}
     if env_id == RANDOM_ID:  # every level new, in every round (module docstring)
-        level_solver.cache_clear()
-        draw_level.cache_clear()
+        clear_level_caches()
     venv = gym.make_vec(env_id, num_envs=n, **kwargs)
     venv.reset(seed=cfg.seed)
     venv.action_space.seed(cfg.seed)

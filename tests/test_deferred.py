@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import pickle
+
+import gymnasium as gym
 import numpy as np
 import pytest
 
+import graspgym  # noqa: F401
 from graspgym.envs.core import level_contacts, level_solver
 from graspgym.envs.levels import LevelSpec
 from graspgym.forces.deferred import DeferredNormSolver, planar_program
@@ -49,11 +53,10 @@ def test_deferred_answers_and_revisions_are_the_real_solvers(n_fingers):
             assert (deferred.revision != before[0]) == (real.revision != before[1]), (index, w)
         materialized += deferred._real is not None
         tie_breaks += real.tangential is not None
-    if n_fingers <= 3:  # most levels answer their first wrench without the solver
-        assert deferred_kept > 30
-    else:
-        assert deferred_kept == 0
-    assert materialized == tie_breaks  # built at once, where f_t needs the tie-break (every 4-finger grasp)
+    if n_fingers <= 3:  # most levels answer without the solver, which is built where Clarabel answers
+        assert deferred_kept > 30 and materialized < 20
+    else:  # 4 tangential forces, 3 equations: the tie-break, whose interior point needs every f_n > 0
+        assert tie_breaks == 60
 
 
 def test_the_clarabel_fallback_builds_the_solver_and_hands_it_the_path():
@@ -87,14 +90,22 @@ def test_planar_program_is_the_force_programs():
         assert level_contacts(index, spec, 1.0)[3] == program.grasp.contacts[0].mu
 
 
-def test_a_tangential_tie_break_builds_the_solver_at_once():
-    """A grasp whose f_n leaves f_t free (rank-deficient tangential columns) is not deferred."""
+def test_the_tie_break_is_deferred_where_the_solvers_has_one():
+    """Where f_n leaves f_t free (rank-deficient tangential columns), the
+    deferred solver has the tie-break the solver has, and nowhere else."""
     spec = LevelSpec()
+    found = 0
     for index in range(FIRST + 200, FIRST + 400):
         deferred, real = _pair(index, spec)
-        if real.tangential is not None:
-            assert deferred._real is not None
-            w = np.array([0.3, -0.4, 0.0])
-            assert np.array_equal(deferred.answer(w)[0], real.solve(w).normal)
-            return
-    pytest.fail("no level of 200 has a tangential tie-break")
+        assert (deferred.tangential is None) == (real.tangential is None)
+        found += real.tangential is not None
+    assert found > 10
+
+
+def test_a_reset_random_grasp_env_pickles():
+    """The episodes' deferred solvers pickle (their build is a partial of a module function)."""
+    env = gym.make("graspgym/RandomGrasp-v0").unwrapped
+    first, _ = env.reset(seed=1)
+    again, _ = pickle.loads(pickle.dumps(env)).reset(seed=1)
+    np.testing.assert_array_equal(first, again)
+    env.close()

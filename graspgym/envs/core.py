@@ -12,7 +12,10 @@ option parsing, time limits and autoreset, and the shape of their infos.
 
 Per sub-env: a random generator (:attr:`GraspCore.rngs`, which the env
 seeds), a disturbance process, a solver (a copy of the design solver made
-on the episode's first wrench the warmed-up template has not seen) and
+on the episode's first wrench the warmed-up template has not seen; with
+levels under ``norm``, a :class:`~graspgym.forces.deferred.DeferredNormSolver`
+made at the episode's first wrench, the same answers without building
+the level's solver) and
 the episode's parameters :attr:`GraspCore.params` (friction, mass, largest
 disturbance force, one row each). Each sub-env draws from its own
 generator in the same order, so sub-env ``i`` of a core of ``N`` and a core
@@ -20,21 +23,23 @@ of one given the same generator run bitwise alike.
 
 What is batched: the physics, one template lookup and check for every
 sub-env's new wrench (the misses go to that sub-env's own solver, the
-same answers :meth:`graspgym.forces.solver.ForceSolver.solve` gives), the
+same answers :meth:`graspgym.forces.solver.ForceSolver.solve` gives; a
+level's template under ``norm`` knows nothing, so there its sub-envs go
+to their own solvers at once), the
 action mapping, the observation and the rules (one compiled call).
 """
 
 from __future__ import annotations
 
 import inspect
-from functools import lru_cache
+from functools import lru_cache, partial
 
 import numpy as np
 from gymnasium.utils import seeding
 from numba import njit
 
 from .. import checks
-from ..forces.deferred import MAX_DEFERRED, DeferredNormSolver
+from ..forces.deferred import DeferredNormSolver
 from ..forces.kernels import all_finite
 from ..forces.solver import CHECK_RTOL, ForceSolution, ForceSolver
 from ..objectives import check_objective
@@ -248,7 +253,8 @@ class GraspCore:
         self.wrench_scale = np.array([f_max, f_max, f_max * reach])
         """the wrist sensor's scale ``(F_max, F_max, F_max L)`` [N, N, N m]"""
         self.template = template_solver(design_grasp, self.objective, self.disturbance)
-        """the warmed-up design solver every episode starts from (sub-env 0's with levels)"""
+        """the warmed-up design solver every episode starts from (with levels:
+        the first level's; each episode then starts from its level's, :meth:`_template`)"""
         self._templates = [self.template] * N  # each sub-env's, per level with levels
         moment = self.world.bodies[0].moment
         self.nominal_inertia = (self.world.mass, float(moment))
@@ -298,6 +304,8 @@ class GraspCore:
     def design_grasp_of(self, i: int = 0):
         """The simulated grasp at the design friction ``design_mu * safety``
         (with levels: sub-env ``i``'s level at its friction times ``safety``)."""
+        if self.level_spec is not None:
+            return level_design_grasp(int(self.levels[i]), self.level_spec, self.safety)
         return self._template(i).grasp
 
     design_grasp = property(design_grasp_of, doc="Sub-env 0's :meth:`design_grasp_of`.")
@@ -606,11 +614,11 @@ class GraspCore:
         it is, or under ``norm`` with levels the template's answers without
         building it (:class:`~graspgym.forces.deferred.DeferredNormSolver`,
         bitwise the copy's)."""
-        if self.level_spec is None or self.objective != "norm" or self.n > MAX_DEFERRED:
+        if self.level_spec is None or self.objective != "norm":
             return self._template(i).copy()
         index, spec, safety = int(self.levels[i]), self.level_spec, self.safety
         return DeferredNormSolver(
-            *level_contacts(index, spec, safety), lambda: level_solver(index, spec, "norm", safety)
+            *level_contacts(index, spec, safety), partial(level_solver, index, spec, "norm", safety)
         )
 
     def _sense(self, envs: np.ndarray, first: bool, stale=None) -> None:

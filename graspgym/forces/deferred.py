@@ -10,15 +10,14 @@ program's arrays made in one compiled call (:func:`planar_program`: the
 same floats as :class:`~graspgym.forces.program.ForceProgram`'s), and
 answers what the path answers without Clarabel: from its regions or the
 compiled interior point, checked. Where the path needs Clarabel or the
-answer fails the check, it builds the solver and hands it the path, which
-has learned all it would have: every answer, and every change of
+answer fails the check, it builds the solver and hands it the path,
+which has learned all the solver's would have: every answer, and every change of
 :attr:`~DeferredNormSolver.revision`, is the solver's own.
 
-It defers planar point contacts with friction where the normal forces
-fix the tangential ones (no tie-break: at most 3 contacts, whose
-tangential columns of ``G`` have full rank with a margin, their smallest
-singular value above ``1e-6`` of the largest); others build the solver at
-once.
+It defers planar point contacts with friction, and the tie-break of the
+tangential forces where the normal forces leave them free
+(:class:`~graspgym.forces.tangential.TangentialTieBreak`), the same way:
+its compiled answers, Clarabel's in the solver.
 """
 
 from __future__ import annotations
@@ -31,12 +30,13 @@ from numba import njit
 from .check import CHECK_RTOL, AnswerCheck
 from .kernels import numpy_sum
 from .paths.planar_norm import PlanarNorm
+from .program import rank_deficient
 from .solver import ForceSolver, check_wrench
+from .tangential import TangentialTieBreak
 
-__all__ = ["DeferredNormSolver", "planar_program", "MAX_DEFERRED"]
+__all__ = ["DeferredNormSolver", "planar_program"]
 
-RANK_MARGIN = 1e-6  # smallest over largest singular value of the scaled G_t that defers
-MAX_DEFERRED = 3  # contacts: more leave f_t free (the tie-break)
+RANK_MARGIN = 1e-6  # smallest over largest singular value of the scaled G_t clear of rank deficiency
 
 
 @njit(cache=True)
@@ -48,7 +48,8 @@ def planar_program(points, normals, center, mu):  # noqa: C901 - one compiled pa
     rank_ok, H, D_C, A, S)`` with ``E = [G_n, G_t]`` (tangent ``(-n_y,
     n_x)``, moment ``r_x v_y - r_y v_x``), ``E_s`` its rows times ``scale =
     (1, 1, 1/L)``, ``C`` the cones, ``L`` the size ``max |p_i - c|_inf``,
-    ``rank_ok`` the margin test of the module docstring, ``H`` and ``D_C``
+    ``rank_ok`` whether ``G_t``'s columns (scaled) have full rank with
+    a margin (smallest singular value above ``RANK_MARGIN`` of the largest), ``H`` and ``D_C``
     the region maps' Hessian and cone parameter rows, ``A = [E; C]`` and
     ``S`` its rows' sums of ``|A|`` (numpy's order), then zeros (no moments)."""
     n = points.shape[0]
@@ -75,7 +76,7 @@ def planar_program(points, normals, center, mu):  # noqa: C901 - one compiled pa
     for r in range(3 + 2 * n):
         S[r, 0] = numpy_sum(np.abs(A[r]))
     rank_ok = False
-    if n <= MAX_DEFERRED:
+    if n <= 3:  # more tangential columns than equations leave f_t free
         sv = np.linalg.svd(np.ascontiguousarray(E_s[:, n:]))[1]
         rank_ok = sv.min() > RANK_MARGIN * sv.max()
     return E, E_s, C, scale, L, rank_ok, H, np.zeros((2 * n, 3)), A, S
@@ -84,38 +85,67 @@ def planar_program(points, normals, center, mu):  # noqa: C901 - one compiled pa
 class DeferredNormSolver:
     """The answers of ``build()``'s planar norm solver (module docstring)
     for the grasp of point contacts ``points``, ``normals`` (n, 2) at
-    friction ``mu`` about ``center``, its arrays bitwise the grasp's."""
+    friction ``mu > 0`` about ``center``, its arrays bitwise the grasp's;
+    ``build()`` returns that solver, having learned nothing (it is copied
+    and given this one's path)."""
 
     def __init__(self, points, normals, center, mu: float, build: Callable[[], ForceSolver]):
+        if not mu > 0:
+            raise ValueError(f"mu must be > 0 (point contacts with friction), got {mu!r}")
         n = len(points)
-        _, E_s, C, scale, L, rank_ok, H, _, A, S = planar_program(
+        _, E_s, C, scale, L, clear, H, _, A, S = planar_program(
             np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float),
             np.ascontiguousarray(center, float), float(mu),
         )  # fmt: skip
         arrays = (A, S, 3, 2 * n, np.zeros((0, 2), np.int64), np.zeros(0))
         check = AnswerCheck.of_arrays(arrays, n, 2, L, "norm", 1.0)
-        self.path = PlanarNorm.of_arrays(check, scale, H, E_s, np.eye(3), C, n)
+        self.path = PlanarNorm.of_arrays(check, scale, H, E_s, _D_E, C, n)
         """the solver's path, until the solver is built"""
+        free = not clear and (n > 3 or rank_deficient(np.ascontiguousarray(E_s[:, n:])))
+        self.tangential = TangentialTieBreak.of_arrays(scale, E_s, _D_E, C, n) if free else None
+        """the solver's tie-break (where ``f_n`` leaves ``f_t`` free), until the solver is built"""
         self._build = build
-        self._real: ForceSolver | None = None if rank_ok else build().copy()
+        self._real: ForceSolver | None = None
 
     @property
     def revision(self) -> tuple:
-        """:attr:`ForceSolver.revision`: the path's and no tie-break's."""
-        return self._real.revision if self._real is not None else (self.path.revision, 0)
+        """:attr:`ForceSolver.revision`: the path's and the tie-break's."""
+        if self._real is not None:
+            return self._real.revision
+        return self.path.revision, self.tangential.revision if self.tangential is not None else 0
 
     def answer(self, wrench) -> tuple[np.ndarray, float, bool]:
         """``(normal, objective, usable)`` of :meth:`ForceSolver.solve` of ``wrench``."""
         if self._real is not None:
             return self._real.answer(wrench)
         w = check_wrench(wrench, 3)
-        x = self.path.answer_compiled(-w)
-        if x is not None:
-            fn, value, violation = self.path.check.finish(x, -w)
-            if violation <= CHECK_RTOL:
-                return fn, value, True
+        p = -w
+        x = self.path.answer_compiled(p)
+        if x is None:
+            sol = self._adopt().complete(w, *self.path.solve_conic(p))
+            return sol.normal, sol.objective, sol.usable
+        tie = self.tangential
+        if tie is not None:
+            ft = tie.answer_compiled(p, x)
+            if ft is None:
+                sol = self._adopt().conclude(w, tie.answer_conic(p, x), "region")
+                return sol.normal, sol.objective, sol.usable
+            x = tie.with_tangential(x, ft)
+        fn, value, violation = self.path.check.finish(x, p)
+        if violation <= CHECK_RTOL:
+            return fn, value, True
+        sol = self._adopt().conclude(w, x, "region")
+        return sol.normal, sol.objective, sol.usable
+
+    def _adopt(self) -> ForceSolver:
+        """The real solver, built now, with this one's path and tie-break (what they learned is its)."""
         real = self._real = self._build().copy()
         self.path.program, self.path.check = real.program, real.check  # what Clarabel's fallback reads
-        real.path = self.path  # what the path has learned is the solver's
-        sol = real.complete(w, x, "region") if x is not None else real.complete(w, *self.path.solve_conic(-w))
-        return sol.normal, sol.objective, sol.usable
+        real.path = self.path
+        if self.tangential is not None:
+            self.tangential.program = real.program
+            real.tangential = self.tangential
+        return real
+
+
+_D_E = np.eye(3)  # the equilibrium's parameter rows: p_s itself

@@ -25,7 +25,7 @@ import numpy as np
 from .. import checks
 from ..grasp import Grasp, wrench_dim
 
-__all__ = ["ForceProgram"]
+__all__ = ["ForceProgram", "rank_deficient"]
 
 
 def _planar_cones(mu: np.ndarray) -> np.ndarray:
@@ -205,6 +205,10 @@ class ForceProgram:
         cols = (free[:, None] * k + np.arange(k)).ravel()
         if len(cols) > self.m or not len(cols):  # more unknowns than equations, or none
             return len(cols) > 0
-        M = self.units()[0][: self.m, None] * self.G_t[:, cols]  # moment rows / L: free of the length unit
-        S = np.linalg.svd(M, compute_uv=False)  # numpy's matrix_rank, step by step
-        return int(np.count_nonzero(S > S.max() * max(M.shape) * np.finfo(float).eps)) < len(cols)
+        return rank_deficient(self.units()[0][: self.m, None] * self.G_t[:, cols])  # moment rows / L
+
+
+def rank_deficient(M: np.ndarray) -> bool:
+    """Whether ``M``'s rank (numpy's ``matrix_rank``, step by step) is below its column count."""
+    S = np.linalg.svd(M, compute_uv=False)
+    return int(np.count_nonzero(S > S.max() * max(M.shape) * np.finfo(float).eps)) < M.shape[1]

@@ -176,11 +176,15 @@ class ForceSolver:
         """:meth:`solve`'s answer to the checked wrench ``w`` from its path's
         answer ``x`` (``None``: none) found by ``method``: the tie-break, the
         check, the refinement retry."""
-        p = -w
         if x is None:
             return self._refine(w, None)  # infeasible too: only a tight certificate says so
         if self.tangential is not None:
-            x = self.tangential.choose(p, x)
+            x = self.tangential.choose(-w, x)
+        return self.conclude(w, x, method)
+
+    def conclude(self, w: np.ndarray, x: np.ndarray, method: str) -> ForceSolution:
+        """:meth:`complete` after the tie-break: the check, and the
+        refinement retry of an answer that fails it."""
         sol = self._answer(w, x, method)
         return sol if sol.found else self._refine(w, sol)
 

@@ -31,17 +31,26 @@ class TangentialTieBreak(LearnsRegions):
     """The least-norm tangential forces of one planar program (module docstring)."""
 
     def __init__(self, program: ForceProgram):
-        self.program = pr = program
-        n, m = pr.n, pr.m
-        self.scale = parameter_scale(pr)
-        E, D_E = scaled_equilibrium(pr)
-        C = pr.C
+        E, D_E = scaled_equilibrium(program)
+        self._setup(program, parameter_scale(program), E, D_E, program.C, program.n)
+
+    @classmethod
+    def of_arrays(cls, scale, E, D_E, C, n: int) -> TangentialTieBreak:
+        """The tie-break of a program given by its arrays (:func:`scaled_equilibrium`,
+        ``C``) without the program: :meth:`answer_compiled` needs none, and
+        :meth:`answer_conic` needs :attr:`program` set first."""
+        tie = object.__new__(cls)
+        tie._setup(None, scale, E, D_E, C, n)
+        return tie
+
+    def _setup(self, program, scale, E, D_E, C, n) -> None:
+        self.program, self.scale, self._n = program, scale, n
         self.regions = RegionCache(
-            np.eye(pr.nx - n),
+            np.eye(E.shape[1] - n),
             E[:, n:],
             np.hstack([D_E, -E[:, :n]]),
             C[:, n:],
-            np.hstack([np.zeros((C.shape[0], m)), -C[:, :n]]),
+            np.hstack([np.zeros((C.shape[0], D_E.shape[1])), -C[:, :n]]),
         )
 
     @classmethod
@@ -52,17 +61,26 @@ class TangentialTieBreak(LearnsRegions):
     def choose(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         """``x`` with its tangential part the tie-break's at ``p = -w`` (``x``
         unchanged where Clarabel gives no region)."""
-        n = self.program.n
-        q = np.concatenate([p * self.scale, x[:n]])
+        ft = self.answer_compiled(p, x)
+        return self.with_tangential(x, ft) if ft is not None else self.answer_conic(p, x)
+
+    def with_tangential(self, x: np.ndarray, ft: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[: self._n], ft])
+
+    def answer_compiled(self, p: np.ndarray, x: np.ndarray) -> np.ndarray | None:
+        """The tie-break's ``f_t`` at ``p`` and ``x``'s ``f_n`` from the learned
+        regions or the compiled interior point, or ``None`` where Clarabel answers."""
+        q = np.concatenate([p * self.scale, x[: self._n]])
         ft = self.regions.lookup(q)
-        if ft is None:
-            ft = self._solve_cold(q)
-        if ft is None:
-            res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
-            ft = self.regions.learn(q, res.x[n:], res.lin_dual) if res.ok else None
-            if ft is None:
-                return x
-        return np.concatenate([x[:n], ft])
+        return ft if ft is not None else self._solve_cold(q)
+
+    def answer_conic(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """:meth:`choose` by Clarabel, after :meth:`answer_compiled` found none."""
+        n = self._n
+        q = np.concatenate([p * self.scale, x[:n]])
+        res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
+        ft = self.regions.learn(q, res.x[n:], res.lin_dual) if res.ok else None
+        return x if ft is None else self.with_tangential(x, ft)
 
     def _solve_cold(self, q: np.ndarray) -> np.ndarray | None:
         """The region-exact ``f_t`` at ``q`` from the compiled interior point
@@ -94,14 +112,14 @@ class TangentialTieBreak(LearnsRegions):
 
     def choose_tight(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`choose` by Clarabel at tight tolerances, learning nothing (the refinement retry)."""
-        n = self.program.n
+        n = self._n
         res = solve_conic(self.program, self.program.rhs(w), "tangent", fixed_normal=x[:n], tight=True)
         return np.concatenate([x[:n], res.x[n:]]) if res.ok else x
 
     def lookup_batch(self, P: np.ndarray, X: np.ndarray, hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The rows ``hit`` of ``X`` (answers at ``P = -W``) whose tie-break
         region is known, their tangential part replaced by it."""
-        n = self.program.n
+        n = self._n
         FT, thit = self.regions.lookup_batch(np.column_stack([P * self.scale, np.nan_to_num(X[:, :n])]))
         both = hit & thit
         X[both, n:] = FT[both]
