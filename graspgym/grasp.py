@@ -193,6 +193,18 @@ class Grasp:
             outline.setflags(write=False)
             object.__setattr__(self, "outline", outline)
 
+    @classmethod
+    def planar(cls, contacts: tuple, center: np.ndarray, name: str, outline: np.ndarray) -> Grasp:
+        """A planar grasp from :meth:`Contact.planar` contacts, a float (2,)
+        ``center`` and a finite float (V >= 3, 2) ``outline`` (the caller's
+        guarantee; nothing is checked): the same grasp as ``Grasp(contacts,
+        center, name, outline)``, without its checks."""
+        for a in (center, outline):
+            a.setflags(write=False)
+        g = object.__new__(cls)
+        g.__dict__.update(contacts=tuple(contacts), center=center, name=name, outline=outline)
+        return g
+
     @property
     def dim(self) -> int:
         return self.contacts[0].dim

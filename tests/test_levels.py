@@ -7,6 +7,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 import graspgym  # noqa: F401
+from graspgym import Grasp
 from graspgym.envs import levels
 from graspgym.envs.levels import MIN_EPSILON, LevelSpec, draw_level
 from graspgym.envs.world import BatchWorld
@@ -222,3 +223,13 @@ def test_the_fused_product_rounds_once():
         prod = float(a0 * b0)
         exact = Fraction(a1) * Fraction(b1) + Fraction(prod)
         assert levels._dot2(a0, a1, b0, b1) == float(exact)
+
+
+def test_a_levels_grasp_is_the_checked_constructors():
+    """``Grasp.planar`` (unchecked) builds what ``Grasp`` builds, read-only arrays included."""
+    for k in range(5):
+        g = draw_level(k).grasp
+        checked = Grasp(g.contacts, g.center.copy(), g.name, g.outline.copy())
+        assert vars(g).keys() == vars(checked).keys() and g.key() == checked.key()
+        np.testing.assert_array_equal(g.outline, checked.outline)
+        assert not (g.center.flags.writeable or g.outline.flags.writeable)

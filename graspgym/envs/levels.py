@@ -292,7 +292,7 @@ def draw_level(index: int, spec: LevelSpec = LevelSpec()) -> Level:
         for e, t in zip(edges.tolist(), ts.tolist()):  # presets.polygon's contacts, checked by construction
             a, d = P[e], P[(e + 1) % V] - P[e]
             contacts.append(Contact.planar(a + t * d, np.array((-d[1], d[0])), mu))
-        grasp = Grasp(tuple(contacts), _centroid(P), f"level {index}", P)
+        grasp = Grasp.planar(tuple(contacts), _centroid(P), f"level {index}", P)  # checked by construction
         return Level(index, grasp, mu, mass, epsilon, tries)
     raise RuntimeError(
         f"level {index}: no convex polygon with a force-closure grasp of {spec.n_fingers} fingers"
