@@ -170,7 +170,7 @@ def test_bench_runs_and_reports_both_grasps(tmp_path, capsys):
         assert set(data[part]) == {"norm", "minimax", "entropy"}
         assert all(v["us_per_call"] > 0 and v["speedup"] > 0 for v in data[part].values())
     new = data["new_grasp_per_call"]
-    assert set(new) == {"norm", "minimax", "entropy"}
+    assert set(new) == {"norm", "minimax", "entropy", "norm, deferred"}
     assert all(v["us_per_grasp"] > 0 and v["cvxpy_us_per_grasp"] > 0 for v in new.values())
     out = capsys.readouterr().out
     assert "cube_four" in out and "a new grasp every call" in out

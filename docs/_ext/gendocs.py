@@ -535,7 +535,8 @@ def solver_bench_tables(path: Path) -> str:
         out += [
             "",
             "**A new grasp every call** (`RandomGrasp-v0` levels' grasps: a solver built and its first",
-            "wrench solved, against cvxpy's path built and solved once per grasp)",
+            "wrench solved, or under norm deferred (`graspgym.forces.deferred`: the solver built only",
+            "where Clarabel answers), against cvxpy's path built and solved once per grasp)",
             "",
             "| criterion | graspgym [µs/grasp] | cvxpy [µs/grasp] | speed-up |",
             "|---|---|---|---|",

@@ -11,8 +11,10 @@ unit force in a uniform direction and a moment with N(0, 0.1^2) components;
 100 calls first, so every compiled kernel is loaded), against cvxpy's path
 for the same cone programs; last, a new grasp every call (the grasps of
 ``RandomGrasp-v0``'s levels, as a grasp planner scoring candidates meets
-them): a solver built and its first wrench solved, against cvxpy's path
-built and solved once per grasp. Every timed loop starts after a full
+them): a solver built and its first wrench solved, and the norm's first
+answer from :class:`~graspgym.forces.deferred.DeferredNormSolver` (the
+solver built only where Clarabel answers, as ``RandomGrasp-v0`` meets a
+level), against cvxpy's path built and solved once per grasp. Every timed loop starts after a full
 garbage collection. cvxpy is needed only here.
 """
 
@@ -21,11 +23,13 @@ from __future__ import annotations
 import gc
 import json
 import time
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
 from .. import checks, presets
+from ..forces.deferred import DeferredNormSolver
 from ..forces.solver import ForceSolver
 from ..objectives import OBJECTIVES
 
@@ -136,6 +140,19 @@ def _new_grasps(grasps, wrenches, reference_grasps: int) -> dict:
             "speedup": theirs / ours,
         }
         print(f"{objective:<10}{ours * 1e6:>15.0f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x")
+    W = wrenches(len(grasps))
+    gc.collect()
+    t0 = time.perf_counter()
+    for g, w in zip(grasps, W):  # the solver built only where Clarabel answers (graspgym.forces.deferred)
+        points, normals = np.array([c.position for c in g.contacts]), np.array([c.normal for c in g.contacts])
+        DeferredNormSolver(points, normals, g.center, g.contacts[0].mu, partial(ForceSolver, g)).answer(w)
+    ours, theirs = (time.perf_counter() - t0) / len(grasps), results["norm"]["cvxpy_us_per_grasp"] / 1e6
+    results["norm, deferred"] = {
+        "us_per_grasp": ours * 1e6,
+        "cvxpy_us_per_grasp": theirs * 1e6,
+        "speedup": theirs / ours,
+    }
+    print(f"{'norm, deferred':<10}{ours * 1e6:>11.0f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x")
     return results
 
 
