@@ -9,19 +9,19 @@ import numpy as np
 import pytest
 
 import graspgym  # noqa: F401
-from graspgym.envs.core import level_contacts, level_solver
+from graspgym.envs.core import level_contacts, level_deferred, level_solver
 from graspgym.envs.levels import LevelSpec
-from graspgym.forces.deferred import DeferredNormSolver, planar_program
+from graspgym.forces.deferred import planar_program
 from graspgym.forces.paths.planar import parameter_scale, scaled_equilibrium
 
 FIRST = 7 * 10**7  # levels no other test draws
 
 
 def _pair(index: int, spec: LevelSpec, safety: float = 0.8):
-    deferred = DeferredNormSolver(
-        *level_contacts(index, spec, safety), lambda: level_solver(index, spec, "norm", safety)
-    )
-    return deferred, level_solver(index, spec, "norm", safety).copy()
+    """A copy of a deferred solver and of the solver it defers, both having learned nothing."""
+    deferred = level_deferred(index, spec, safety)
+    assert deferred.revision == (0, 0)  # the cached prototype never learns: its copies do
+    return deferred.copy(), level_solver(index, spec, "norm", safety).copy()
 
 
 def _wrenches(rng, count: int) -> np.ndarray:
@@ -109,3 +109,17 @@ def test_a_reset_random_grasp_env_pickles():
     again, _ = pickle.loads(pickle.dumps(env)).reset(seed=1)
     np.testing.assert_array_equal(first, again)
     env.close()
+
+
+def test_copies_learn_alone_and_a_built_one_does_not_copy():
+    spec, w = LevelSpec(), np.array([0.4, -0.3, 0.0])
+    prototype = level_deferred(FIRST + 600, spec, 0.8)
+    a = prototype.copy()
+    a.answer(w)
+    b = prototype.copy()
+    assert a.revision != (0, 0) and b.revision == (0, 0) and prototype.revision == (0, 0)
+    assert np.array_equal(b.answer(w)[0], a.answer(w)[0])
+    c = prototype.copy()
+    c.answer(np.zeros(3))  # a fresh solver answers it with Clarabel: the solver is built
+    with pytest.raises(ValueError, match="copy it"):
+        c.copy()

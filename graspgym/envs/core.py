@@ -153,9 +153,18 @@ def level_contacts(index: int, spec: LevelSpec, safety: float) -> tuple:
     return points, normals, level.grasp.center, level.mu * safety
 
 
+@lru_cache(maxsize=2048)
+def level_deferred(index: int, spec: LevelSpec, safety: float) -> DeferredNormSolver:
+    """The :class:`~graspgym.forces.deferred.DeferredNormSolver` of level
+    ``index``'s norm solver, having learned nothing, cached per level: each
+    episode answers through a copy (as through a copy of :func:`level_solver`)."""
+    build = partial(level_solver, index, spec, "norm", safety)
+    return DeferredNormSolver(*level_contacts(index, spec, safety), build)
+
+
 def clear_level_caches() -> None:
     """Forget every level drawn and every level's solver (as a process that meets only new levels)."""
-    for cached in (draw_level, level_design_grasp, level_solver, level_contacts):
+    for cached in (draw_level, level_design_grasp, level_solver, level_contacts, level_deferred):
         cached.cache_clear()
 
 
@@ -616,10 +625,7 @@ class GraspCore:
         bitwise the copy's)."""
         if self.level_spec is None or self.objective != "norm":
             return self._template(i).copy()
-        index, spec, safety = int(self.levels[i]), self.level_spec, self.safety
-        return DeferredNormSolver(
-            *level_contacts(index, spec, safety), partial(level_solver, index, spec, "norm", safety)
-        )
+        return level_deferred(int(self.levels[i]), self.level_spec, self.safety).copy()
 
     def _sense(self, envs: np.ndarray, first: bool, stale=None) -> None:
         """The wrist sensor's reading of sub-envs ``envs``, the optimum for

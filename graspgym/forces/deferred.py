@@ -107,6 +107,18 @@ class DeferredNormSolver:
         self._build = build
         self._real: ForceSolver | None = None
 
+    def copy(self) -> DeferredNormSolver:
+        """An independent solver that knows what this one has learned (as
+        :meth:`ForceSolver.copy`; the copies share the regions built, a
+        function of the program alone)."""
+        if self._real is not None:
+            raise ValueError("a deferred solver whose solver is built copies as that solver: copy it")
+        new = object.__new__(DeferredNormSolver)
+        new.__dict__.update(self.__dict__)
+        new.path = self.path.copy()
+        new.tangential = None if self.tangential is None else self.tangential.copy()
+        return new
+
     @property
     def revision(self) -> tuple:
         """:attr:`ForceSolver.revision`: the path's and the tie-break's."""
