@@ -25,7 +25,8 @@ run:
   policy's cost, episodes as long as a grasp that holds makes them, as
   training meets them once a policy holds); ThreeFinger-v0 x64 holding the
   optimum beside it;
-* single-env ``reset()`` times (medians): RandomGrasp-v0 with a new level
+* single-env ``reset()`` times (medians, the smallest of ``--repeats``
+  rounds): RandomGrasp-v0 with a new level
   and with a level seen before, and beside them what a new level's reset
   costs at the least: ThreeFinger-v0's reset (no level: the same MDP
   bookkeeping, world reset and first optimum from a warmed-up solver) and
@@ -114,33 +115,39 @@ def level_resets(cfg: Config, resets: int = 200) -> dict:
     """Median wall time [us] of one single-env ``reset()`` (module
     docstring): RandomGrasp-v0 with a new level every time (``num_levels=0``,
     levels never seen in this process: drawn, the world rebuilt, the level's
-    solver built, the first optimum solved) and with levels seen before
+    solver deferred, the first optimum solved) and with levels seen before
     (``num_levels=10`` after a warm-up that meets all ten); ThreeFinger-v0's;
-    and the draw of a new level alone."""
-    out = {}
-    for name, env_id, kwargs in (
-        ("RandomGrasp-v0, new level", RANDOM_ID, {"start_level": 10**7 + 7919 * cfg.seed}),
-        ("RandomGrasp-v0, seen level", RANDOM_ID, {"num_levels": 10}),
-        ("ThreeFinger-v0 (no level)", ENV_ID, {}),
-    ):
-        env = gym.make(env_id, **kwargs)
-        env.reset(seed=cfg.seed)
-        if "seen" in name:
-            for _ in range(200):
+    and the draw of a new level alone. Each is the smallest median of
+    ``cfg.repeats`` rounds of ``resets`` (the least disturbed, as the rates)."""
+    out: dict = {}
+    for r in range(cfg.repeats):
+        clear_level_caches()
+        for name, env_id, kwargs in (
+            ("RandomGrasp-v0, new level", RANDOM_ID, {"start_level": 10**7 + 7919 * cfg.seed + 10**6 * r}),
+            ("RandomGrasp-v0, seen level", RANDOM_ID, {"num_levels": 10}),
+            ("ThreeFinger-v0 (no level)", ENV_ID, {}),
+        ):
+            env = gym.make(env_id, **kwargs)
+            env.reset(seed=cfg.seed + r)
+            if "seen" in name:
+                for _ in range(200):
+                    env.reset()
+            times = []
+            for _ in range(resets):
+                t0 = time.perf_counter()
                 env.reset()
+                times.append(time.perf_counter() - t0)
+            out[name] = min(out.get(name, np.inf), float(np.median(times) * 1e6))
+            env.close()
         times = []
-        for _ in range(resets):
+        first = 2 * 10**7 + r * resets
+        for k in range(first, first + resets):  # levels no env of this run has met
             t0 = time.perf_counter()
-            env.reset()
+            draw_level(k)
             times.append(time.perf_counter() - t0)
-        out[name] = float(np.median(times) * 1e6)
-        env.close()
-    times = []
-    for k in range(2 * 10**7, 2 * 10**7 + resets):  # levels no env of this run has met
-        t0 = time.perf_counter()
-        draw_level(k)
-        times.append(time.perf_counter() - t0)
-    out["a level's draw alone"] = float(np.median(times) * 1e6)
+        out["a level's draw alone"] = min(
+            out.get("a level's draw alone", np.inf), float(np.median(times) * 1e6)
+        )
     return out
 
 
