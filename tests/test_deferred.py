@@ -13,6 +13,7 @@ from graspgym.envs.core import level_contacts, level_deferred, level_solver
 from graspgym.envs.levels import LevelSpec
 from graspgym.forces.deferred import planar_program
 from graspgym.forces.paths.planar import parameter_scale, scaled_equilibrium
+from graspgym.forces.solver import ForceSolver
 
 FIRST = 7 * 10**7  # levels no other test draws
 
@@ -111,7 +112,7 @@ def test_a_reset_random_grasp_env_pickles():
     env.close()
 
 
-def test_copies_learn_alone_and_a_built_one_does_not_copy():
+def test_copies_learn_alone_and_a_built_one_copies_as_its_solver():
     spec, w = LevelSpec(), np.array([0.4, -0.3, 0.0])
     prototype = level_deferred(FIRST + 600, spec, 0.8)
     a = prototype.copy()
@@ -121,5 +122,6 @@ def test_copies_learn_alone_and_a_built_one_does_not_copy():
     assert np.array_equal(b.answer(w)[0], a.answer(w)[0])
     c = prototype.copy()
     c.answer(np.zeros(3))  # a fresh solver answers it with Clarabel: the solver is built
-    with pytest.raises(ValueError, match="copy it"):
-        c.copy()
+    d = c.copy()  # the real solver's copy, knowing what it knows
+    assert isinstance(d, ForceSolver) and d is not c._real and d.revision == c.revision
+    assert np.array_equal(d.answer(w)[0], c.answer(w)[0])

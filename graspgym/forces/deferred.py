@@ -1,8 +1,8 @@
 """A planar ``norm`` solver's answers without building the solver, until it needs more.
 
-A new grasp's :class:`~graspgym.forces.solver.ForceSolver` costs a few
-hundred microseconds to build (its program, check, path and tie-break)
-before its first answer, and an episode of ``RandomGrasp-v0`` meets a new
+A new grasp's :class:`~graspgym.forces.solver.ForceSolver` takes about as
+long to build (its program, check, path and tie-break: some 130 us on a
+level's grasp) as to give its first answer, and an episode of ``RandomGrasp-v0`` meets a new
 grasp at every reset. :class:`DeferredNormSolver` builds only the solver's
 path (:class:`~graspgym.forces.paths.planar_norm.PlanarNorm`, its region
 cache) and check (:class:`~graspgym.forces.check.AnswerCheck`), from the
@@ -107,12 +107,12 @@ class DeferredNormSolver:
         self._build = build
         self._real: ForceSolver | None = None
 
-    def copy(self) -> DeferredNormSolver:
+    def copy(self) -> DeferredNormSolver | ForceSolver:
         """An independent solver that knows what this one has learned (as
         :meth:`ForceSolver.copy`; the copies share the regions built, a
-        function of the program alone)."""
+        function of the program alone): a copy of the real solver once it is built."""
         if self._real is not None:
-            raise ValueError("a deferred solver whose solver is built copies as that solver: copy it")
+            return self._real.copy()
         new = object.__new__(DeferredNormSolver)
         new.__dict__.update(self.__dict__)
         new.path = self.path.copy()

@@ -122,8 +122,9 @@ def _new_grasps(grasps, wrenches, reference_grasps: int) -> dict:
     warnings.filterwarnings("ignore", message="Solution may be inaccurate")
     results = {}
     print(f"{'criterion':<10}{'graspgym [us]':>15}{'cvxpy [us]':>13}{'speed-up':>10}")
+    sets = {}
     for objective in OBJECTIVES:
-        W = wrenches(len(grasps))
+        W = sets[objective] = wrenches(len(grasps))
         gc.collect()  # as _per_call
         t0 = time.perf_counter()
         for g, w in zip(grasps, W):
@@ -140,10 +141,11 @@ def _new_grasps(grasps, wrenches, reference_grasps: int) -> dict:
             "speedup": theirs / ours,
         }
         print(f"{objective:<10}{ours * 1e6:>15.0f}{theirs * 1e6:>13.0f}{theirs / ours:>9.0f}x")
-    W = wrenches(len(grasps))
     gc.collect()
     t0 = time.perf_counter()
-    for g, w in zip(grasps, W):  # the solver built only where Clarabel answers (graspgym.forces.deferred)
+    for g, w in zip(
+        grasps, sets["norm"]
+    ):  # the norm row's wrenches; the solver built only where Clarabel answers
         points, normals = np.array([c.position for c in g.contacts]), np.array([c.normal for c in g.contacts])
         DeferredNormSolver(points, normals, g.center, g.contacts[0].mu, partial(ForceSolver, g)).answer(w)
     ours, theirs = (time.perf_counter() - t0) / len(grasps), results["norm"]["cvxpy_us_per_grasp"] / 1e6
@@ -195,7 +197,15 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
 
     count = max(calls // 10, 20)
     grasps = [draw_level(3 * 10**6 + k).grasp for k in range(count)]  # levels no other row met
-    ForceSolver(grasps[0]).solve(unit_forces(1)[0])  # the compiled kernels, loaded
+    first, w = grasps[0], unit_forces(1)[0]  # the compiled kernels, loaded
+    ForceSolver(first).solve(w)
+    points, normals = (
+        np.array([c.position for c in first.contacts]),
+        np.array([c.normal for c in first.contacts]),
+    )
+    DeferredNormSolver(
+        points, normals, first.center, first.contacts[0].mu, partial(ForceSolver, first)
+    ).answer(w)
     print(f"\na new grasp every call ({count} RandomGrasp-v0 level grasps, a new solver's first answer):")
     results["new_grasp_per_call"] = _new_grasps(grasps[1:], unit_forces, max(reference_calls // 10, 5))
     if json_out:
