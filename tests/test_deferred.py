@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 import graspgym  # noqa: F401
 from graspgym.envs.core import level_contacts, level_deferred, level_solver
 from graspgym.envs.levels import LevelSpec
-from graspgym.forces.deferred import planar_program
+from graspgym.forces.deferred import DeferredNormSolver, planar_program
 from graspgym.forces.paths.planar import parameter_scale, scaled_equilibrium
 from graspgym.forces.solver import ForceSolver
 
@@ -125,3 +126,20 @@ def test_copies_learn_alone_and_a_built_one_copies_as_its_solver():
     d = c.copy()  # the real solver's copy, knowing what it knows
     assert isinstance(d, ForceSolver) and d is not c._real and d.revision == c.revision
     assert np.array_equal(d.answer(w)[0], c.answer(w)[0])
+
+
+def test_bad_contacts_are_refused_by_name():
+    build = partial(level_solver, FIRST, LevelSpec(), "norm", 1.0)
+    points, normals, center, mu = level_contacts(FIRST, LevelSpec(), 1.0)
+    with pytest.raises(ValueError, match=r"mu must be > 0"):
+        DeferredNormSolver(points, normals, center, 0.0, build)
+    with pytest.raises(ValueError, match=r"got shapes \(3, 2\), \(2, 2\) and \(2,\)"):
+        DeferredNormSolver(points, normals[:2], center, mu, build)
+    with pytest.raises(ValueError, match=r"and \(3,\)"):
+        DeferredNormSolver(points, normals, [0.0, 0.0, 0.0], mu, build)
+    deferred = DeferredNormSolver(points, normals, center, mu, build)
+    with pytest.raises(ValueError, match=r"wrench must have shape \(3,\)"):
+        deferred.answer([1.0, 0.0])
+    with pytest.raises(ValueError, match="wrench must be finite"):
+        deferred.answer([np.nan, 0.0, 0.0])
+    assert deferred.revision == (0, 0) and deferred._real is None  # nothing learned or built

@@ -92,11 +92,15 @@ class DeferredNormSolver:
     def __init__(self, points, normals, center, mu: float, build: Callable[[], ForceSolver]):
         if not mu > 0:
             raise ValueError(f"mu must be > 0 (point contacts with friction), got {mu!r}")
+        points, normals = np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float)
+        center = np.ascontiguousarray(center, float)
         n = len(points)
-        _, E_s, C, scale, L, clear, H, _, A, S = planar_program(
-            np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float),
-            np.ascontiguousarray(center, float), float(mu),
-        )  # fmt: skip
+        if points.shape != (n, 2) or normals.shape != (n, 2) or center.shape != (2,) or n == 0:
+            raise ValueError(
+                "points and normals must be (n, 2) arrays of n >= 1 contacts and center a (2,) point,"
+                f" got shapes {points.shape}, {normals.shape} and {center.shape}"
+            )
+        _, E_s, C, scale, L, clear, H, _, A, S = planar_program(points, normals, center, float(mu))
         arrays = (A, S, 3, 2 * n, np.zeros((0, 2), np.int64), np.zeros(0))
         check = AnswerCheck.of_arrays(arrays, n, 2, L, "norm", 1.0)
         self.path = PlanarNorm.of_arrays(check, scale, H, E_s, _D_E, C, n)
