@@ -14,7 +14,7 @@ The hashes depend on the numerical libraries' versions (Clarabel's
 iterates, numba's and numpy's rounding); they are pinned with the
 versions below and skipped, saying so, where those differ; per machine
 kind (:func:`tests.pinning.machine`: BLAS chooses its kernels per
-processor), the first set for kinds :data:`MACHINES` does not name.
+processor), the first for kinds :data:`KINDS` does not name.
 ``python -m tests.test_solver_answers`` prints the current hashes.
 """
 
@@ -44,61 +44,35 @@ VERSIONS = {
     "machine": "x86_64",
 }
 
-EXPECTED = {
-    ("paper", "norm", None): "b3fce871df89f12f",
-    ("paper", "minimax", None): "0310f63556e70bfd",
-    ("paper", "entropy", None): "48ad7c8d267f1cee",
-    ("two_finger", "norm", None): "eeaa2033adcc56f2",
-    ("two_finger", "minimax", None): "12aaf38a1989ed02",
-    ("two_finger", "entropy", None): "e2b1ac3600654981",
-    ("four_finger", "norm", None): "35121a1241996d3b",
-    ("four_finger", "minimax", None): "1ca793cf5f39587d",
-    ("four_finger", "entropy", None): "2097c333c18e97c6",
-    ("mixed_planar", "norm", None): "c645b90c1c478b25",
-    ("mixed_planar", "minimax", None): "b18bcf6ac10de414",
-    ("mixed_planar", "entropy", None): "58f971dc66463238",
-    ("cube_four", "norm", None): "a557d2e5ce30db41",
-    ("cube_four", "minimax", None): "bbe5ba1fd6a19caf",
-    ("cube_four", "entropy", None): "a3d2619cb59a0bf8",
-    ("cube_four", "norm", 6): "06e6629a6192d86e",
-    ("cube_four", "minimax", 6): "d9837f57b81f87fa",
-    ("cube_four", "entropy", 6): "74dab47578870fb2",
-    ("soft_cube", "norm", None): "b146cc38fa527552",
-    ("soft_cube", "minimax", None): "db34698258047ca6",
-    ("soft_cube", "entropy", None): "cd0653efc18d0629",
-    ("soft_cube", "norm", 6): "10df7846f10e0dde",
-    ("soft_cube", "minimax", 6): "47eeda21c2fd55a6",
-    ("soft_cube", "entropy", 6): "636f39d1d23cb58b",
+KINDS = (None, "82ce93f5a415fb08")  # machine kinds (tests.pinning.machine); None: any other
+PINNED = {  # case: its hash on each kind, BLAS rounding otherwise on each
+    ("paper", "norm", None): ("b3fce871df89f12f", "faad65236266c7b0"),
+    ("paper", "minimax", None): ("0310f63556e70bfd", "f973512ccd8fd5c9"),
+    ("paper", "entropy", None): ("48ad7c8d267f1cee", "e5e8753e14e48ba5"),
+    ("two_finger", "norm", None): ("eeaa2033adcc56f2", "f75265a9ef844cfb"),
+    ("two_finger", "minimax", None): ("12aaf38a1989ed02", "14d929f986310685"),
+    ("two_finger", "entropy", None): ("e2b1ac3600654981", "6d3c404ada5d660e"),
+    ("four_finger", "norm", None): ("35121a1241996d3b", "4b7964a65375cd2c"),
+    ("four_finger", "minimax", None): ("1ca793cf5f39587d", "812573ed0bed5a18"),
+    ("four_finger", "entropy", None): ("2097c333c18e97c6", "88cf895a26baee24"),
+    ("mixed_planar", "norm", None): ("c645b90c1c478b25", "980bffe43fdf3252"),
+    ("mixed_planar", "minimax", None): ("b18bcf6ac10de414", "bb7d82138c1e3168"),
+    ("mixed_planar", "entropy", None): ("58f971dc66463238", "e346df3b1cd4dba2"),
+    ("cube_four", "norm", None): ("a557d2e5ce30db41", "a557d2e5ce30db41"),
+    ("cube_four", "minimax", None): ("bbe5ba1fd6a19caf", "bbe5ba1fd6a19caf"),
+    ("cube_four", "entropy", None): ("a3d2619cb59a0bf8", "a3d2619cb59a0bf8"),
+    ("cube_four", "norm", 6): ("06e6629a6192d86e", "06e6629a6192d86e"),
+    ("cube_four", "minimax", 6): ("d9837f57b81f87fa", "d9837f57b81f87fa"),
+    ("cube_four", "entropy", 6): ("74dab47578870fb2", "74dab47578870fb2"),
+    ("soft_cube", "norm", None): ("b146cc38fa527552", "b146cc38fa527552"),
+    ("soft_cube", "minimax", None): ("db34698258047ca6", "db34698258047ca6"),
+    ("soft_cube", "entropy", None): ("cd0653efc18d0629", "ef060b9a40fe0475"),
+    ("soft_cube", "norm", 6): ("10df7846f10e0dde", "10df7846f10e0dde"),
+    ("soft_cube", "minimax", 6): ("47eeda21c2fd55a6", "47eeda21c2fd55a6"),
+    ("soft_cube", "entropy", 6): ("636f39d1d23cb58b", "636f39d1d23cb58b"),
 }
-MACHINES = {  # the hashes on other machine kinds (tests.pinning.machine): BLAS rounds otherwise there
-    "82ce93f5a415fb08": {
-        ("paper", "norm", None): "faad65236266c7b0",
-        ("paper", "minimax", None): "f973512ccd8fd5c9",
-        ("paper", "entropy", None): "e5e8753e14e48ba5",
-        ("two_finger", "norm", None): "f75265a9ef844cfb",
-        ("two_finger", "minimax", None): "14d929f986310685",
-        ("two_finger", "entropy", None): "6d3c404ada5d660e",
-        ("four_finger", "norm", None): "4b7964a65375cd2c",
-        ("four_finger", "minimax", None): "812573ed0bed5a18",
-        ("four_finger", "entropy", None): "88cf895a26baee24",
-        ("mixed_planar", "norm", None): "980bffe43fdf3252",
-        ("mixed_planar", "minimax", None): "bb7d82138c1e3168",
-        ("mixed_planar", "entropy", None): "e346df3b1cd4dba2",
-        ("cube_four", "norm", None): "a557d2e5ce30db41",
-        ("cube_four", "minimax", None): "bbe5ba1fd6a19caf",
-        ("cube_four", "entropy", None): "a3d2619cb59a0bf8",
-        ("cube_four", "norm", 6): "06e6629a6192d86e",
-        ("cube_four", "minimax", 6): "d9837f57b81f87fa",
-        ("cube_four", "entropy", 6): "74dab47578870fb2",
-        ("soft_cube", "norm", None): "b146cc38fa527552",
-        ("soft_cube", "minimax", None): "db34698258047ca6",
-        ("soft_cube", "entropy", None): "ef060b9a40fe0475",
-        ("soft_cube", "norm", 6): "10df7846f10e0dde",
-        ("soft_cube", "minimax", 6): "47eeda21c2fd55a6",
-        ("soft_cube", "entropy", 6): "636f39d1d23cb58b",
-    },
-}
-EXPECTED = MACHINES.get(machine(), EXPECTED)
+_KIND = KINDS.index(machine()) if machine() in KINDS else 0
+EXPECTED = {case: hashes[_KIND] for case, hashes in PINNED.items()}
 
 
 def _versions() -> dict:
