@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import graspgym  # noqa: F401
-from graspgym.envs.core import level_contacts, level_deferred, level_solver
+from graspgym.envs.core import level_deferred, level_design_grasp, level_solver
 from graspgym.envs.levels import LevelSpec
 from graspgym.forces.deferred import DeferredNormSolver, planar_program
 from graspgym.forces.paths.planar import parameter_scale, scaled_equilibrium
@@ -24,6 +24,17 @@ def _pair(index: int, spec: LevelSpec, safety: float = 0.8):
     deferred = level_deferred(index, spec, safety)
     assert deferred.revision == (0, 0)  # the cached prototype never learns: its copies do
     return deferred.copy(), level_solver(index, spec, "norm", safety).copy()
+
+
+def _contacts(index: int, spec: LevelSpec, safety: float) -> tuple:
+    """``(points, normals, center, mu)`` of level ``index``'s design grasp."""
+    g = level_design_grasp(index, spec, safety)
+    return (
+        np.array([c.position for c in g.contacts]),
+        np.array([c.normal for c in g.contacts]),
+        g.center,
+        g.contacts[0].mu,
+    )
 
 
 def _wrenches(rng, count: int) -> np.ndarray:
@@ -80,16 +91,15 @@ def test_the_clarabel_fallback_builds_the_solver_and_hands_it_the_path():
 def test_planar_program_is_the_force_programs():
     spec = LevelSpec()
     for index in range(FIRST + 100, FIRST + 130):
-        points, normals, center, mu = level_contacts(index, spec, 1.0)
-        E, E_s, C, scale, L, _, _, _, A, S = planar_program(points, normals, np.asarray(center), mu)
+        points, normals, center, mu = _contacts(index, spec, 1.0)
+        E_s, C, scale, L, _, _, A, S = planar_program(points, normals, np.asarray(center), mu)
         program = level_solver(index, spec, "norm", 1.0).program
-        assert np.array_equal(E, program.E)
+        assert np.array_equal(A[:3], program.E)
         assert np.array_equal(E_s, scaled_equilibrium(program)[0])
         assert np.array_equal(C, program.C)
         assert np.array_equal(scale, parameter_scale(program))
         assert L == program.length
         assert np.array_equal(A, program.check_arrays[0]) and np.array_equal(S, program.check_arrays[1])
-        assert level_contacts(index, spec, 1.0)[3] == program.grasp.contacts[0].mu
 
 
 def test_the_tie_break_is_deferred_where_the_solvers_has_one():
@@ -130,7 +140,7 @@ def test_copies_learn_alone_and_a_built_one_copies_as_its_solver():
 
 def test_bad_contacts_are_refused_by_name():
     build = partial(level_solver, FIRST, LevelSpec(), "norm", 1.0)
-    points, normals, center, mu = level_contacts(FIRST, LevelSpec(), 1.0)
+    points, normals, center, mu = _contacts(FIRST, LevelSpec(), 1.0)
     with pytest.raises(ValueError, match=r"mu must be > 0"):
         DeferredNormSolver(points, normals, center, 0.0, build)
     with pytest.raises(ValueError, match=r"got shapes \(3, 2\), \(2, 2\) and \(2,\)"):
@@ -143,3 +153,7 @@ def test_bad_contacts_are_refused_by_name():
     with pytest.raises(ValueError, match="wrench must be finite"):
         deferred.answer([np.nan, 0.0, 0.0])
     assert deferred.revision == (0, 0) and deferred._real is None  # nothing learned or built
+    grasp = level_design_grasp(FIRST, LevelSpec(), 1.0)
+    mixed = grasp._replaced(contacts=(grasp.contacts[0].with_mu(0.9), *grasp.contacts[1:]))
+    with pytest.raises(ValueError, match="grasp must be of planar point contacts at one friction"):
+        DeferredNormSolver.of_grasp(mixed)

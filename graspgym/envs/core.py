@@ -142,29 +142,17 @@ def level_solver(index: int, spec: LevelSpec, objective: str, safety: float) -> 
 
 
 @lru_cache(maxsize=2048)
-def level_contacts(index: int, spec: LevelSpec, safety: float) -> tuple:
-    """``(points, normals, center, mu)`` of :func:`level_design_grasp`, as
-    :class:`~graspgym.forces.deferred.DeferredNormSolver` takes them, without
-    building it (each normal normalized again, as its contacts are)."""
-    level = draw_level(index, spec)
-    contacts = level.grasp.contacts
-    points = np.array([c.position for c in contacts])
-    normals = np.array([c.normal / float(np.linalg.norm(c.normal)) for c in contacts])
-    return points, normals, level.grasp.center, level.mu * safety
-
-
-@lru_cache(maxsize=2048)
 def level_deferred(index: int, spec: LevelSpec, safety: float) -> DeferredNormSolver:
     """The :class:`~graspgym.forces.deferred.DeferredNormSolver` of level
     ``index``'s norm solver, having learned nothing, cached per level: each
     episode answers through a copy (as through a copy of :func:`level_solver`)."""
     build = partial(level_solver, index, spec, "norm", safety)
-    return DeferredNormSolver(*level_contacts(index, spec, safety), build)
+    return DeferredNormSolver.of_grasp(level_design_grasp(index, spec, safety), build)
 
 
 def clear_level_caches() -> None:
     """Forget every level drawn and every level's solver (as a process that meets only new levels)."""
-    for cached in (draw_level, level_design_grasp, level_solver, level_contacts, level_deferred):
+    for cached in (draw_level, level_design_grasp, level_solver, level_deferred):
         cached.cache_clear()
 
 

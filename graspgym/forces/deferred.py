@@ -23,10 +23,12 @@ its compiled answers, Clarabel's in the solver.
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 from numba import njit
 
+from ..grasp import Grasp
 from .check import CHECK_RTOL, AnswerCheck
 from .kernels import numpy_sum
 from .paths.planar_norm import PlanarNorm
@@ -44,10 +46,10 @@ def planar_program(points, normals, center, mu):  # noqa: C901 - one compiled pa
     """The arrays of the planar norm program of point contacts at
     ``points`` with unit inward ``normals`` (n, 2), friction ``mu`` about
     ``center``, each the same floats as :class:`ForceProgram`'s,
-    :class:`PlanarNorm`'s and :class:`AnswerCheck`'s: ``(E, E_s, C, scale, L,
-    rank_ok, H, D_C, A, S)`` with ``E = [G_n, G_t]`` (tangent ``(-n_y,
-    n_x)``, moment ``r_x v_y - r_y v_x``), ``E_s`` its rows times ``scale =
-    (1, 1, 1/L)``, ``C`` the cones, ``L`` the size ``max |p_i - c|_inf``,
+    :class:`PlanarNorm`'s and :class:`AnswerCheck`'s: ``(E_s, C, scale, L,
+    rank_ok, H, A, S)`` with ``E = [G_n, G_t]`` (tangent ``(-n_y, n_x)``,
+    moment ``r_x v_y - r_y v_x``), ``E_s`` its rows times ``scale = (1, 1,
+    1/L)``, ``C`` the cones, ``L`` the size ``max |p_i - c|_inf``,
     ``rank_ok`` whether ``G_t``'s columns (scaled) have full rank with
     a margin (smallest singular value above ``RANK_MARGIN`` of the largest), ``H`` and ``D_C``
     the region maps' Hessian and cone parameter rows, ``A = [E; C]`` and
@@ -79,7 +81,7 @@ def planar_program(points, normals, center, mu):  # noqa: C901 - one compiled pa
     if n <= 3:  # more tangential columns than equations leave f_t free
         sv = np.linalg.svd(np.ascontiguousarray(E_s[:, n:]))[1]
         rank_ok = sv.min() > RANK_MARGIN * sv.max()
-    return E, E_s, C, scale, L, rank_ok, H, np.zeros((2 * n, 3)), A, S
+    return E_s, C, scale, L, rank_ok, H, A, S
 
 
 class DeferredNormSolver:
@@ -100,7 +102,7 @@ class DeferredNormSolver:
                 "points and normals must be (n, 2) arrays of n >= 1 contacts and center a (2,) point,"
                 f" got shapes {points.shape}, {normals.shape} and {center.shape}"
             )
-        _, E_s, C, scale, L, clear, H, _, A, S = planar_program(points, normals, center, float(mu))
+        E_s, C, scale, L, clear, H, A, S = planar_program(points, normals, center, float(mu))
         arrays = (A, S, 3, 2 * n, np.zeros((0, 2), np.int64), np.zeros(0))
         check = AnswerCheck.of_arrays(arrays, n, 2, L, "norm", 1.0)
         self.path = PlanarNorm.of_arrays(check, scale, H, E_s, _D_E, C, n)
@@ -110,6 +112,16 @@ class DeferredNormSolver:
         """the solver's tie-break (where ``f_n`` leaves ``f_t`` free), until the solver is built"""
         self._build = build
         self._real: ForceSolver | None = None
+
+    @classmethod
+    def of_grasp(cls, grasp: Grasp, build: Callable[[], ForceSolver] | None = None) -> DeferredNormSolver:
+        """The deferred solver of ``grasp``'s norm solver (``build``, by default
+        ``ForceSolver(grasp)``): planar point contacts at one friction ``mu > 0``."""
+        contacts = grasp.contacts
+        if grasp.dim != 2 or any(c.model != "point" or c.mu != contacts[0].mu for c in contacts):
+            raise ValueError(f"grasp must be of planar point contacts at one friction, got {grasp!r}")
+        points, normals = np.array([c.position for c in contacts]), np.array([c.normal for c in contacts])
+        return cls(points, normals, grasp.center, contacts[0].mu, build or partial(ForceSolver, grasp))
 
     def copy(self) -> DeferredNormSolver | ForceSolver:
         """An independent solver that knows what this one has learned (as

@@ -23,7 +23,6 @@ from __future__ import annotations
 import gc
 import json
 import time
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -146,8 +145,7 @@ def _new_grasps(grasps, wrenches, reference_grasps: int) -> dict:
     for g, w in zip(
         grasps, sets["norm"]
     ):  # the norm row's wrenches; the solver built only where Clarabel answers
-        points, normals = np.array([c.position for c in g.contacts]), np.array([c.normal for c in g.contacts])
-        DeferredNormSolver(points, normals, g.center, g.contacts[0].mu, partial(ForceSolver, g)).answer(w)
+        DeferredNormSolver.of_grasp(g).answer(w)
     ours, theirs = (time.perf_counter() - t0) / len(grasps), results["norm"]["cvxpy_us_per_grasp"] / 1e6
     results["norm, deferred"] = {
         "us_per_grasp": ours * 1e6,
@@ -199,13 +197,7 @@ def main(calls: int = 2000, json_out: str | None = None, reference_calls: int = 
     grasps = [draw_level(3 * 10**6 + k).grasp for k in range(count)]  # levels no other row met
     first, w = grasps[0], unit_forces(1)[0]  # the compiled kernels, loaded
     ForceSolver(first).solve(w)
-    points, normals = (
-        np.array([c.position for c in first.contacts]),
-        np.array([c.normal for c in first.contacts]),
-    )
-    DeferredNormSolver(
-        points, normals, first.center, first.contacts[0].mu, partial(ForceSolver, first)
-    ).answer(w)
+    DeferredNormSolver.of_grasp(first).answer(w)
     print(f"\na new grasp every call ({count} RandomGrasp-v0 level grasps, a new solver's first answer):")
     results["new_grasp_per_call"] = _new_grasps(grasps[1:], unit_forces, max(reference_calls // 10, 5))
     if json_out:
