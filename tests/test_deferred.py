@@ -68,7 +68,8 @@ def test_deferred_answers_and_revisions_are_the_real_solvers(n_fingers):
         tie_breaks += real.tangential is not None
     if n_fingers <= 3:  # most levels answer without the solver, which is built where Clarabel answers
         assert deferred_kept > 30 and materialized < 20
-    else:  # 4 tangential forces, 3 equations: the tie-break, whose interior point needs every f_n > 0
+    else:  # 4 tangential forces, 3 equations: every level has the tie-break, whose region, where a
+        # contact carries no normal force, Clarabel's answer teaches more often than the interior point's
         assert tie_breaks == 60
 
 
@@ -112,6 +113,36 @@ def test_the_tie_break_is_deferred_where_the_solvers_has_one():
         assert (deferred.tangential is None) == (real.tangential is None)
         found += real.tangential is not None
     assert found > 10
+
+
+def test_a_contact_without_normal_force_gets_the_compiled_tie_break_clarabels():
+    """Where the optimum leaves a contact without normal force, its cone
+    pins ``f_t,i = 0``: the tie-break's interior point runs on the other
+    contacts and learns the region Clarabel's answer teaches, so its
+    ``f_t`` is Clarabel's path's to the bit, balances the wrench and lies in
+    the cones (three fingers; with more, Clarabel's answer teaches a region
+    more often than the interior point's, and the solver answers there)."""
+    spec, rng, seen = LevelSpec(), np.random.default_rng(4), 0
+    for index in range(FIRST + 700, FIRST + 1000):
+        solver = level_solver(index, spec, "norm", 0.8).copy()
+        if solver.tangential is None:
+            continue
+        for w in _wrenches(rng, 3):
+            p = -w
+            x, _ = solver.path.solve(p)
+            n = solver.program.n
+            if x is None or not (x[:n] <= 1e-9 * np.abs(x[:n]).max()).any():
+                continue
+            seen += 1
+            tie = solver.tangential.copy()
+            ft = tie.answer_compiled(p, x)
+            assert ft is not None, (index, w)  # no Clarabel
+            assert np.array_equal(tie.with_tangential(x, ft), solver.tangential.copy().answer_conic(p, x))
+            fn, mu = x[:n], solver.program.C[0, 0]
+            assert np.all(np.abs(ft) <= mu * fn + 1e-12)
+            E = solver.program.E
+            np.testing.assert_allclose(E @ np.concatenate([fn, ft]), p, atol=1e-12)
+    assert seen >= 10, seen
 
 
 def test_a_reset_random_grasp_env_pickles():

@@ -8,9 +8,10 @@ the answer's ``f_t`` is the smallest in L2 norm that balances the optimal
 
 a parametric QP in ``q = (p_s, f_n)`` whose regions are learned and certified
 like the planar criteria's (:mod:`graspgym.forces.regions`): from the
-compiled interior point's iterate where every ``f_n,i > 0`` (``f_t = 0`` is
-then strictly inside the cones) and it converges, else from Clarabel's
-``tangent`` program.
+compiled interior point's iterate where it converges (started at ``f_t =
+0``, strictly inside the cones of the contacts with ``f_n,i > 0``; a
+contact without normal force has ``f_t,i = 0``) and teaches a region, else
+from Clarabel's ``tangent`` program.
 """
 
 from __future__ import annotations
@@ -84,31 +85,41 @@ class TangentialTieBreak(LearnsRegions):
 
     def _solve_cold(self, q: np.ndarray) -> np.ndarray | None:
         """The region-exact ``f_t`` at ``q`` from the compiled interior point
-        (module docstring), or ``None``."""
+        (module docstring), or ``None``. The forces of the cone rows that
+        ``f_t = 0`` does not clear (those of a contact whose ``f_n,i`` is
+        within ``1e-9`` of the data) stay 0: the interior point runs on the
+        others, and those rows count as active, with unit multipliers (which
+        rows a region tries first; the region's own multipliers certify it)."""
         reg = self.regions
         b, h = reg.D_E @ q, reg.D_C @ q  # E_t f_t = b, C_t f_t >= h
         s = max(float(np.abs(b).max()), float(np.abs(h).max()))
-        if s == 0.0 or not np.all(h < -1e-9 * s):  # f_t = 0 must be strictly inside
+        if s == 0.0:
             return None
-        zero, none = np.zeros(reg.nx), np.zeros((0, 3), np.int64)
-        status, x, _, z, _ = ipm(
-            NORM,
-            reg.nx,
-            1.0,
-            zero,
-            reg.E,
-            b / s,
-            reg.C,
-            h / s,
-            none,
-            np.zeros(0),
-            zero,
-            COLD_TOL,
-            COLD_ITER,
-        )
-        if status == STALLED:
-            return None
+        inside = h < -1e-9 * s  # f_t = 0 must be strictly inside
+        if inside.all():
+            part = self._ipm(reg.E, b / s, reg.C, h / s)
+            if part is None:
+                return None
+            x, z = part
+        else:  # the forces in rows f_t = 0 does not clear stay 0 (rows 2i, 2i + 1 of a contact without f_n)
+            free = ~(reg.C[~inside] != 0.0).any(axis=0)
+            if not free.any():
+                return None
+            part = self._ipm(reg.E[:, free], b / s, reg.C[inside][:, free], h[inside] / s)
+            if part is None:
+                return None
+            x, z = np.zeros(reg.nx), np.ones(len(h))
+            x[free], z[inside] = part
         return reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
+
+    @staticmethod
+    def _ipm(E, b, C, h):
+        """The interior point's ``(x, z)`` of ``min |x|^2 / 2``, ``E x = b``,
+        ``C x >= h`` (``h < 0``: ``x = 0`` strictly inside), or None."""
+        E, C, zero = np.ascontiguousarray(E), np.ascontiguousarray(C), np.zeros(E.shape[1])
+        cones = (np.zeros((0, 3), np.int64), np.zeros(0))
+        status, x, _, z, _ = ipm(NORM, len(zero), 1.0, zero, E, b, C, h, *cones, zero, COLD_TOL, COLD_ITER)
+        return None if status == STALLED else (x, z)
 
     def choose_tight(self, w: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`choose` by Clarabel at tight tolerances, learning nothing (the refinement retry)."""
