@@ -146,8 +146,9 @@ def level_deferred(index: int, spec: LevelSpec, safety: float) -> DeferredNormSo
     """The :class:`~graspgym.forces.deferred.DeferredNormSolver` of level
     ``index``'s norm solver, having learned nothing, cached per level: each
     episode answers through a copy (as through a copy of :func:`level_solver`)."""
-    build = partial(level_solver, index, spec, "norm", safety)
-    return DeferredNormSolver.of_grasp(level_design_grasp(index, spec, safety), build)
+    level, build = draw_level(index, spec), partial(level_solver, index, spec, "norm", safety)
+    normals = np.array([n / float(np.linalg.norm(n)) for n in level.normals])  # as Contact.planar: with_mu's
+    return DeferredNormSolver(level.points, normals, level.grasp.center, level.mu * safety, build)
 
 
 def clear_level_caches() -> None:
@@ -459,18 +460,19 @@ class GraspCore:
         self.levels[i] = level.index
         self.params[i, 0], self.params[i, 1] = level.mu, level.mass
         self._templates[i] = None  # built when the episode needs it (_template)
-        self.geometry[i] = self._geometry_row(level.grasp, level.mu * self.safety)
+        self.geometry[i] = self._geometry_row(level)
         return level.grasp
 
-    def _geometry_row(self, grasp, design_mu: float) -> np.ndarray:
+    def _geometry_row(self, level) -> np.ndarray:
         """What the observation shows of a level's grasp: each contact's
         position about the centre of mass over ``across[1] / 2`` and its inward
         normal, as ``(x_1, y_1, nx_1, ny_1, ..., x_n, ...)``, then the design friction."""
-        half = 0.5 * self.level_spec.across[1]
-        contacts = grasp.contacts
-        points = np.array([c.position for c in contacts])
-        normals = np.array([c.normal for c in contacts])
-        return np.append(np.hstack([(points - grasp.center) / half, normals]).ravel(), design_mu)
+        row = np.empty(4 * self.n + 1)
+        grid = row[:-1].reshape(self.n, 4)
+        grid[:, :2] = (level.points - level.grasp.center) / (0.5 * self.level_spec.across[1])
+        grid[:, 2:] = level.normals
+        row[-1] = level.mu * self.safety
+        return row
 
     def step(self, actions: np.ndarray, going: np.ndarray | None = None) -> tuple[np.ndarray, Evaluation]:
         """Advance the sub-envs ``going`` (a mask; default all) by one step

@@ -88,7 +88,8 @@ class LevelSpec:
 @dataclass(frozen=True)
 class Level:
     """One drawn level: its index, grasp (metres, at its friction), friction,
-    mass [kg], Ferrari-Canny margin and the draws it took."""
+    mass [kg], Ferrari-Canny margin, the draws it took, and its grasp's
+    contact positions and unit inward normals (n, 2), read-only."""
 
     index: int
     grasp: Grasp
@@ -96,15 +97,13 @@ class Level:
     mass: float
     epsilon: float
     tries: int
+    points: np.ndarray
+    normals: np.ndarray
 
     @property
     def reach(self) -> float:
         """Largest distance of a contact from the centre of mass [m]."""
-        return float(
-            np.linalg.norm(
-                np.array([c.position for c in self.grasp.contacts]) - self.grasp.center, axis=1
-            ).max()
-        )
+        return float(np.linalg.norm(self.points - self.grasp.center, axis=1).max())
 
 
 @intrinsic
@@ -293,7 +292,10 @@ def draw_level(index: int, spec: LevelSpec = LevelSpec()) -> Level:
             a, d = P[e], P[(e + 1) % V] - P[e]
             contacts.append(Contact.planar(a + t * d, np.array((-d[1], d[0])), mu))
         grasp = Grasp.planar(tuple(contacts), _centroid(P), f"level {index}", P)  # checked by construction
-        return Level(index, grasp, mu, mass, epsilon, tries)
+        points, normals = np.array([c.position for c in contacts]), np.array([c.normal for c in contacts])
+        points.setflags(write=False)
+        normals.setflags(write=False)
+        return Level(index, grasp, mu, mass, epsilon, tries, points, normals)
     raise RuntimeError(
         f"level {index}: no convex polygon with a force-closure grasp of {spec.n_fingers} fingers"
         f" (epsilon >= {MIN_EPSILON}) in {POLYGON_TRIES} polygons x {PLACEMENT_TRIES} placements"

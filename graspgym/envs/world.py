@@ -323,7 +323,7 @@ class BatchWorld:
             raise ValueError(f"grasp must be a preset name or a planar Grasp with an outline, got {grasp!r}")
         centre = grasp.center
         outline = (grasp.outline - centre) * self.scale
-        points = np.array([(c.position - centre) * self.scale for c in grasp.contacts])
+        points = (np.array([c.position for c in grasp.contacts]) - centre) * self.scale
         return outline, points, np.array([c.normal for c in grasp.contacts])
 
     def _moment(self, mass: float, k: int = 0) -> float:

@@ -116,11 +116,11 @@ class RegionCache:
             return
         self._regions.append(reg)
         self.revision += 1
-        self._T = np.ascontiguousarray(np.vstack([self._T, reg.T]))
-        ends = np.cumsum([r.T.shape[0] for r in self._regions])
-        self._ends = ends.astype(np.int64)
-        self._starts = np.concatenate([[0], ends[:-1]]).astype(np.int64)
-        self._Q = np.ascontiguousarray(np.stack([r.Q for r in self._regions]))
+        rows, start = reg.T.shape[0], self._T.shape[0]
+        self._T = np.ascontiguousarray(np.concatenate([self._T, reg.T]))
+        self._starts = np.append(self._starts, start)
+        self._ends = np.append(self._ends, start + rows)
+        self._Q = np.concatenate([self._Q, reg.Q[None]])
 
     @staticmethod
     def contains(reg: _Region, p: np.ndarray, tol: float = TOL) -> bool:
