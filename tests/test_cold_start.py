@@ -25,8 +25,8 @@ def test_cold_start_answers_and_learns_what_clarabel_teaches(monkeypatch):
     cold, cold_t = planar_norm.PlanarNorm._solve_cold, TangentialTieBreak._solve_cold
     started, started_t = [], []
 
-    def tangential_cold(self, q):
-        ft = cold_t(self, q)
+    def tangential_cold(self, q, ft):
+        ft = cold_t(self, q, ft)
         started_t.append(ft is not None)
         return ft
 
@@ -47,7 +47,7 @@ def test_cold_start_answers_and_learns_what_clarabel_teaches(monkeypatch):
             monkeypatch.setattr(TangentialTieBreak, "_solve_cold", tangential_cold)
             sa = a.solve(w)
             monkeypatch.setattr(planar_norm.PlanarNorm, "_solve_cold", lambda self, p, ps: None)
-            monkeypatch.setattr(TangentialTieBreak, "_solve_cold", lambda self, q: None)
+            monkeypatch.setattr(TangentialTieBreak, "_solve_cold", lambda self, q, ft: None)
             sb = b.solve(w)
             assert (a.revision != before[0]) == (b.revision != before[1])  # both learn on the same calls
             assert sa.status == sb.status
@@ -60,4 +60,4 @@ def test_cold_start_answers_and_learns_what_clarabel_teaches(monkeypatch):
                 r.active for r in b.tangential.regions._regions
             ]
     assert np.mean(started) > 0.9
-    assert sum(started_t) >= 10  # tie-breaks the cold start answered (where every f_n > 0)
+    assert sum(started_t) >= 10  # tie-breaks the cold start answered

@@ -115,14 +115,16 @@ def test_the_tie_break_is_deferred_where_the_solvers_has_one():
     assert found > 10
 
 
-def test_a_contact_without_normal_force_gets_the_compiled_tie_break_clarabels():
+@pytest.mark.parametrize("n_fingers", [3, 4])
+def test_a_contact_without_normal_force_gets_the_compiled_tie_break_clarabels(n_fingers):
     """Where the optimum leaves a contact without normal force, its cone
     pins ``f_t,i = 0``: the tie-break's interior point runs on the other
-    contacts and learns the region Clarabel's answer teaches, so its
-    ``f_t`` is Clarabel's path's to the bit, balances the wrench and lies in
-    the cones (three fingers; with more, Clarabel's answer teaches a region
-    more often than the interior point's, and the solver answers there)."""
-    spec, rng, seen = LevelSpec(), np.random.default_rng(4), 0
+    contacts and learns the region Clarabel's answer teaches, or, where the
+    equations fix the other forces, keeps the answer's ``f_t`` as Clarabel's
+    path does. Either way its ``f_t`` is Clarabel's path's to the bit,
+    balances the wrench and lies in the cones: always with three fingers,
+    mostly with four (where Clarabel's answer may teach a region the interior point's does not)."""
+    spec, rng, seen, compiled = LevelSpec(n_fingers=n_fingers), np.random.default_rng(4), 0, 0
     for index in range(FIRST + 700, FIRST + 1000):
         solver = level_solver(index, spec, "norm", 0.8).copy()
         if solver.tangential is None:
@@ -136,13 +138,15 @@ def test_a_contact_without_normal_force_gets_the_compiled_tie_break_clarabels():
             seen += 1
             tie = solver.tangential.copy()
             ft = tie.answer_compiled(p, x)
-            assert ft is not None, (index, w)  # no Clarabel
+            if ft is None:  # Clarabel's to answer
+                continue
+            compiled += 1
             assert np.array_equal(tie.with_tangential(x, ft), solver.tangential.copy().answer_conic(p, x))
             fn, mu = x[:n], solver.program.C[0, 0]
-            assert np.all(np.abs(ft) <= mu * fn + 1e-12)
-            E = solver.program.E
-            np.testing.assert_allclose(E @ np.concatenate([fn, ft]), p, atol=1e-12)
-    assert seen >= 10, seen
+            tol = 1e-10 * np.abs(x).max()  # the answer's rounding (on a cone's edge)
+            assert np.all(np.abs(ft) <= mu * fn + tol), (np.abs(ft) - mu * fn, tol)
+            np.testing.assert_allclose(solver.program.E @ np.concatenate([fn, ft]), p, atol=tol)
+    assert seen >= 10 and compiled >= (seen if n_fingers == 3 else 0.8 * seen), (seen, compiled)
 
 
 def test_a_reset_random_grasp_env_pickles():

@@ -21,7 +21,7 @@ import numpy as np
 from ..objectives import NORM
 from .conic import solve_conic
 from .paths.planar import COLD_ITER, COLD_TOL, LearnsRegions, parameter_scale, scaled_equilibrium
-from .program import ForceProgram
+from .program import ForceProgram, rank_deficient
 from .regions import RegionCache
 from .socp import STALLED, ipm
 
@@ -73,7 +73,7 @@ class TangentialTieBreak(LearnsRegions):
         regions or the compiled interior point, or ``None`` where Clarabel answers."""
         q = np.concatenate([p * self.scale, x[: self._n]])
         ft = self.regions.lookup(q)
-        return ft if ft is not None else self._solve_cold(q)
+        return ft if ft is not None else self._solve_cold(q, x[self._n :])
 
     def answer_conic(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         """:meth:`choose` by Clarabel, after :meth:`answer_compiled` found none."""
@@ -83,13 +83,16 @@ class TangentialTieBreak(LearnsRegions):
         ft = self.regions.learn(q, res.x[n:], res.lin_dual) if res.ok else None
         return x if ft is None else self.with_tangential(x, ft)
 
-    def _solve_cold(self, q: np.ndarray) -> np.ndarray | None:
+    def _solve_cold(self, q: np.ndarray, ft: np.ndarray) -> np.ndarray | None:
         """The region-exact ``f_t`` at ``q`` from the compiled interior point
         (module docstring), or ``None``. The forces of the cone rows that
         ``f_t = 0`` does not clear (those of a contact whose ``f_n,i`` is
         within ``1e-9`` of the data) stay 0: the interior point runs on the
         others, and those rows count as active, with unit multipliers (which
-        rows a region tries first; the region's own multipliers certify it)."""
+        rows a region tries first; the region's own multipliers certify it).
+        Where that teaches no region but the equations fix the others' forces
+        (their columns of ``E_t`` independent), the one feasible ``f_t`` is the
+        answer's own, ``ft``, which :meth:`answer_conic` keeps there too."""
         reg = self.regions
         b, h = reg.D_E @ q, reg.D_C @ q  # E_t f_t = b, C_t f_t >= h
         s = max(float(np.abs(b).max()), float(np.abs(h).max()))
@@ -105,11 +108,14 @@ class TangentialTieBreak(LearnsRegions):
             free = ~(reg.C[~inside] != 0.0).any(axis=0)
             if not free.any():
                 return None
-            part = self._ipm(reg.E[:, free], b / s, reg.C[inside][:, free], h[inside] / s)
-            if part is None:
-                return None
-            x, z = np.zeros(reg.nx), np.ones(len(h))
-            x[free], z[inside] = part
+            part, learned = self._ipm(reg.E[:, free], b / s, reg.C[inside][:, free], h[inside] / s), None
+            if part is not None:
+                x, z = np.zeros(reg.nx), np.ones(len(h))
+                x[free], z[inside] = part
+                learned = reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
+            if learned is None and not rank_deficient(np.ascontiguousarray(reg.E[:, free])):
+                return ft
+            return learned
         return reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
 
     @staticmethod
