@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import pickle
+import runpy
 from functools import partial
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,7 +16,9 @@ from graspgym.envs.core import level_deferred, level_design_grasp, level_solver
 from graspgym.envs.levels import LevelSpec
 from graspgym.forces.deferred import DeferredNormSolver, planar_program
 from graspgym.forces.paths.planar import parameter_scale, scaled_equilibrium
+from graspgym.forces.paths.planar_norm import PlanarNorm
 from graspgym.forces.solver import ForceSolver
+from graspgym.forces.tangential import TangentialTieBreak
 
 FIRST = 7 * 10**7  # levels no other test draws
 
@@ -192,3 +196,12 @@ def test_bad_contacts_are_refused_by_name():
     mixed = grasp._replaced(contacts=(grasp.contacts[0].with_mu(0.9), *grasp.contacts[1:]))
     with pytest.raises(ValueError, match="grasp must be of planar point contacts at one friction"):
         DeferredNormSolver.of_grasp(mixed)
+
+
+def test_clarabel_share_counts_and_restores_the_solver():
+    """experiments/clarabel_share.py counts the Clarabel calls of its queries and puts the methods back."""
+    before = PlanarNorm.solve_conic, TangentialTieBreak.answer_conic
+    script = runpy.run_path(str(Path(__file__).parents[1] / "experiments" / "clarabel_share.py"))
+    calls = script["count"](4, 20, 3, 0)
+    assert calls["queries"] == 60 and 0 <= calls["answer_conic"] < 60
+    assert (PlanarNorm.solve_conic, TangentialTieBreak.answer_conic) == before
