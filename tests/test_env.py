@@ -385,3 +385,23 @@ def test_disturbance_arguments_are_kept_as_the_checked_numbers():
         d.grid(0)
     with pytest.raises(ValueError, match="magnitudes must hold at least one force"):
         d.grid(magnitudes=[])
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "graspgym/RandomGrasp-v0"])
+def test_a_copy_mid_episode_steps_only_after_a_reset_then_as_its_original(env_id):
+    """copy.deepcopy and pickle restart the world (its contact state cannot
+    be copied): the copy refuses to step before a reset, then follows its original bitwise."""
+    import copy
+
+    from gymnasium.error import ResetNeeded
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    a = env.action_space.sample()
+    env.step(a)
+    for clone in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        with pytest.raises(ResetNeeded, match="reset it before stepping"):
+            clone.step(a)
+        np.testing.assert_array_equal(clone.reset(seed=3)[0], env.reset(seed=3)[0])
+        for _ in range(10):
+            np.testing.assert_array_equal(clone.step(a)[0], env.step(a)[0])

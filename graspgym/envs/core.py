@@ -35,6 +35,7 @@ import inspect
 from functools import lru_cache, partial
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from numba import njit
 
@@ -297,6 +298,14 @@ class GraspCore:
         self.params = np.tile([self.mu, self.world.mass, self.disturbance.hi], (N, 1))
         """each sub-env's episode parameters, columns :data:`PARAMS`"""
         self._all = np.arange(N)
+        self._restarted = False  # a copy's world restarted (__setstate__): step needs a full reset first
+
+    def __setstate__(self, state: dict) -> None:
+        """A copy (pickled or ``copy.deepcopy``) restarts its world (its
+        contact state cannot be copied, :class:`BatchWorld`), so it steps
+        only after a reset of every sub-env."""
+        self.__dict__.update(state)
+        self._restarted = True
 
     # -- what controllers read -------------------------------------------------------
     def design_grasp_of(self, i: int = 0):
@@ -421,6 +430,8 @@ class GraspCore:
         spec = dict(spec or {})
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
         envs = np.asarray(envs, dtype=np.int64)
+        if self._restarted and len(np.unique(envs)) == self.num_envs:
+            self._restarted = False
         ranges = (self.mu_range, self.mass_range, self.magnitude_range)
         params, processes, sources = self.params, self._processes, self._sources
         episode = self.disturbance.episode
@@ -478,6 +489,10 @@ class GraspCore:
         """Advance the sub-envs ``going`` (a mask; default all) by one step
         with ``actions`` (N, n), checked finite: the commanded forces and the
         task's rules on every row (rows not going keep their state)."""
+        if self._restarted:
+            raise ResetNeeded(
+                "this env is a copy (pickled or deep-copied), whose world restarted: reset it before stepping"
+            )
         a = clip(actions, -1.0, 1.0)
         forces = self.to_force(a, self.base)
         self.world.step(forces, self.wrench, active=going)

@@ -567,6 +567,10 @@ class WorldView:
         self.space, self.body, self.fingers = batch.spaces[k], batch.bodies[k], batch.fingers[k]
         self._grasp = None
 
+    def __reduce__(self):
+        """Pickles as its batch and row (the batch pickles as a new one: its worlds reset)."""
+        return (WorldView, (self._batch, self._k))
+
     @property
     def batch(self) -> BatchWorld:
         """The :class:`BatchWorld` this world is row ``k`` of."""
