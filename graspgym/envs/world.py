@@ -126,6 +126,16 @@ def _handle(obj):
     raise TypeError(f"no Chipmunk handle on {type(obj).__name__}")
 
 
+def _per_world(value, count: int) -> list | None:
+    """``value`` (None, a number, or ``count`` numbers) as a list of ``count`` floats, or None."""
+    if value is None:
+        return None
+    value = np.asarray(value, float)
+    if value.ndim == 0:
+        return [float(value)] * count
+    return (value if value.shape == (count,) else np.broadcast_to(value, (count,))).tolist()
+
+
 def _vect(xy) -> object:
     """A Chipmunk ``cpVect`` of ``(x, y)`` (passes to Chipmunk without a conversion per call)."""
     return _ffi.new("cpVect *", (float(xy[0]), float(xy[1])))[0]
@@ -289,6 +299,7 @@ class BatchWorld:
         )
         self._all = np.arange(N)
         self._push = _ffi.new("cpVect *")  # the disturbance force of the world being stepped
+        self._zero = _vect((0.0, 0.0))
         self._publish(np.zeros((N, 7 + 2 * self.n)))
         self.blew_up = np.zeros(N, dtype=bool)
         self._blown = False  # any world has blown up
@@ -434,9 +445,8 @@ class BatchWorld:
         idx = np.arange(N) if mask is None else np.arange(N)[np.asarray(mask)]
         dt = self.dt
         cp = _cp
-        zero = _vect((0.0, 0.0))
-        mus = None if mu is None else np.broadcast_to(np.asarray(mu, float), idx.shape).tolist()
-        masses = None if mass is None else np.broadcast_to(np.asarray(mass, float), idx.shape).tolist()
+        zero = self._zero
+        mus, masses = _per_world(mu, len(idx)), _per_world(mass, len(idx))
         if mus is not None or masses is not None:
             self.mus, self.masses = self.mus.copy(), self.masses.copy()
         if grasps is not None and len(grasps) != len(idx):
