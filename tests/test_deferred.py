@@ -153,6 +153,28 @@ def test_a_contact_without_normal_force_gets_the_compiled_tie_break_clarabels(n_
     assert seen >= 10 and compiled >= (seen if n_fingers == 3 else 0.8 * seen), (seen, compiled)
 
 
+@pytest.mark.parametrize("n_fingers", [4, 5])
+def test_the_tie_break_is_the_least_norm_tangential_forces(n_fingers):
+    """Every answer's ``f_t`` is the least-norm one for its ``f_n`` (Clarabel's
+    ``tangent`` program at tight tolerances, an independent solve), also where
+    no region is learned and where the equations fix the forces."""
+    from graspgym.forces.conic import solve_conic
+
+    spec, rng, worst = LevelSpec(n_fingers=n_fingers), np.random.default_rng(n_fingers), 0.0
+    for index in range(FIRST + 1000, FIRST + 1080):
+        solver = level_solver(index, spec, "norm", 0.8).copy()
+        for w in _wrenches(rng, 2):
+            sol = solver.solve(w)
+            if not sol.found:
+                continue
+            fn, ft = sol.normal, sol.tangential.ravel()
+            ref = solve_conic(solver.program, solver.program.rhs(w), "tangent", fixed_normal=fn, tight=True)
+            assert ref.ok, (index, w)
+            gap = (np.linalg.norm(ft) - np.linalg.norm(ref.x[len(fn) :])) / np.abs(fn).max()
+            worst = max(worst, gap)
+    assert worst < 1e-6, worst
+
+
 def test_a_reset_random_grasp_env_pickles():
     """The episodes' deferred solvers pickle (their build is a partial of a module function)."""
     env = gym.make("graspgym/RandomGrasp-v0").unwrapped
@@ -202,6 +224,6 @@ def test_clarabel_share_counts_and_restores_the_solver():
     """experiments/clarabel_share.py counts the Clarabel calls of its queries and puts the methods back."""
     before = PlanarNorm.solve_conic, TangentialTieBreak.answer_conic
     script = runpy.run_path(str(Path(__file__).parents[1] / "experiments" / "clarabel_share.py"))
-    calls = script["count"](4, 20, 3, 0)
-    assert calls["queries"] == 60 and 0 <= calls["answer_conic"] < 60
+    calls = script["count"](5, 20, 3, 0)  # five fingers: Clarabel answers some tie-breaks
+    assert calls["queries"] == 60 and 0 < calls["answer_conic"] < 60
     assert (PlanarNorm.solve_conic, TangentialTieBreak.answer_conic) == before

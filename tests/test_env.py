@@ -397,6 +397,7 @@ def test_a_copy_mid_episode_steps_only_after_a_reset_then_as_its_original(env_id
 
     env = gym.make(env_id)
     env.reset(seed=0)
+    env.action_space.seed(0)
     a = env.action_space.sample()
     env.step(a)
     for clone in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
@@ -405,3 +406,20 @@ def test_a_copy_mid_episode_steps_only_after_a_reset_then_as_its_original(env_id
         np.testing.assert_array_equal(clone.reset(seed=3)[0], env.reset(seed=3)[0])
         for _ in range(10):
             np.testing.assert_array_equal(clone.step(a)[0], env.step(a)[0])
+
+
+def test_a_vector_copy_steps_once_every_sub_env_is_reset():
+    import copy
+
+    from gymnasium.error import ResetNeeded
+
+    venv = gym.make_vec(ENV_ID, num_envs=3)
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    venv.step(venv.action_space.sample())
+    core = copy.deepcopy(venv).unwrapped.core
+    core.reset([0, 2])
+    with pytest.raises(ResetNeeded, match=r"not reset yet: \[1\]"):
+        core.step(np.zeros((3, core.n)))
+    core.reset([1])  # partial resets that cover every sub-env
+    core.step(np.zeros((3, core.n)))

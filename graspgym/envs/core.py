@@ -298,14 +298,14 @@ class GraspCore:
         self.params = np.tile([self.mu, self.world.mass, self.disturbance.hi], (N, 1))
         """each sub-env's episode parameters, columns :data:`PARAMS`"""
         self._all = np.arange(N)
-        self._restarted = False  # a copy's world restarted (__setstate__): step needs a full reset first
+        self._restarted = None  # a copy's sub-envs not reset since its world restarted (__setstate__)
 
     def __setstate__(self, state: dict) -> None:
         """A copy (pickled or ``copy.deepcopy``) restarts its world (its
         contact state cannot be copied, :class:`BatchWorld`), so it steps
-        only after a reset of every sub-env."""
+        only after each of its sub-envs is reset."""
         self.__dict__.update(state)
-        self._restarted = True
+        self._restarted = np.ones(self.num_envs, dtype=bool)
 
     # -- what controllers read -------------------------------------------------------
     def design_grasp_of(self, i: int = 0):
@@ -430,8 +430,9 @@ class GraspCore:
         spec = dict(spec or {})
         first = {k: spec.pop(k) for k in ("theta", "magnitude", "torque") if k in spec}
         envs = np.asarray(envs, dtype=np.int64)
-        if self._restarted and len(np.unique(envs)) == self.num_envs:
-            self._restarted = False
+        if self._restarted is not None:
+            self._restarted[envs] = False
+            self._restarted = self._restarted if self._restarted.any() else None
         ranges = (self.mu_range, self.mass_range, self.magnitude_range)
         params, processes, sources = self.params, self._processes, self._sources
         episode = self.disturbance.episode
@@ -489,9 +490,10 @@ class GraspCore:
         """Advance the sub-envs ``going`` (a mask; default all) by one step
         with ``actions`` (N, n), checked finite: the commanded forces and the
         task's rules on every row (rows not going keep their state)."""
-        if self._restarted:
+        if self._restarted is not None:
             raise ResetNeeded(
                 "this env is a copy (pickled or deep-copied), whose world restarted: reset it before stepping"
+                f" (sub-envs not reset yet: {np.flatnonzero(self._restarted).tolist()})"
             )
         a = clip(actions, -1.0, 1.0)
         forces = self.to_force(a, self.base)

@@ -44,7 +44,7 @@ the vertex angles from the C library, as numpy takes them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
@@ -97,8 +97,8 @@ class Level:
     mass: float
     epsilon: float
     tries: int
-    points: np.ndarray
-    normals: np.ndarray
+    points: np.ndarray = field(compare=False)  # the grasp's, as arrays: equal and hashed with it
+    normals: np.ndarray = field(compare=False)
 
     @property
     def reach(self) -> float:

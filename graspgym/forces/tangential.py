@@ -27,6 +27,10 @@ from .socp import STALLED, ipm
 
 __all__ = ["TangentialTieBreak"]
 
+LEAST_NORM_MARGIN = 1e-9
+"""How much smaller (relative to the answer's largest force) Clarabel's
+``f_t`` must be than the answer's own to replace it where it teaches no region."""
+
 
 class TangentialTieBreak(LearnsRegions):
     """The least-norm tangential forces of one planar program (module docstring)."""
@@ -60,8 +64,9 @@ class TangentialTieBreak(LearnsRegions):
         return cls(program) if program.tangent_rank_deficient() else None
 
     def choose(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """``x`` with its tangential part the tie-break's at ``p = -w`` (``x``
-        unchanged where Clarabel gives no region)."""
+        """``x`` with its tangential part the tie-break's at ``p = -w``: a
+        region's, or where Clarabel's answer teaches none, Clarabel's ``f_t``
+        if it is smaller (:data:`LEAST_NORM_MARGIN`), else ``x``'s own."""
         ft = self.answer_compiled(p, x)
         return self.with_tangential(x, ft) if ft is not None else self.answer_conic(p, x)
 
@@ -70,7 +75,8 @@ class TangentialTieBreak(LearnsRegions):
 
     def answer_compiled(self, p: np.ndarray, x: np.ndarray) -> np.ndarray | None:
         """The tie-break's ``f_t`` at ``p`` and ``x``'s ``f_n`` from the learned
-        regions or the compiled interior point, or ``None`` where Clarabel answers."""
+        regions or the compiled interior point (or ``x``'s own where the
+        equations fix it, :meth:`_solve_cold`), or ``None`` where Clarabel answers."""
         q = np.concatenate([p * self.scale, x[: self._n]])
         ft = self.regions.lookup(q)
         return ft if ft is not None else self._solve_cold(q, x[self._n :])
@@ -80,8 +86,14 @@ class TangentialTieBreak(LearnsRegions):
         n = self._n
         q = np.concatenate([p * self.scale, x[:n]])
         res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
-        ft = self.regions.learn(q, res.x[n:], res.lin_dual) if res.ok else None
-        return x if ft is None else self.with_tangential(x, ft)
+        if not res.ok:
+            return x
+        ft = self.regions.learn(q, res.x[n:], res.lin_dual)
+        if ft is None:  # no region: Clarabel's f_t where it is the smaller by more than its accuracy
+            ft, kept = res.x[n:], x[n:]
+            if np.linalg.norm(ft) >= np.linalg.norm(kept) - LEAST_NORM_MARGIN * np.abs(x).max():
+                return x
+        return self.with_tangential(x, ft)
 
     def _solve_cold(self, q: np.ndarray, ft: np.ndarray) -> np.ndarray | None:
         """The region-exact ``f_t`` at ``q`` from the compiled interior point
@@ -91,7 +103,8 @@ class TangentialTieBreak(LearnsRegions):
         others, and those rows count as active, with unit multipliers (which
         rows a region tries first; the region's own multipliers certify it).
         Where that teaches no region but the equations fix the others' forces
-        (their columns of ``E_t`` independent), the one feasible ``f_t`` is the
+        (their columns of ``E_t`` independent), the one feasible ``f_t`` (to
+        within the pinned cones' width, ``1e-9`` of the data) is the
         answer's own, ``ft``, which :meth:`answer_conic` keeps there too."""
         reg = self.regions
         b, h = reg.D_E @ q, reg.D_C @ q  # E_t f_t = b, C_t f_t >= h
@@ -105,16 +118,18 @@ class TangentialTieBreak(LearnsRegions):
                 return None
             x, z = part
         else:  # the forces in rows f_t = 0 does not clear stay 0 (rows 2i, 2i + 1 of a contact without f_n)
-            free = ~(reg.C[~inside] != 0.0).any(axis=0)
-            if not free.any():
-                return None
+            rows = reg.C[~inside]
+            pinned = (rows > 0.0).any(axis=0) & (rows < 0.0).any(axis=0)  # bounded both ways: +-f_t <= ~0
+            free = ~pinned
+            if (rows[:, free] != 0.0).any() or not free.any():
+                return None  # a row not cleared that no pinned force accounts for
             part, learned = self._ipm(reg.E[:, free], b / s, reg.C[inside][:, free], h[inside] / s), None
             if part is not None:
                 x, z = np.zeros(reg.nx), np.ones(len(h))
                 x[free], z[inside] = part
                 learned = reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
             if learned is None and not rank_deficient(np.ascontiguousarray(reg.E[:, free])):
-                return ft
+                return ft.copy()
             return learned
         return reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
 
