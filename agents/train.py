@@ -66,6 +66,7 @@ the sidecar's ``frame_stack`` and the safe policy carry them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -447,7 +448,8 @@ def train_fast(
     learner = importlib.import_module(f".{name}", __package__)
     from .fast_ppo import preset_args
 
-    own = {"algo": algo} if name == "fast_sac" else {"warm_start": warm_start}
+    known = {f.name for f in dataclasses.fields(learner.Args)}  # the learner's own choices among these
+    own = {k: v for k, v in (("algo", algo), ("warm_start", warm_start)) if k in known}
     fields = dict(objective=objective, seed=seed, out=str(out), workers=workers, **own, **more)
     args = preset_args(env_id, learner.Args, learner.PRESETS, **fields)
     if timesteps is not None:
