@@ -40,7 +40,8 @@ import graspgym  # noqa: F401 - registers the ids
 
 ENV_ID = "graspgym/RandomGrasp-v0"
 HELD_OUT = 1_000_000
-OUT = Path(__file__).resolve().parent / "results" / "generalization"
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "experiments" / "results" / "generalization"
 QUICK_OUT = OUT.with_name("generalization_quick")
 
 
@@ -157,7 +158,11 @@ def summarize(cfg: Config, results: list[dict], expert: dict) -> dict:
                 row[f"{part}_{k}"] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
         row["gap_success"] = float(np.mean([r["gap_success"] for r in cell]))
         rows.append(row)
-    return {"config": asdict(cfg), "expert_test": {k: expert[k] for k in KEYS}, "rows": rows}
+    config = asdict(cfg)
+    out = Path(cfg.out).resolve()
+    if out.is_relative_to(ROOT):  # the repo's own results name no machine's path
+        config["out"] = str(out.relative_to(ROOT))
+    return {"config": config, "expert_test": {k: expert[k] for k in KEYS}, "rows": rows}
 
 
 def markdown(summary: dict) -> str:
