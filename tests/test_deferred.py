@@ -172,6 +172,8 @@ def test_the_tie_break_is_the_least_norm_tangential_forces(n_fingers):
             assert ref.ok, (index, w)
             gap = (np.linalg.norm(ft) - np.linalg.norm(ref.x[len(fn) :])) / np.abs(fn).max()
             worst = max(worst, gap)
+            mu = solver.program.C[0, 0]  # the levels' one friction
+            assert np.all(np.abs(ft) <= mu * fn + 1e-10 * max(1.0, fn.max())), (index, w)  # in the cones
     assert worst < 1e-6, worst
 
 

@@ -66,7 +66,8 @@ class TangentialTieBreak(LearnsRegions):
     def choose(self, p: np.ndarray, x: np.ndarray) -> np.ndarray:
         """``x`` with its tangential part the tie-break's at ``p = -w``: a
         region's, or where Clarabel's answer teaches none, Clarabel's ``f_t``
-        if it is smaller (:data:`LEAST_NORM_MARGIN`), else ``x``'s own."""
+        at tight tolerances if it is smaller (:data:`LEAST_NORM_MARGIN`),
+        else ``x``'s own."""
         ft = self.answer_compiled(p, x)
         return self.with_tangential(x, ft) if ft is not None else self.answer_conic(p, x)
 
@@ -89,10 +90,14 @@ class TangentialTieBreak(LearnsRegions):
         if not res.ok:
             return x
         ft = self.regions.learn(q, res.x[n:], res.lin_dual)
-        if ft is None:  # no region: Clarabel's f_t where it is the smaller by more than its accuracy
-            ft, kept = res.x[n:], x[n:]
-            if np.linalg.norm(ft) >= np.linalg.norm(kept) - LEAST_NORM_MARGIN * np.abs(x).max():
+        if ft is None:  # no region: Clarabel's f_t at tight tolerances where it is the smaller
+            margin = np.linalg.norm(x[n:]) - LEAST_NORM_MARGIN * np.abs(x).max()
+            if not np.linalg.norm(res.x[n:]) < margin:
                 return x
+            tight = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n], tight=True)
+            if not (tight.ok and np.linalg.norm(tight.x[n:]) < margin):
+                return x
+            ft = tight.x[n:]
         return self.with_tangential(x, ft)
 
     def _solve_cold(self, q: np.ndarray, ft: np.ndarray) -> np.ndarray | None:
