@@ -103,9 +103,9 @@ def main() -> None:
             sys.exit(f"bench_instructions: --{name} must be at least 1, got {getattr(args, name)}")
     if shutil.which("valgrind") is None:
         sys.exit("bench_instructions: valgrind not found (apt-get install valgrind)")
-    rows = (("reset", args.resets, "per new-level reset"), ("x64", args.steps * 64, "per x64 env step"))
-    for kind, per, what in rows:
-        count = args.resets if kind == "reset" else args.steps
+    rows = (("reset", args.resets, 1, "per new-level reset"), ("x64", args.steps, 64, "per x64 env step"))
+    for kind, count, envs, what in rows:
+        per = count * envs  # resets, or env steps
         here = measure(ROOT, kind, count) / per
         line = f"{what:22s} {here / 1e3:9.1f}k instructions"
         for tree in args.against:

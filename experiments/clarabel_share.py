@@ -24,6 +24,7 @@ from graspgym.forces.paths.planar_norm import PlanarNorm
 from graspgym.forces.tangential import TangentialTieBreak
 
 FIRST = 4 * 10**7  # levels the tests do not draw
+_STEPS = ((PlanarNorm, "solve_conic"), (TangentialTieBreak, "answer_conic"))  # Clarabel's two entries
 
 
 def count(n_fingers: int, levels: int, wrenches: int, seed: int) -> Counter:
@@ -54,9 +55,6 @@ def count(n_fingers: int, levels: int, wrenches: int, seed: int) -> Counter:
         for cls, name in _STEPS:
             setattr(cls, name, originals[cls])
     return calls
-
-
-_STEPS = ((PlanarNorm, "solve_conic"), (TangentialTieBreak, "answer_conic"))
 
 
 def main() -> None:

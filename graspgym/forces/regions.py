@@ -117,7 +117,7 @@ class RegionCache:
         self._regions.append(reg)
         self.revision += 1
         rows, start = reg.T.shape[0], self._T.shape[0]
-        self._T = np.ascontiguousarray(np.concatenate([self._T, reg.T]))
+        self._T = np.concatenate([self._T, reg.T])
         self._starts = np.append(self._starts, start)
         self._ends = np.append(self._ends, start + rows)
         self._Q = np.concatenate([self._Q, reg.Q[None]])

@@ -86,7 +86,8 @@ class TangentialTieBreak(LearnsRegions):
         """:meth:`choose` by Clarabel, after :meth:`answer_compiled` found none."""
         n = self._n
         q = np.concatenate([p * self.scale, x[:n]])
-        res = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n])
+        rhs = self.program.rhs(-p)
+        res = solve_conic(self.program, rhs, "tangent", fixed_normal=x[:n])
         if not res.ok:
             return x
         ft = self.regions.learn(q, res.x[n:], res.lin_dual)
@@ -94,7 +95,7 @@ class TangentialTieBreak(LearnsRegions):
             margin = np.linalg.norm(x[n:]) - LEAST_NORM_MARGIN * np.abs(x).max()
             if not np.linalg.norm(res.x[n:]) < margin:
                 return x
-            tight = solve_conic(self.program, self.program.rhs(-p), "tangent", fixed_normal=x[:n], tight=True)
+            tight = solve_conic(self.program, rhs, "tangent", fixed_normal=x[:n], tight=True)
             if not (tight.ok and np.linalg.norm(tight.x[n:]) < margin):
                 return x
             ft = tight.x[n:]
@@ -117,26 +118,20 @@ class TangentialTieBreak(LearnsRegions):
         if s == 0.0:
             return None
         inside = h < -1e-9 * s  # f_t = 0 must be strictly inside
-        if inside.all():
-            part = self._ipm(reg.E, b / s, reg.C, h / s)
-            if part is None:
-                return None
-            x, z = part
-        else:  # the forces in rows f_t = 0 does not clear stay 0 (rows 2i, 2i + 1 of a contact without f_n)
-            rows = reg.C[~inside]
-            pinned = (rows > 0.0).any(axis=0) & (rows < 0.0).any(axis=0)  # bounded both ways: +-f_t <= ~0
-            free = ~pinned
-            if (rows[:, free] != 0.0).any() or not free.any():
-                return None  # a row not cleared that no pinned force accounts for
-            part, learned = self._ipm(reg.E[:, free], b / s, reg.C[inside][:, free], h[inside] / s), None
-            if part is not None:
-                x, z = np.zeros(reg.nx), np.ones(len(h))
-                x[free], z[inside] = part
-                learned = reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
-            if learned is None and not rank_deficient(np.ascontiguousarray(reg.E[:, free])):
-                return ft.copy()
-            return learned
-        return reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
+        # the forces in rows f_t = 0 does not clear stay 0 (rows 2i, 2i + 1 of a contact without f_n)
+        rows = reg.C[~inside]
+        pinned = (rows > 0.0).any(axis=0) & (rows < 0.0).any(axis=0)  # bounded both ways: +-f_t <= ~0
+        free = ~pinned
+        if (rows[:, free] != 0.0).any() or not free.any():
+            return None  # a row not cleared that no pinned force accounts for
+        part, learned = self._ipm(reg.E[:, free], b / s, reg.C[inside][:, free], h[inside] / s), None
+        if part is not None:
+            x, z = np.zeros(reg.nx), np.ones(len(h))
+            x[free], z[inside] = part
+            learned = reg.learn_iterate(q, s, x, z, reg.C @ x - h / s)
+        if learned is None and pinned.any() and not rank_deficient(np.ascontiguousarray(reg.E[:, free])):
+            return ft.copy()
+        return learned
 
     @staticmethod
     def _ipm(E, b, C, h):
